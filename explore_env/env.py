@@ -1,0 +1,380 @@
+"""The gymnasium environment: one decision = choose a node of the heterogeneous graph.
+
+In:  a scene name (or a map file), sensor and motion settings.
+Out: ``HetGraphExploreEnv``, registered as ``explore_env/HetGraphExplore-v0``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from scipy import ndimage as ndi
+
+from . import maps as maps_mod
+from .graph import NUM_FEATURES, GraphParams, HetGraph, build_graph, homogeneous, observation
+from .lidar import scan
+from .maps import FREE, UNKNOWN, GridMap
+from .motion import drive
+
+#: Decision periods of the paper's curriculum (Algorithm 1): None = full traversal.
+CURRICULUM_HZ = (None, 0.125, 0.5, 2.0)
+
+
+def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cost_m: float) -> bool:
+    """The paper's condition under eq. (1): ``lam * R_c < gamma**T * R_f``.
+
+    ``R_c`` is the largest path cost of one decision (``step_cost_m``) and ``T`` the
+    truncation horizon in decisions: finishing must be worth more than any one step's
+    saving in motion, however far away the finish is.
+    """
+    return lam * step_cost_m < (gamma ** horizon) * r_f
+
+
+class HetGraphExploreEnv(gym.Env):
+    """Exploration of an unknown 2D map by choosing nodes of a heterogeneous graph.
+
+    ## Description
+    A robot with a 360-degree 2D LiDAR explores an unknown occupancy-grid map (one of the
+    paper's random scenes, or a map file). At every decision the belief map (unknown /
+    free / occupied) is turned into a heterogeneous graph (paper III-B) of frontier,
+    border, skeleton and viewpoint nodes plus the robot's own node, joined by Delaunay
+    edges that cross no occupied or unknown cell. The agent picks a node; the robot
+    drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
+    sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
+    full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).
+
+    ## Action Space
+    ``Discrete(max_nodes)``: the index of a node of the current graph. With
+    ``action_mask="viewpoint"`` only viewpoints reachable from the robot are valid; with
+    ``"none"`` every real node is (choosing the robot's own node means staying put for one
+    period). When no viewpoint is offered the robot's own node is the one valid action.
+    A masked or out-of-range action raises ``ValueError``.
+
+    ## Observation Space
+    A ``Dict`` of fixed-shape arrays (so it batches in vector envs), padded to
+    ``max_nodes`` nodes and ``max_edges = 3 * max_nodes`` edges:
+
+    | key | shape | dtype | meaning |
+    |---|---|---|---|
+    | node_features | (max_nodes, 4) | float32 | ``[x, y, d, epsilon]``: map-frame metres, skeleton clearance d (m), viewpoint gain epsilon (m^2); 0 where a type has no such attribute |
+    | node_type | (max_nodes,) | int64 | 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot (homogeneous graph: all 0) |
+    | node_mask | (max_nodes,) | int8 | 1 for real nodes |
+    | node_dist | (max_nodes,) | float32 | shortest graph path length from the robot (m), -1 if unreachable or padding |
+    | edge_index | (2, max_edges) | int64 | undirected edges ``(i, j)``, each once |
+    | edge_mask | (max_edges,) | int8 | 1 for real edges |
+    | action_mask | (max_nodes,) | int8 | 1 for valid actions |
+    | robot_index | () | int64 | the robot's node |
+
+    Nodes beyond ``max_nodes`` are dropped by the rule in ``explore_env.graph`` (robot,
+    viewpoints, then the nodes nearest the robot are kept); ``info["dropped_nodes"]``.
+
+    ## Rewards
+    Eq. (1): ``-lam * R_c + R_f``: ``R_c`` the metres driven in this decision, ``R_f``
+    (``r_f``) once, when coverage reaches ``coverage_goal``. A warning is given when
+    ``lam * R_c < gamma**T * R_f`` does not hold for the horizon (see ``reward_scale_ok``).
+
+    ## Starting State
+    A new map each reset (a random scene drawn from ``self.np_random``, or the map file),
+    the start from the file or a seeded random free cell with 0.5 m clearance, zero speed,
+    an empty belief followed by one scan.
+
+    ## Episode End
+    Terminated when coverage (known cells / free cells reachable from the start in the
+    true map) reaches ``coverage_goal``, or when no reachable viewpoint is left.
+    Truncated after ``max_decisions`` decisions. ``info`` holds ``coverage``,
+    ``exploration_time_s`` (simulated seconds, motion and waiting), ``distance_m``,
+    ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
+    ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
+    decision), ``decision_hz`` (-1 for full traversal), ``compute_time_s`` (wall-clock of
+    this decision's sensing and graph update) and ``dropped_nodes``.
+
+    ## Arguments
+    - ``scene``: "pillars", "partitions", "maze", or a sequence of them to draw from.
+    - ``map_path``: a PNG or ROS YAML map (overrides ``scene``).
+    - ``map_side_m``: None (the paper's sizes), a side length in metres, or a ``(lo, hi)``
+      range drawn at each reset.
+    - ``res_m`` (0.2), ``sensor_range_m`` (40), ``v_max_mps`` (2), ``a_max_mps2`` (2.5).
+    - ``decision_hz``: None for full traversal, or a frequency in Hz (default 2).
+      ``pending_decision_hz`` (attribute) or ``reset(options={"decision_hz": ...})``
+      changes it from the next reset on (the curriculum's hook).
+    - ``max_nodes`` (2048), ``graph`` ("hetero" / "homo"), ``action_mask`` ("viewpoint" /
+      "none"), ``coverage_goal`` (0.95).
+    - ``lam`` (0.01 per metre), ``r_f`` (10), ``gamma`` (0.99, only for the reward check),
+      ``max_decisions`` (None: 400 for full traversal, else 1,500 s of decisions).
+    - ``graph_params``: a ``GraphParams`` to tune node spacing and viewpoint extraction.
+    - ``render_mode``: None or "rgb_array".
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        scene: str | Sequence[str] = "pillars",
+        map_path: str | None = None,
+        map_side_m: float | tuple[float, float] | None = None,
+        res_m: float = 0.2,
+        sensor_range_m: float = 40.0,
+        decision_hz: float | None = 2.0,
+        max_nodes: int = 2048,
+        graph: str = "hetero",
+        action_mask: str = "viewpoint",
+        coverage_goal: float = 0.95,
+        lam: float = 0.01,
+        r_f: float = 10.0,
+        gamma: float = 0.99,
+        max_decisions: int | None = None,
+        v_max_mps: float = 2.0,
+        a_max_mps2: float = 2.5,
+        sense_every_m: float = 0.5,
+        graph_params: GraphParams | None = None,
+        render_mode: str | None = None,
+    ):
+        scenes = (scene,) if isinstance(scene, str) else tuple(scene)
+        if map_path is None:
+            if not scenes:
+                raise ValueError("scene: give at least one scene name")
+            for s in scenes:
+                if s not in maps_mod.SCENES:
+                    raise ValueError(f"scene {s!r} is unknown; choose from {', '.join(maps_mod.SCENES)}")
+        if graph not in ("hetero", "homo"):
+            raise ValueError(f"graph must be 'hetero' or 'homo', got {graph!r}")
+        if action_mask not in ("viewpoint", "none"):
+            raise ValueError(f"action_mask must be 'viewpoint' or 'none', got {action_mask!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        for name, val in (("res_m", res_m), ("sensor_range_m", sensor_range_m), ("v_max_mps", v_max_mps),
+                          ("a_max_mps2", a_max_mps2), ("sense_every_m", sense_every_m)):
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ValueError(f"{name} must be a positive number, got {val!r}")
+        if not (0.0 < coverage_goal <= 1.0):
+            raise ValueError(f"coverage_goal must be in (0, 1], got {coverage_goal!r}")
+        if int(max_nodes) < 2:
+            raise ValueError(f"max_nodes must be at least 2, got {max_nodes!r}")
+        self._check_hz(decision_hz)
+        if map_side_m is not None:
+            lo, hi = (map_side_m, map_side_m) if np.isscalar(map_side_m) else tuple(map_side_m)
+            if not (lo > 0 and hi >= lo):
+                raise ValueError(f"map_side_m must be positive (or a (lo, hi) range), got {map_side_m!r}")
+        self.scenes = scenes
+        self.map_path = map_path
+        self.map_side_m = map_side_m
+        self.res_m = float(res_m)
+        self.sensor_range_m = float(sensor_range_m)
+        self.decision_hz = decision_hz
+        self.pending_decision_hz = "keep"
+        self.max_nodes = int(max_nodes)
+        self.max_edges = 3 * self.max_nodes
+        self.graph_kind = graph
+        self.mask_kind = action_mask
+        self.coverage_goal = float(coverage_goal)
+        self.lam = float(lam)
+        self.r_f = float(r_f)
+        self.gamma = float(gamma)
+        self._max_decisions_arg = max_decisions
+        self.v_max = float(v_max_mps)
+        self.a_max = float(a_max_mps2)
+        self.sense_every_m = float(sense_every_m)
+        self.graph_params = graph_params or GraphParams()
+        self.render_mode = render_mode
+        self._file_map = maps_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
+
+        n = self.max_nodes
+        big = np.float32(1e6)
+        self.observation_space = spaces.Dict(
+            {
+                "node_features": spaces.Box(-big, big, (n, NUM_FEATURES), np.float32),
+                "node_type": spaces.Box(0, 4, (n,), np.int64),
+                "node_mask": spaces.Box(0, 1, (n,), np.int8),
+                "node_dist": spaces.Box(-1.0, big, (n,), np.float32),
+                "edge_index": spaces.Box(0, n - 1, (2, self.max_edges), np.int64),
+                "edge_mask": spaces.Box(0, 1, (self.max_edges,), np.int8),
+                "action_mask": spaces.Box(0, 1, (n,), np.int8),
+                "robot_index": spaces.Discrete(n),
+            }
+        )
+        self.action_space = spaces.Discrete(n)
+        self.gm: GridMap | None = None
+        self.graph: HetGraph | None = None
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _check_hz(hz):
+        if hz is not None and not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz > 0):
+            raise ValueError(f"decision_hz must be None (full traversal) or a positive frequency, got {hz!r}")
+
+    @property
+    def max_decisions(self) -> int:
+        if self._max_decisions_arg is not None:
+            return int(self._max_decisions_arg)
+        return 400 if self.decision_hz is None else max(400, int(math.ceil(1500.0 * self.decision_hz)))
+
+    def _step_cost_bound_m(self) -> float:
+        if self.decision_hz is not None:
+            return self.v_max / self.decision_hz
+        h, w = self.truth.shape
+        return 2.0 * (h + w) * self.res_m  # a generous bound on one traversal
+
+    def _new_map(self) -> GridMap:
+        if self._file_map is not None:
+            gm = self._file_map
+            if gm.start_xy is None:
+                gm = GridMap(gm.occupied, gm.res_m, None, gm.origin_m, gm.name, dict(gm.meta))
+            return gm
+        scene = self.scenes[int(self.np_random.integers(len(self.scenes)))]
+        seed = int(self.np_random.integers(2**31 - 1))
+        if self.map_side_m is None:
+            side = None
+        elif np.isscalar(self.map_side_m):
+            side = float(self.map_side_m)
+        else:
+            lo, hi = self.map_side_m
+            side = float(self.np_random.uniform(lo, hi))
+        return maps_mod.make_scene(scene, seed=seed, width_m=side, height_m=side, res_m=self.res_m)
+
+    def _sense(self, xy) -> None:
+        scan(self.truth, self.belief, xy, self.sensor_range_m, self.res_m)
+
+    def _coverage(self) -> float:
+        return float(np.count_nonzero(self.belief[self._reach] != UNKNOWN)) / self._n_reach
+
+    def _rebuild(self) -> None:
+        g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params)
+        self.graph = g
+        self._het_graph = g
+        mask = np.zeros(g.n, np.int8)
+        if self.mask_kind == "viewpoint":
+            mask[g.reachable_viewpoints] = 1
+            mask[g.robot] = 0
+        else:
+            mask[np.isfinite(g.dist)] = 1
+        self._no_viewpoints = len(g.reachable_viewpoints) == 0
+        if not mask.any():
+            mask[g.robot] = 1  # nothing to choose: staying put is the one action
+        self._mask = mask
+
+    def _obs(self) -> dict:
+        g = homogeneous(self.graph) if self.graph_kind == "homo" else self.graph
+        return observation(g, self.max_nodes, self._mask, homo=self.graph_kind == "homo")
+
+    def _info(self, path_cost: float, compute_s: float) -> dict:
+        g = self.graph
+        info = {
+            "coverage": self._coverage(),
+            "exploration_time_s": self.clock_s,
+            "distance_m": self.odometer_m,
+            "decisions": self.decisions,
+            "completed": self._coverage() >= self.coverage_goal,
+            "no_viewpoints": bool(self._no_viewpoints),
+            "path_cost_m": float(path_cost),
+            "decision_hz": -1.0 if self.decision_hz is None else float(self.decision_hz),
+            "compute_time_s": float(compute_s),
+            "dropped_nodes": int(g.dropped),
+        }
+        info.update(g.counts())
+        return info
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options and "decision_hz" in options:
+            self._check_hz(options["decision_hz"])
+            self.decision_hz = options["decision_hz"]
+        elif not (isinstance(self.pending_decision_hz, str) and self.pending_decision_hz == "keep"):
+            self._check_hz(self.pending_decision_hz)
+            self.decision_hz = self.pending_decision_hz
+        self.gm = self._new_map()
+        self.truth = np.ascontiguousarray(self.gm.occupied, dtype=bool)
+        if self.gm.start_xy is not None:
+            start = np.asarray(self.gm.start_xy, np.float64)
+        else:
+            start = np.asarray(maps_mod.random_start(self.gm, self.np_random), np.float64)
+        r, c = int(start[1] // self.res_m), int(start[0] // self.res_m)
+        labels, _ = ndi.label(~self.truth)
+        self._reach = labels == labels[r, c]
+        self._n_reach = int(self._reach.sum())
+        self.belief = np.zeros(self.truth.shape, np.int8)
+        self.pos = start
+        self.speed = 0.0
+        self.heading = 0.0
+        self.clock_s = 0.0
+        self.odometer_m = 0.0
+        self.decisions = 0
+        self.trajectory = [start.copy()]
+        self._done_reward_given = False
+        t0 = time.perf_counter()
+        self._sense(self.pos)
+        self.belief[r, c] = FREE
+        self._rebuild()
+        compute = time.perf_counter() - t0
+        if not reward_scale_ok(self.lam, self.r_f, self.gamma, self.max_decisions, self._step_cost_bound_m()):
+            if not getattr(self, "_warned_scale", False):
+                gym.logger.warn(
+                    f"reward scale: lam * R_c = {self.lam * self._step_cost_bound_m():.4g} is not below "
+                    f"gamma^T * R_f = {self.gamma ** self.max_decisions * self.r_f:.4g} (T = {self.max_decisions}); "
+                    "completion may not dominate path cost (paper, eq. 1)"
+                )
+                self._warned_scale = True
+        return self._obs(), self._info(0.0, compute)
+
+    def step(self, action):
+        if self.graph is None:
+            raise RuntimeError("call reset() before step()")
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a node index, got {action!r}") from None
+        if not (0 <= a < self.max_nodes):
+            raise ValueError(f"action {a} is out of range: valid node indices are 0..{self.max_nodes - 1}")
+        if a >= self.graph.n or not self._mask[a]:
+            valid = np.flatnonzero(self._mask).tolist()
+            raise ValueError(
+                f"action {a} is masked: it is not a valid node this decision "
+                f"(valid: {valid[:20]}{' ...' if len(valid) > 20 else ''})"
+            )
+        period = None if self.decision_hz is None else 1.0 / float(self.decision_hz)
+        t0 = time.perf_counter()
+        if a == self.graph.robot:
+            # staying put: time passes for one period, nothing is driven
+            cost = 0.0
+            self.speed = 0.0
+            self.clock_s += period or 0.0
+            sense_s = 0.0
+        else:
+            path = self.graph.path_xy(a)
+            d = drive(path, self.speed, self.heading, self.v_max, self.a_max, period, self.sense_every_m)
+            ts = time.perf_counter()
+            for p in d.scans:
+                self._sense(p)
+            sense_s = time.perf_counter() - ts
+            self.pos, self.speed, self.heading = d.pos, d.speed, d.heading
+            self.clock_s += d.time_s
+            self.odometer_m += d.distance_m
+            self.trajectory.extend(d.trace[1:])
+            cost = d.distance_m
+        t1 = time.perf_counter()
+        self.decisions += 1
+        self._rebuild()
+        compute = sense_s + (time.perf_counter() - t1)
+        self.timings = dict(self.graph.timings, sensing=sense_s, decision=compute)
+        coverage = self._coverage()
+        completed = coverage >= self.coverage_goal
+        terminated = bool(completed or self._no_viewpoints)
+        truncated = bool(not terminated and self.decisions >= self.max_decisions)
+        reward = -self.lam * cost
+        if completed and not self._done_reward_given:
+            reward += self.r_f
+            self._done_reward_given = True
+        _ = t0
+        return self._obs(), float(reward), terminated, truncated, self._info(cost, compute)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import draw_frame
+
+        return draw_frame(self.truth, self.belief, self.graph, np.asarray(self.trajectory), self.res_m)

@@ -1,0 +1,295 @@
+"""The heterogeneous graph (paper III-B): nodes, Delaunay edges, shortest paths, and the
+fixed-shape observation made from it.
+
+In:  ``belief`` (H, W) int8, the robot position (map-frame metres), resolution, sensor range.
+Out: a :class:`HetGraph` (node positions in metres, types, attributes, collision-free
+     edges, shortest-path distances from the robot) and, from it, the padded observation
+     dict of fixed-shape arrays.
+
+Node types: 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot.
+Attributes (paper III-B-3): frontier and border ``[x, y]``; skeleton ``[x, y, d]`` with the
+ESDF clearance ``d`` (m); viewpoint ``[x, y, epsilon]`` with the gain ``epsilon`` (m^2);
+robot ``[x, y]``. They are packed in one row ``[x, y, d, epsilon]`` with zeros where a type
+has no such attribute.
+
+Edges: ``scipy.spatial.Delaunay`` over all nodes; an edge is kept only when every cell the
+straight segment between its two nodes crosses is FREE in the belief (4-connected walk,
+see ``lidar.segment_is_free``). The robot node is additionally offered edges to its
+``robot_knn`` nearest nodes (kept under the same check), so that a robot standing close to
+a wall is not cut off by long, blocked Delaunay edges. Viewpoints that are not reachable
+from the robot along kept edges are never offered as actions.
+
+Overflow of ``max_nodes``: the robot, then the viewpoints (highest gain first), then the
+skeleton, frontier and border nodes nearest to the robot are kept, in that order, and the
+graph is built over the kept nodes only.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import Delaunay, QhullError
+
+from .boundaries import border_cells, frontier_cells, thin_cells
+from .lidar import segment_is_free
+from .skeleton import esdf, skeleton_nodes
+from .viewpoints import extract_viewpoints
+
+FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
+NODE_TYPES = ("frontier", "border", "skeleton", "viewpoint", "robot")
+NUM_FEATURES = 4  # x, y, d, epsilon
+
+
+@dataclass
+class GraphParams:
+    """Settings of graph construction (metres unless named otherwise)."""
+
+    frontier_spacing_m: float = 2.0
+    border_spacing_m: float = 3.0
+    skeleton_spacing_m: float = 2.4
+    skeleton_min_clearance_m: float = 0.3
+    skeleton_coarsen: int = 2
+    vp_search_m: float = 1.5
+    vp_min_clearance_m: float = 0.4
+    vp_min_gain_m2: float = 2.0
+    vp_nms_m: float = 2.5
+    vp_rays: int = 60
+    vp_coarsen: int = 2
+    robot_knn: int = 8
+
+
+@dataclass
+class HetGraph:
+    """One decision's heterogeneous graph. Positions are map-frame metres."""
+
+    pos: np.ndarray  # (N, 2) float64 (x, y)
+    node_type: np.ndarray  # (N,) int64
+    attr: np.ndarray  # (N, 2) float64: d (skeleton), epsilon (viewpoint)
+    edges: np.ndarray  # (E, 2) int64, i < j
+    robot: int
+    dist: np.ndarray  # (N,) float64 path length from the robot, inf if unreachable
+    pred: np.ndarray  # (N,) int64 predecessor on the shortest path, -9999 at roots
+    timings: dict = field(default_factory=dict)
+    dropped: int = 0  # nodes dropped by the max_nodes rule
+
+    @property
+    def n(self) -> int:
+        return len(self.pos)
+
+    @property
+    def viewpoints(self) -> np.ndarray:
+        """Indices of viewpoint nodes."""
+        return np.nonzero(self.node_type == VIEWPOINT)[0]
+
+    @property
+    def reachable_viewpoints(self) -> np.ndarray:
+        vp = self.viewpoints
+        return vp[np.isfinite(self.dist[vp])]
+
+    def counts(self) -> dict:
+        return {f"n_{name}": int(np.sum(self.node_type == t)) for t, name in enumerate(NODE_TYPES[:4])}
+
+    def path_to(self, target: int) -> np.ndarray:
+        """Node indices of the shortest path robot -> target (inclusive)."""
+        if not np.isfinite(self.dist[target]):
+            raise ValueError(f"node {target} is not reachable from the robot")
+        out = [int(target)]
+        while out[-1] != self.robot:
+            out.append(int(self.pred[out[-1]]))
+        return np.asarray(out[::-1], np.int64)
+
+    def path_xy(self, target: int) -> np.ndarray:
+        return self.pos[self.path_to(target)]
+
+
+@njit(cache=True, nogil=True)
+def _filter_edges(belief, pc, edges):
+    keep = np.zeros(edges.shape[0], np.bool_)
+    for k in range(edges.shape[0]):
+        i = edges[k, 0]
+        j = edges[k, 1]
+        keep[k] = segment_is_free(belief, pc[i, 0], pc[i, 1], pc[j, 0], pc[j, 1])
+    return keep
+
+
+def delaunay_edges(pos: np.ndarray) -> np.ndarray:
+    """Unique undirected Delaunay edges (E, 2) with i < j. Handles < 3 or collinear points
+    and duplicate positions (each duplicate is joined to the vertex it coincides with)."""
+    n = len(pos)
+    if n < 2:
+        return np.zeros((0, 2), np.int64)
+    try:
+        if n < 3:
+            raise QhullError("too few points")
+        tri = Delaunay(pos)
+    except (QhullError, ValueError):
+        # degenerate (collinear or too few points): chain the points along their main axis
+        axis = np.argmax(np.ptp(pos, axis=0))
+        order = np.argsort(pos[:, axis], kind="stable")
+        e = np.stack([order[:-1], order[1:]], 1)
+        return unique_edges(e, n)
+    s = tri.simplices
+    e = np.concatenate([s[:, [0, 1]], s[:, [1, 2]], s[:, [0, 2]]])
+    if len(tri.coplanar):
+        e = np.concatenate([e, tri.coplanar[:, [0, 2]]])
+    return unique_edges(e, n)
+
+
+def unique_edges(e: np.ndarray, n: int) -> np.ndarray:
+    """Sorted unique undirected edges (i < j) of an (E, 2) array over ``n`` nodes."""
+    e = np.sort(np.asarray(e, np.int64), 1)
+    e = e[e[:, 0] != e[:, 1]]
+    key = np.unique(e[:, 0] * n + e[:, 1])
+    return np.stack([key // n, key % n], 1)
+
+
+def free_edges(belief: np.ndarray, pos_cells: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The edges whose segment crosses only FREE cells. ``pos_cells`` in cell units (x=col, y=row)."""
+    if len(edges) == 0:
+        return edges
+    keep = _filter_edges(belief, np.ascontiguousarray(pos_cells, np.float64), np.ascontiguousarray(edges))
+    return edges[keep]
+
+
+def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int):
+    """Dijkstra from ``source`` over Euclidean edge lengths: (dist (N,), pred (N,))."""
+    n = len(pos)
+    if len(edges) == 0:
+        dist = np.full(n, np.inf)
+        dist[source] = 0.0
+        return dist, np.full(n, -9999, np.int64)
+    w = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1)
+    w = np.maximum(w, 1e-9)  # csgraph treats explicit zeros as missing edges
+    m = csr_matrix((np.concatenate([w, w]), (np.concatenate([edges[:, 0], edges[:, 1]]),
+                                              np.concatenate([edges[:, 1], edges[:, 0]]))), shape=(n, n))
+    dist, pred = dijkstra(m, directed=False, indices=source, return_predecessors=True)
+    return dist, pred.astype(np.int64)
+
+
+def build_graph(
+    belief: np.ndarray,
+    robot_xy,
+    res_m: float,
+    sensor_range_m: float,
+    max_nodes: int = 2048,
+    params: GraphParams | None = None,
+) -> HetGraph:
+    """Build the heterogeneous graph of the current belief (see module docstring)."""
+    p = params or GraphParams()
+    tm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    fmask = frontier_cells(belief)
+    bmask = border_cells(belief)
+    fcells, _ = thin_cells(fmask, int(round(p.frontier_spacing_m / res_m)))
+    bcells, _ = thin_cells(bmask & ~fmask, int(round(p.border_spacing_m / res_m)))
+    t1 = time.perf_counter()
+    tm["boundaries"] = t1 - t0
+    clearance = esdf(belief, res_m)
+    scells, sd = skeleton_nodes(
+        belief, clearance, res_m, int(round(p.skeleton_spacing_m / res_m)),
+        p.skeleton_min_clearance_m, p.skeleton_coarsen,
+    )
+    t2 = time.perf_counter()
+    tm["skeleton"] = t2 - t1
+    vcells, vgain = extract_viewpoints(
+        belief, clearance, fcells, res_m, sensor_range_m,
+        p.vp_search_m, p.vp_min_clearance_m, p.vp_min_gain_m2, p.vp_nms_m, p.vp_rays, p.vp_coarsen,
+    )
+    t3 = time.perf_counter()
+    tm["viewpoints"] = t3 - t2
+
+    robot_xy = np.asarray(robot_xy, np.float64)
+    groups = [(vcells, VIEWPOINT), (scells, SKELETON), (fcells, FRONTIER), (bcells, BORDER)]
+    pos = [robot_xy[None]]
+    types = [np.array([ROBOT])]
+    attr = [np.zeros((1, 2))]
+    for cells, t in groups:
+        xy = np.stack([(cells[:, 1] + 0.5) * res_m, (cells[:, 0] + 0.5) * res_m], 1) if len(cells) else np.zeros((0, 2))
+        a = np.zeros((len(cells), 2))
+        if t == SKELETON:
+            a[:, 0] = sd
+        elif t == VIEWPOINT:
+            a[:, 1] = vgain
+        pos.append(xy)
+        types.append(np.full(len(cells), t))
+        attr.append(a)
+    pos = np.concatenate(pos)
+    node_type = np.concatenate(types).astype(np.int64)
+    attr = np.concatenate(attr)
+
+    dropped = 0
+    if len(pos) > max_nodes:
+        # keep: robot, viewpoints by gain, then the rest by distance to the robot
+        d = np.linalg.norm(pos - robot_xy, axis=1)
+        prio = np.where(node_type == ROBOT, 0, np.where(node_type == VIEWPOINT, 1, np.where(node_type == SKELETON, 2, 3)))
+        key2 = np.where(node_type == VIEWPOINT, -attr[:, 1], d)
+        order = np.lexsort((np.arange(len(pos)), key2, prio))[:max_nodes]
+        order.sort()
+        dropped = len(pos) - max_nodes
+        pos, node_type, attr = pos[order], node_type[order], attr[order]
+
+    t4 = time.perf_counter()
+    cand = delaunay_edges(pos)
+    if len(pos) > 1 and p.robot_knn > 0:
+        d2 = np.sum((pos[1:] - pos[0]) ** 2, axis=1)
+        k = min(p.robot_knn, len(d2))
+        nn = 1 + np.argpartition(d2, k - 1)[:k] if k < len(d2) else 1 + np.arange(len(d2))
+        extra = np.stack([np.zeros(len(nn), np.int64), nn.astype(np.int64)], 1)
+        cand = unique_edges(np.concatenate([cand, extra]), len(pos))
+    t5 = time.perf_counter()
+    tm["delaunay"] = t5 - t4
+    edges = free_edges(belief, pos / res_m, cand)
+    t6 = time.perf_counter()
+    tm["edge_checks"] = t6 - t5
+    dist, pred = shortest_paths(pos, edges, 0)
+    tm["paths"] = time.perf_counter() - t6
+    return HetGraph(pos, node_type, attr, edges, 0, dist, pred, tm, dropped)
+
+
+def homogeneous(g: HetGraph) -> HetGraph:
+    """The ablation's homogeneous graph: one node type, every node ``[x, y, epsilon]``."""
+    attr = np.zeros_like(g.attr)
+    attr[:, 1] = np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0.0)
+    return HetGraph(g.pos, np.zeros_like(g.node_type), attr, g.edges, g.robot, g.dist, g.pred, g.timings, g.dropped)
+
+
+def observation(g: HetGraph, max_nodes: int, action_mask: np.ndarray, homo: bool = False) -> dict:
+    """Pack a graph into the fixed-shape observation dict (see env docstring)."""
+    n = g.n
+    if n > max_nodes:
+        raise ValueError(f"graph has {n} nodes but max_nodes is {max_nodes}")
+    max_edges = 3 * max_nodes
+    feat = np.zeros((max_nodes, NUM_FEATURES), np.float32)
+    feat[:n, 0:2] = g.pos
+    if homo:
+        feat[:n, 3] = np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0.0)
+    else:
+        feat[:n, 2:4] = g.attr
+    ntype = np.zeros(max_nodes, np.int64)
+    ntype[:n] = 0 if homo else g.node_type
+    nmask = np.zeros(max_nodes, np.int8)
+    nmask[:n] = 1
+    ndist = np.full(max_nodes, -1.0, np.float32)
+    ndist[:n] = np.where(np.isfinite(g.dist), g.dist, -1.0)
+    e = g.edges[:max_edges]
+    eidx = np.zeros((2, max_edges), np.int64)
+    eidx[:, : len(e)] = e.T
+    emask = np.zeros(max_edges, np.int8)
+    emask[: len(e)] = 1
+    amask = np.zeros(max_nodes, np.int8)
+    amask[:n] = action_mask[:n]
+    return {
+        "node_features": feat,
+        "node_type": ntype,
+        "node_mask": nmask,
+        "node_dist": ndist,
+        "edge_index": eidx,
+        "edge_mask": emask,
+        "action_mask": amask,
+        "robot_index": np.int64(g.robot),
+    }

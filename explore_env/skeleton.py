@@ -1,0 +1,196 @@
+"""Clearance (ESDF) and the medial-axis skeleton of known free space (paper III-B-1).
+
+In:  ``belief`` (H, W) int8, resolution ``res_m``.
+Out: ``esdf_m`` (H, W) float32, the distance in metres from each FREE cell to the nearest
+     cell that is not FREE (occupied or unknown: clearance that is known to be safe), 0
+     elsewhere; ``skeleton_nodes`` (K, 2) int (row, col) skeleton node cells with their
+     clearance.
+
+The skeleton is scikit-image's medial axis (``skimage.morphology.medial_axis``) of the
+known free space. ``medial_axis`` rebuilds two 512-entry lookup tables with 1,024
+``ndimage.label`` calls on every call (about half its run time at 370 x 370); here the
+tables are built once and the same ordered thinning is run with scikit-image's own
+compiled loop. The public function is used instead if those internals are missing.
+The axis is computed on a grid coarsened by ``coarsen`` (a coarse cell is free when all
+its fine cells are): skeleton nodes are thinned to metre spacing anyway, and the work
+falls by ``coarsen**2``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from numba import njit
+from scipy import ndimage as ndi
+
+from .boundaries import thin_cells
+from .maps import FREE
+
+try:  # scikit-image internals used by medial_axis itself
+    from skimage.morphology._skeletonize import _table_lookup
+    from skimage.morphology._skeletonize_various_cy import _skeletonize_loop
+
+    _HAVE_LOOP = True
+except ImportError:  # pragma: no cover - other scikit-image layouts
+    _HAVE_LOOP = False
+from skimage.morphology import medial_axis as _sk_medial_axis
+
+_EIGHT = np.ones((3, 3), bool)
+
+
+def _pattern_of(index: int) -> np.ndarray:
+    return np.array([bool(index & (1 << k)) for k in range(9)]).reshape(3, 3)
+
+
+@functools.lru_cache(maxsize=1)
+def _tables() -> tuple[np.ndarray, np.ndarray]:
+    """The medial-axis deletion table and the cornerness table (as in scikit-image)."""
+    centre = (np.arange(512) & (1 << 4)).astype(bool)
+    changes = np.array(
+        [
+            ndi.label(_pattern_of(i), _EIGHT)[1] != ndi.label(_pattern_of(i & ~(1 << 4)), _EIGHT)[1]
+            for i in range(512)
+        ]
+    )
+    few = np.array([_pattern_of(i).sum() < 3 for i in range(512)])
+    table = np.ascontiguousarray(centre & (changes | few), dtype=np.uint8)
+    corner = np.array([9 - _pattern_of(i).sum() for i in range(512)])
+    return table, corner
+
+
+def medial_axis(free: np.ndarray) -> np.ndarray:
+    """Medial axis of a boolean free mask; same algorithm as skimage's, tables cached.
+
+    Ties in the thinning order are broken by cell index (deterministic) instead of a
+    random permutation.
+    """
+    free = np.ascontiguousarray(free, dtype=bool)
+    if not _HAVE_LOOP:
+        return _sk_medial_axis(free, rng=0)
+    if not free.any():
+        return free.copy()
+    table, corner_table = _tables()
+    distance = ndi.distance_transform_edt(free)
+    corner = _table_lookup(free, corner_table)
+    ii, jj = np.nonzero(free)
+    result = np.ascontiguousarray(free, np.uint8)
+    order = np.lexsort((np.arange(ii.size), corner[ii, jj], distance[ii, jj]))
+    _skeletonize_loop(
+        result,
+        np.ascontiguousarray(ii, np.intp),
+        np.ascontiguousarray(jj, np.intp),
+        np.ascontiguousarray(order, np.int32),
+        table,
+    )
+    return result.astype(bool)
+
+
+@njit(cache=True, nogil=True)
+def _edt_1d(f, d, v, z, n):
+    """Squared distance transform of one line (Felzenszwalb & Huttenlocher, 2012)."""
+    k = 0
+    v[0] = 0
+    z[0] = -1e20
+    z[1] = 1e20
+    for q in range(1, n):
+        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        while s <= z[k]:
+            k -= 1
+            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * q - 2.0 * v[k])
+        k += 1
+        v[k] = q
+        z[k] = s
+        z[k + 1] = 1e20
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        d[q] = (q - v[k]) * (q - v[k]) + f[v[k]]
+
+
+@njit(cache=True, nogil=True)
+def _edt(free):
+    """Exact Euclidean distance (cells) from each free cell to the nearest non-free cell,
+    the map's outside counting as non-free."""
+    H, W = free.shape
+    big = 1e20
+    g = np.empty((H + 2, W + 2), np.float64)
+    for r in range(H + 2):
+        for c in range(W + 2):
+            inside = 1 <= r <= H and 1 <= c <= W
+            g[r, c] = big if (inside and free[r - 1, c - 1]) else 0.0
+    n = max(H, W) + 2
+    f = np.empty(n)
+    d = np.empty(n)
+    v = np.empty(n, np.int64)
+    z = np.empty(n + 1)
+    for c in range(W + 2):
+        for r in range(H + 2):
+            f[r] = g[r, c]
+        _edt_1d(f, d, v, z, H + 2)
+        for r in range(H + 2):
+            g[r, c] = d[r]
+    out = np.empty((H, W), np.float32)
+    for r in range(1, H + 1):
+        for c in range(W + 2):
+            f[c] = g[r, c]
+        _edt_1d(f, d, v, z, W + 2)
+        for c in range(1, W + 1):
+            out[r - 1, c - 1] = np.sqrt(d[c])
+    return out
+
+
+def esdf(belief: np.ndarray, res_m: float) -> np.ndarray:
+    """Distance (m) from each FREE cell to the nearest non-FREE cell (occupied, unknown or
+    off the map); 0 off free space. Exact Euclidean distance transform on the grid."""
+    free = np.ascontiguousarray(belief == FREE)
+    if not free.any():
+        return np.zeros(belief.shape, np.float32)
+    return _edt(free) * np.float32(res_m)
+
+
+def skeleton_mask(belief: np.ndarray, coarsen: int = 2) -> np.ndarray:
+    """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid.
+
+    Each coarse skeleton cell maps back to one free fine cell of its block (the block's
+    free cell with the largest clearance is not needed: any free one lies within one
+    coarse cell of the axis).
+    """
+    free = belief == FREE
+    H, W = free.shape
+    k = max(1, int(coarsen))
+    if k == 1:
+        return medial_axis(free)
+    Hc, Wc = -(-H // k), -(-W // k)
+    pad = np.zeros((Hc * k, Wc * k), bool)
+    pad[:H, :W] = free
+    blocks = pad.reshape(Hc, k, Wc, k)
+    coarse_free = blocks.all(axis=(1, 3))
+    axis = medial_axis(coarse_free)
+    out = np.zeros((H, W), bool)
+    rc, cc = np.nonzero(axis)
+    # map to the block centre cell (free, since the whole block is free)
+    rr = np.minimum(rc * k + k // 2, H - 1)
+    cl = np.minimum(cc * k + k // 2, W - 1)
+    out[rr, cl] = True
+    return out & free
+
+
+def skeleton_nodes(
+    belief: np.ndarray,
+    esdf_m: np.ndarray,
+    res_m: float,
+    spacing_cells: int,
+    min_clearance_m: float = 0.3,
+    coarsen: int = 2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Skeleton node cells (K, 2) and their clearance d (K,) in metres.
+
+    Skeleton cells with clearance below ``min_clearance_m`` (the spurs the medial axis
+    sends into corners) are dropped before thinning.
+    """
+    mask = skeleton_mask(belief, coarsen) & (esdf_m >= min_clearance_m)
+    cells, _ = thin_cells(mask, spacing_cells)
+    d = esdf_m[cells[:, 0], cells[:, 1]] if cells.size else np.zeros(0, np.float32)
+    return cells, d.astype(np.float32)
