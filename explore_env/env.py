@@ -35,6 +35,27 @@ def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cos
     return lam * step_cost_m < (gamma ** horizon) * r_f
 
 
+class MaskedDiscrete(spaces.Discrete):
+    """``Discrete(n)`` whose ``sample()`` draws among the currently valid actions.
+
+    The env writes its action mask into ``valid`` at every decision, so generic tools
+    that sample random actions (``gymnasium.utils.env_checker``, random baselines) only
+    produce legal ones; an explicit ``mask`` or ``probability`` works as in ``Discrete``.
+    """
+
+    def __init__(self, n: int, seed=None):
+        super().__init__(n, seed=seed)
+        self.valid = np.ones(n, np.int8)
+
+    def sample(self, mask=None, probability=None):
+        if mask is None and probability is None:
+            mask = self.valid
+        return super().sample(mask=mask, probability=probability)
+
+
+_WARNED_SCALE = False
+
+
 class HetGraphExploreEnv(gym.Env):
     """Exploration of an unknown 2D map by choosing nodes of a heterogeneous graph.
 
@@ -51,9 +72,10 @@ class HetGraphExploreEnv(gym.Env):
     ## Action Space
     ``Discrete(max_nodes)``: the index of a node of the current graph. With
     ``action_mask="viewpoint"`` only viewpoints reachable from the robot are valid; with
-    ``"none"`` every real node is (choosing the robot's own node means staying put for one
-    period). When no viewpoint is offered the robot's own node is the one valid action.
-    A masked or out-of-range action raises ``ValueError``.
+    ``"none"`` every reachable node is (choosing the robot's own node means staying put for
+    one period). When no viewpoint is offered the robot's own node is the one valid action.
+    A masked or out-of-range action raises ``ValueError``. The action space is a
+    ``MaskedDiscrete``: its ``sample()`` draws among the currently valid actions.
 
     ## Observation Space
     A ``Dict`` of fixed-shape arrays (so it batches in vector envs), padded to
@@ -197,7 +219,7 @@ class HetGraphExploreEnv(gym.Env):
                 "robot_index": spaces.Discrete(n),
             }
         )
-        self.action_space = spaces.Discrete(n)
+        self.action_space = MaskedDiscrete(n)
         self.gm: GridMap | None = None
         self.graph: HetGraph | None = None
 
@@ -256,6 +278,9 @@ class HetGraphExploreEnv(gym.Env):
         if not mask.any():
             mask[g.robot] = 1  # nothing to choose: staying put is the one action
         self._mask = mask
+        valid = np.zeros(self.max_nodes, np.int8)
+        valid[: g.n] = mask
+        self.action_space.valid = valid
 
     def _obs(self) -> dict:
         g = homogeneous(self.graph) if self.graph_kind == "homo" else self.graph
@@ -312,13 +337,14 @@ class HetGraphExploreEnv(gym.Env):
         self._rebuild()
         compute = time.perf_counter() - t0
         if not reward_scale_ok(self.lam, self.r_f, self.gamma, self.max_decisions, self._step_cost_bound_m()):
-            if not getattr(self, "_warned_scale", False):
+            global _WARNED_SCALE
+            if not _WARNED_SCALE:
                 gym.logger.warn(
                     f"reward scale: lam * R_c = {self.lam * self._step_cost_bound_m():.4g} is not below "
                     f"gamma^T * R_f = {self.gamma ** self.max_decisions * self.r_f:.4g} (T = {self.max_decisions}); "
                     "completion may not dominate path cost (paper, eq. 1)"
                 )
-                self._warned_scale = True
+                _WARNED_SCALE = True
         return self._obs(), self._info(0.0, compute)
 
     def step(self, action):

@@ -266,8 +266,8 @@ def observation(g: HetGraph, max_nodes: int, action_mask: np.ndarray, homo: bool
     max_edges = 3 * max_nodes
     feat = np.zeros((max_nodes, NUM_FEATURES), np.float32)
     feat[:n, 0:2] = g.pos
-    if homo:
-        feat[:n, 3] = np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0.0)
+    if homo:  # [x, y, epsilon] only (epsilon is non-zero for viewpoints alone)
+        feat[:n, 3] = g.attr[:, 1]
     else:
         feat[:n, 2:4] = g.attr
     ntype = np.zeros(max_nodes, np.int64)

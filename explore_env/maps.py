@@ -90,7 +90,7 @@ class GridMap:
 
 SCENES = ("pillars", "partitions", "maze")
 
-DEFAULT_EXTENT_M = {"pillars": (99.5, 99.5), "partitions": (76.0, 76.0), "maze": (68.0, 68.0)}
+DEFAULT_EXTENT_M = {"pillars": (99.5, 99.5), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
 """Default (width, height) in metres, outer wall included, per scene."""
 
 PAPER_TARGETS = {"pillars": (5491.0, 1.100), "partitions": (5462.0, 1.643), "maze": (3888.0, 1.500)}
@@ -119,18 +119,19 @@ PILLAR_SITE_TRIES = 10
 # doorway per PART_DOOR_SPACING_M of length; short walls split each band into rooms
 # PART_ROOM_M wide, each with a doorway (or, with PART_P_OPEN, no wall at all). Half of
 # the seeds run the bands along x, the others along y.
-PART_BAND_M = 11.0
+PART_BAND_M = 8.5
 PART_ROOM_M = (8.0, 16.0)
 PART_DOOR_M = (1.5, 3.0)
-PART_DOOR_SPACING_M = 30.0
-PART_P_OPEN = 0.1
+PART_DOOR_SPACING_M = 40.0
+PART_P_OPEN = 0.05
 PART_JITTER = 0.2
 
 # Maze: square cells of MAZE_CORRIDOR_M corridors between MAZE_WALL_M walls; a perfect
 # maze (randomized depth-first search), then MAZE_P_BRAID of its walls knocked out.
 MAZE_CORRIDOR_M = 5.0
 MAZE_WALL_M = 0.6
-MAZE_P_BRAID = 0.3
+MAZE_P_BRAID = 0.5
+MAZE_BASE = "kruskal"
 
 
 def _cells(length_m: float, res_m: float, at_least: int = 2) -> int:
@@ -218,6 +219,8 @@ def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndar
     ys = np.linspace(0, h - t, n + 1)
     ys[1:-1] += rng.uniform(-PART_JITTER, PART_JITTER, n - 1) * (h - t) / n
     ys = np.round(ys).astype(int)
+    for y in ys:
+        occ[y:y + t] = True
     # Columns where a long wall may not open: where a short wall meets it.
     blocked = np.zeros((n + 1, w), dtype=bool)
     blocked[:, : 2 * t] = blocked[:, w - 2 * t:] = True
@@ -241,11 +244,13 @@ def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndar
                 occ[a0:a0 + width, x0:x1] = False
     n_doors = max(1, int(round(w * res / PART_DOOR_SPACING_M)))
     for k in range(1, n):
-        for _ in range(n_doors):
+        for d in range(n_doors):  # one doorway in each of n_doors stretches of the wall
             width = _door(rng, res)
-            # Door starts whose span [a, a + width) misses every blocked column.
+            s0, s1 = d * w // n_doors, (d + 1) * w // n_doors
+            # Door starts in the stretch whose span [a, a + width) misses every blocked column.
             run = np.convolve(blocked[k].astype(int), np.ones(width, dtype=int), "valid")
             starts = np.flatnonzero(run == 0)
+            starts = starts[(starts >= s0) & (starts < s1)]
             if len(starts) == 0:
                 starts = np.arange(t, w - t - width + 1)
             a0 = int(starts[rng.integers(len(starts))])
@@ -263,30 +268,51 @@ def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     # walls_v[j, i]: wall between cell (i-1, j) and (i, j); walls_h[j, i]: (i, j-1)-(i, j).
     walls_v = np.ones((ny, nx + 1), dtype=bool)
     walls_h = np.ones((ny + 1, nx), dtype=bool)
-    seen = np.zeros((ny, nx), dtype=bool)
-    stack = [(int(rng.integers(ny)), int(rng.integers(nx)))]
-    seen[stack[0]] = True
-    while stack:  # randomized depth-first search: a perfect maze
-        j, i = stack[-1]
-        steps = [(dj, di) for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0))
-                 if 0 <= j + dj < ny and 0 <= i + di < nx and not seen[j + dj, i + di]]
-        if not steps:
-            stack.pop()
-            continue
-        dj, di = steps[int(rng.integers(len(steps)))]
-        if di:
-            walls_v[j, max(i, i + di)] = False
-        else:
-            walls_h[max(j, j + dj), i] = False
-        seen[j + dj, i + di] = True
-        stack.append((j + dj, i + di))
-    # Braid: knock out some interior walls so that the maze has loops.
-    walls_v[:, 1:-1] &= rng.random((ny, nx - 1)) >= MAZE_P_BRAID
-    walls_h[1:-1, :] &= rng.random((ny - 1, nx)) >= MAZE_P_BRAID
+    if MAZE_BASE == "dfs":
+        seen = np.zeros((ny, nx), dtype=bool)
+        stack = [(int(rng.integers(ny)), int(rng.integers(nx)))]
+        seen[stack[0]] = True
+        while stack:  # randomized depth-first search: a perfect maze
+            j, i = stack[-1]
+            steps = [(dj, di) for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0))
+                     if 0 <= j + dj < ny and 0 <= i + di < nx and not seen[j + dj, i + di]]
+            if not steps:
+                stack.pop()
+                continue
+            dj, di = steps[int(rng.integers(len(steps)))]
+            if di:
+                walls_v[j, max(i, i + di)] = False
+            else:
+                walls_h[max(j, j + dj), i] = False
+            seen[j + dj, i + di] = True
+            stack.append((j + dj, i + di))
+    else:
+        parent = list(range(nx * ny))
+
+        def root(a):
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+
+        edges = [(walls_v, j, i, j * nx + i - 1, j * nx + i) for j in range(ny) for i in range(1, nx)]
+        edges += [(walls_h, j, i, (j - 1) * nx + i, j * nx + i) for j in range(1, ny) for i in range(nx)]
+        for k in rng.permutation(len(edges)):  # randomized Kruskal: a perfect maze
+            walls, j, i, a, b = edges[k]
+            if root(a) != root(b):
+                parent[root(a)] = root(b)
+                walls[j, i] = False
+    # Braid: open one wall of some dead ends, so that the maze has loops.
+    for k in rng.permutation(nx * ny):
+        j, i = divmod(int(k), nx)
+        sides = [(walls_v, j, i), (walls_v, j, i + 1), (walls_h, j, i), (walls_h, j + 1, i)]
+        closed = [(walls, a, b) for walls, a, b in sides if walls[a, b]]
+        inner = [(walls, a, b) for walls, a, b in closed
+                 if (walls is walls_v and 0 < b < nx) or (walls is walls_h and 0 < a < ny)]
+        if len(closed) == 3 and inner and rng.random() < MAZE_P_BRAID:
+            walls, a, b = inner[int(rng.integers(len(inner)))]
+            walls[a, b] = False
     occ = np.zeros((h, w), dtype=bool)
-    for j in range(ny + 1):  # junction posts
-        for i in range(nx + 1):
-            occ[ys[j]:ys[j] + t, xs[i]:xs[i] + t] = True
     for j, i in np.argwhere(walls_v):
         occ[ys[j]:ys[j + 1] + t, xs[i]:xs[i] + t] = True
     for j, i in np.argwhere(walls_h):
@@ -436,6 +462,7 @@ def complexity(
     *,
     min_dist_m: float | None = None,
     grid_res_m: float = 0.4,
+    max_sources: int = 128,
 ) -> float:
     """The paper's scene complexity (sec. V-B): the mean, over random pairs of free
     points, of shortest collision-free path length / straight-line distance.
@@ -443,7 +470,8 @@ def complexity(
     Pairs: n_pairs pairs of free cells in the same connected region whose straight-line
     distance is at least `min_dist_m` (default: 10 m, or 20% of the map diagonal on maps
     smaller than 50 m across), so that short hops do not dominate. They come from up to
-    32 random sources, each with a share of uniformly drawn targets.
+    `max_sources` random sources (one Dijkstra each), each with an equal share of
+    uniformly drawn targets.
 
     Path length: Dijkstra on the 8-connected free-cell graph (diagonal steps only where
     both side cells are free), on a copy coarsened to about `grid_res_m` (a coarse cell is
@@ -484,7 +512,7 @@ def complexity(
     n = len(cells)
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
                        shape=(n, n)).tocsr()
-    n_src = min(n_pairs, 32)
+    n_src = min(n_pairs, max_sources)
     sources = rng.choice(n, size=min(n, 3 * n_src), replace=False)
     ratios, used = [], 0
     for s in sources:

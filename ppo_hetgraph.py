@@ -1,0 +1,997 @@
+# Curriculum PPO with the global-local graph encoder (paper sections IV and V-A), CleanRL style.
+#
+#   python ppo_hetgraph.py --curriculum                  # the paper's method, a 2-core-sized run
+#   python ppo_hetgraph.py --no-curriculum               # 2 Hz throughout
+#   python ppo_hetgraph.py --stage 2                     # only stage 2's period (ablation)
+#   python ppo_hetgraph.py --encoder gcn|mha             # the global-attention ablation
+#   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt
+#   python ppo_hetgraph.py --eval-checkpoint runs/<run>/checkpoint.pt --eval-episodes 10
+import io
+import math
+import os
+import pickle
+import random
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import Literal, Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+import tyro
+from torch.utils.tensorboard import SummaryWriter
+
+import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
+
+
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment (torch, numpy, python and every episode's map and start)"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    torch_threads: int = 1
+    """torch intra-op threads of the learner process; 1 leaves the other cores to the env workers"""
+    cuda: bool = True
+    """if toggled, cuda will be used when available"""
+    track: bool = False
+    """if toggled, the TensorBoard logs are mirrored to Weights and Biases"""
+    wandb_project_name: str = "hetgraph-explore"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    wandb_mode: str = "offline"
+    """wandb mode: offline (default, needs no network or key), online or disabled"""
+    progress_bar: bool = True
+    """show a progress bar (steps, curriculum stage, last return) on the terminal"""
+
+    # Checkpoints and evaluation
+    save_model: bool = False
+    """write runs/{run_name}/checkpoint.pt every `save_every` iterations and at the end"""
+    save_every: int = 10
+    """iterations between periodic checkpoints (with --save-model)"""
+    resume: Optional[str] = None
+    """continue the run stored in this checkpoint (weights, optimiser, curriculum position, RNGs, envs)"""
+    exit_after_iterations: Optional[int] = None
+    """stop after this many iterations of this invocation, as a preemption would (checkpointing first)"""
+    max_skipped_updates: int = 10
+    """stop the run after this many consecutive minibatches with a non-finite loss or gradient"""
+    eval_checkpoint: Optional[str] = None
+    """evaluate this checkpoint with the greedy policy and print the paper's metrics (no training)"""
+    eval_episodes: int = 10
+    """episodes per scene for --eval-checkpoint"""
+    eval_map_side_m: Optional[float] = None
+    """map side for evaluation in metres; None is the paper's scene size"""
+    eval_decision_hz: Optional[float] = 2.0
+    """decision frequency for evaluation (Hz); None is full traversal"""
+
+    # Environment (explore_env/HetGraphExplore-v0)
+    env_id: str = "explore_env/HetGraphExplore-v0"
+    """the id of the environment"""
+    scenes: tuple[str, ...] = ("pillars", "partitions", "maze")
+    """scenes drawn from at each reset"""
+    map_side_m: tuple[float, float] = (24.0, 40.0)
+    """training map side range (lo, hi) in metres, drawn per episode (the paper's maps are ~60-75 m: these are
+    reduced so a 2-core run finishes; give the same value twice for a fixed size)"""
+    res_m: float = 0.2
+    """grid resolution in metres"""
+    sensor_range_m: float = 40.0
+    """LiDAR range in metres"""
+    max_nodes: int = 512
+    """graph nodes kept in an observation (the action space is Discrete(max_nodes))"""
+    graph: Literal["hetero", "homo"] = "hetero"
+    """heterogeneous graph (the paper's) or the homogeneous ablation"""
+    action_mask: Literal["viewpoint", "none"] = "viewpoint"
+    """viewpoint-based action mask (the paper's) or every reachable node"""
+    coverage_goal: float = 0.95
+    """an episode is complete at this coverage"""
+    lam: Optional[float] = None
+    """path cost weight per metre in eq. (1); None is the env's default"""
+    r_f: Optional[float] = None
+    """completion reward in eq. (1); None is the env's default"""
+    max_decisions: Optional[int] = None
+    """truncation horizon in decisions; None is the env's default (400 full traversal, 1500 s of decisions)"""
+    num_envs: int = 2
+    """the number of parallel game environments"""
+    async_envs: bool = True
+    """run the envs in worker processes (AsyncVectorEnv); --no-async-envs steps them in this process"""
+
+    # Curriculum (Algorithm 1)
+    curriculum: bool = True
+    """the paper's curriculum: episodes split 0.625/0.125/0.125/0.125 over full traversal, 0.125, 0.5, 2 Hz;
+    --no-curriculum trains at 2 Hz (stage 4) throughout"""
+    stage: Optional[int] = None
+    """train only at this stage's decision period (1: full traversal, 2: 0.125 Hz, 3: 0.5 Hz, 4: 2 Hz)"""
+    total_episodes: Optional[int] = None
+    """Algorithm 1's N. When given, an episode's stage is set by its index e: stage k holds
+    e / N in [c_{k-1}, c_k) with c = (0.625, 0.75, 0.875, 1); the run stops after N episodes end (or at
+    total_timesteps). When None (default), N is not known up front, and the index is estimated by the fraction
+    of total_timesteps consumed when the episode starts: the same cumulative split, over timesteps"""
+
+    # Network (paper section IV)
+    encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
+    """hybrid: linear global attention + GCN (the paper's); gcn: GCN only; mha: graph-masked multi-head attention"""
+    embed_dim: int = 64
+    """latent size d of every node embedding"""
+    alpha: float = 0.5
+    """eq. (5): weight of the local GCN against the global attention"""
+    beta: float = 0.5
+    """eq. (4): weight of the global attention against the residual h0"""
+    gcn_layers: int = 2
+    """layers of the symmetric-normalised GCN in eq. (5)"""
+    n_heads: int = 4
+    """attention heads of the decoder, eq. (6), and of the mha encoder"""
+    mha_layers: int = 2
+    """transformer layers of the mha encoder"""
+    mha_mask: Literal["edges", "nodes"] = "edges"
+    """mha: attend along graph edges (and to self), as DRLE does, or between all real nodes"""
+
+    # PPO
+    total_timesteps: int = 150_000
+    """total env decisions of the experiment"""
+    learning_rate: float = 2.5e-4
+    """the learning rate of the optimizer"""
+    num_steps: int = 128
+    """the number of steps to run in each environment per policy rollout"""
+    anneal_lr: bool = True
+    """toggle learning rate annealing"""
+    gamma: float = 0.99
+    """the discount factor gamma (per decision)"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 4
+    """the number of mini-batches"""
+    update_epochs: int = 4
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """toggles whether or not to use a clipped loss for the value function, as per the paper"""
+    ent_coef: float = 0.01
+    """coefficient of the entropy"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: Optional[float] = None
+    """the target KL divergence threshold"""
+
+    # to be filled in runtime
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+
+
+# Curriculum, Algorithm 1: stage k's share of the episodes and its decision frequency (None = full traversal).
+STAGE_SHARES = (0.625, 0.125, 0.125, 0.125)
+STAGE_HZ = (None, 0.125, 0.5, 2.0)
+NUM_NODE_TYPES = 5  # 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot
+CLEARANCE_SCALE_M = 5.0  # skeleton clearance d is divided by this (d is rarely above ~5 m indoors)
+CHECKPOINT_FORMAT = "ppo_hetgraph/1"
+# Args that may differ between a checkpoint and the command line that resumes it.
+RUN_CONTROL_FIELDS = {
+    "total_timesteps", "resume", "save_model", "save_every", "exit_after_iterations", "track",
+    "wandb_project_name", "wandb_entity", "wandb_mode", "progress_bar", "torch_threads", "max_skipped_updates",
+    "async_envs", "cuda", "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz",
+    "batch_size", "minibatch_size", "num_iterations",
+}
+
+
+def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
+    """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
+    if args.stage is not None:
+        return args.stage
+    if not args.curriculum:
+        return 4
+    if args.total_episodes:
+        progress = episode_index / args.total_episodes
+    else:
+        progress = global_step / args.total_timesteps
+    return 1 + int(np.searchsorted(np.cumsum(STAGE_SHARES), progress, side="right").clip(0, 3))
+
+
+def episode_seed(seed: int, episode_index: int) -> int:
+    """Each episode's map and start are a function of (seed, episode index) only."""
+    return int(np.random.SeedSequence([seed, episode_index]).generate_state(1)[0])
+
+
+def env_kwargs(args: Args, map_side_m=None) -> dict:
+    """The env's constructor arguments; None-valued Args fall back to the env's own defaults."""
+    kw = dict(
+        scene=tuple(args.scenes), map_side_m=map_side_m, res_m=args.res_m, sensor_range_m=args.sensor_range_m,
+        max_nodes=args.max_nodes, graph=args.graph, action_mask=args.action_mask,
+        coverage_goal=args.coverage_goal, gamma=args.gamma,
+    )
+    for name in ("lam", "r_f", "max_decisions"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
+    return kw
+
+
+def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
+    """A thunk for the vector env. `state` (a pickled unwrapped env) restores an env mid-episode on --resume."""
+
+    def thunk():
+        env = gym.make(env_id, **kwargs)
+        if state is not None:
+            env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
+            env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
+        return env
+
+    return thunk
+
+
+def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
+    torch.nn.init.orthogonal_(layer.weight, std)
+    torch.nn.init.constant_(layer.bias, bias_const)
+    return layer
+
+
+def node_input_features(node_features, node_type, node_mask, node_dist, robot_index):
+    """The 6-d input feature of every node (paper V-A), (B, N, 6); zeros for padding.
+
+    [0:2] x_local, y_local: node minus robot position, divided by the graph's extent (robot's local frame, in
+          [-1, 1]; translation only, as the observation carries no heading);
+    [2:4] x_norm, y_norm: min-max over the graph's real nodes, both axes divided by the same extent so the
+          longer axis spans [0, 1] and angles are kept;
+    [4]   the type's attribute: skeleton clearance d / 5 m, or viewpoint gain epsilon / the graph's max epsilon
+          (the other types carry 0; in the homogeneous graph every node carries its epsilon);
+    [5]   graph path distance from the robot / extent, capped at 2; unreachable nodes get 2.
+    The extent is max(x_max - x_min, y_max - y_min) over real nodes, at least 1 m.
+    """
+    m = node_mask.bool()
+    mf = m.unsqueeze(-1).to(node_features.dtype)
+    xy = node_features[..., :2]
+    big = torch.finfo(xy.dtype).max
+    lo = torch.where(m.unsqueeze(-1), xy, big).amin(1, keepdim=True)  # (B, 1, 2)
+    hi = torch.where(m.unsqueeze(-1), xy, -big).amax(1, keepdim=True)
+    any_real = m.any(1).view(-1, 1, 1)
+    lo, hi = torch.where(any_real, lo, 0.0), torch.where(any_real, hi, 0.0)
+    extent = (hi - lo).amax(-1, keepdim=True).clamp_min(1.0)  # (B, 1, 1)
+    robot_xy = xy.gather(1, robot_index.view(-1, 1, 1).expand(-1, 1, 2))
+    local = (xy - robot_xy) / extent
+    norm = (xy - lo) / extent
+    eps = node_features[..., 3]
+    eps_max = (eps * m).amax(1, keepdim=True).clamp_min(1e-6)
+    attr = (node_features[..., 2] / CLEARANCE_SCALE_M).clamp(0.0, 2.0) + (eps / eps_max).clamp(0.0, 1.0)
+    reach = node_dist >= 0
+    dist = torch.where(reach, (node_dist / extent.squeeze(-1)).clamp(max=2.0), 2.0)
+    return torch.cat([local, norm, attr.unsqueeze(-1), dist.unsqueeze(-1)], -1) * mf
+
+
+class TypeEncoder(nn.Module):
+    """h0_v = f_t(u_v), t = T(v): one two-layer MLP per node type (paper IV-B, first line)."""
+
+    def __init__(self, in_dim: int, d: int, n_types: int = NUM_NODE_TYPES):
+        super().__init__()
+        self.d = d
+        self.mlps = nn.ModuleList(
+            nn.Sequential(layer_init(nn.Linear(in_dim, d)), nn.ReLU(), layer_init(nn.Linear(d, d)))
+            for _ in range(n_types)
+        )
+
+    def forward(self, x, node_type, node_mask):
+        B, N, _ = x.shape
+        xf, tf, mf = x.reshape(B * N, -1), node_type.reshape(-1), node_mask.reshape(-1).bool()
+        out = x.new_zeros(B * N, self.d)
+        for t, mlp in enumerate(self.mlps):
+            idx = ((tf == t) & mf).nonzero().squeeze(1)
+            if idx.numel():
+                out = out.index_copy(0, idx, mlp(xf[idx]))
+        return out.view(B, N, self.d)
+
+
+def linear_global_attention(q, k, v, node_mask):
+    """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N], O(N) in time and memory.
+
+    q, k, v: (B, N, d); node_mask: (B, N). N is each graph's real node count; padded rows are zeroed first so
+    they take no part in the Frobenius norms or the sums, and their output is 0.
+    """
+    m = node_mask.unsqueeze(-1).to(q.dtype)
+    q, k, v = q * m, k * m, v * m
+    n = m.sum(1).clamp_min(1.0)  # (B, 1)
+    q = q / q.pow(2).sum((1, 2), keepdim=True).sqrt().clamp_min(1e-12)  # eq. (2): Q~ = Q / ||Q||_F
+    k = k / k.pow(2).sum((1, 2), keepdim=True).sqrt().clamp_min(1e-12)  # eq. (2): K~ = K / ||K||_F
+    k_sum = k.sum(1)  # K~^T 1, (B, d)
+    diag = 1.0 + torch.einsum("bnd,bd->bn", q, k_sum) / n  # eq. (3): D = diag(1 + Q~(K~^T 1)/N)
+    kv = torch.einsum("bnd,bne->bde", k, v)  # K~^T V, (B, d, d): no N x N matrix anywhere
+    num = v + torch.einsum("bnd,bde->bne", q, kv) / n.unsqueeze(-1)
+    return num / diag.clamp_min(1e-6).unsqueeze(-1)  # eq. (4), the D^-1 [...] term
+
+
+class GlobalAttention(nn.Module):
+    """h_g = beta * D^-1 [V + Q~(K~^T V)/N] + (1 - beta) h0, eqs. (2)-(4)."""
+
+    def __init__(self, d: int, beta: float):
+        super().__init__()
+        self.beta = beta
+        self.f_q, self.f_k, self.f_v = nn.Linear(d, d), nn.Linear(d, d), nn.Linear(d, d)  # eq. (2)
+
+    def forward(self, h0, node_mask):
+        att = linear_global_attention(self.f_q(h0), self.f_k(h0), self.f_v(h0), node_mask)
+        return self.beta * att + (1.0 - self.beta) * h0  # eq. (4)
+
+
+def gcn_propagate(h, edge_index, edge_mask):
+    """A_hat h with A_hat = D^-1/2 (A + I) D^-1/2, by edge-list message passing (O(N + E), no N x N matrix).
+
+    h: (B, N, d); edge_index: (B, 2, E), undirected edges listed once; edge_mask: (B, E).
+    """
+    B, N, d = h.shape
+    offset = (torch.arange(B, device=h.device) * N).view(B, 1)
+    em = edge_mask.bool()
+    src, dst = (edge_index[:, 0] + offset)[em], (edge_index[:, 1] + offset)[em]
+    row, col = torch.cat([src, dst]), torch.cat([dst, src])  # both directions
+    deg = torch.ones(B * N, dtype=h.dtype, device=h.device).index_add(0, row, torch.ones_like(row, dtype=h.dtype))
+    dinv = deg.rsqrt()
+    hf = h.reshape(B * N, d)
+    out = hf * (dinv * dinv).unsqueeze(-1)  # the self loop (I)
+    out = out.index_add(0, row, hf[col] * (dinv[row] * dinv[col]).unsqueeze(-1))
+    return out.view(B, N, d)
+
+
+class GCN(nn.Module):
+    """GN(h0, A) of eq. (5): a Kipf-Welling GCN, H_{l+1} = relu(A_hat H_l W_l) (no relu on the last layer)."""
+
+    def __init__(self, d: int, n_layers: int):
+        super().__init__()
+        self.layers = nn.ModuleList(layer_init(nn.Linear(d, d), std=1.0) for _ in range(n_layers))
+
+    def forward(self, h, edge_index, edge_mask, node_mask):
+        for i, lin in enumerate(self.layers):
+            h = lin(gcn_propagate(h, edge_index, edge_mask))
+            if i < len(self.layers) - 1:
+                h = F.relu(h)
+        return h * node_mask.unsqueeze(-1).to(h.dtype)
+
+
+def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):
+    """(B, N, N) bool: True where node i may attend to node j in the mha encoder.
+
+    mode "edges": i == j or (i, j) an edge, both real (DRLE's graph-masked attention); "nodes": both real.
+    Every padded node attends to itself only, so no row is empty (an empty row would make softmax NaN).
+    """
+    B, N = node_mask.shape
+    m = node_mask.bool()
+    eye = torch.eye(N, dtype=torch.bool, device=m.device).unsqueeze(0)
+    if mode == "nodes":
+        allowed = m.unsqueeze(2) & m.unsqueeze(1)
+    else:
+        allowed = torch.zeros(B, N, N, dtype=torch.bool, device=m.device)
+        b = torch.arange(B, device=m.device).view(B, 1).expand_as(edge_mask)
+        em = edge_mask.bool()
+        i, j = edge_index[:, 0][em], edge_index[:, 1][em]
+        allowed[b[em], i, j] = True
+        allowed[b[em], j, i] = True
+        allowed = allowed | (eye & m.unsqueeze(2))
+    return allowed | eye
+
+
+class MHAEncoder(nn.Module):
+    """The MHA-only variant: pre-norm transformer layers whose attention is masked by the graph."""
+
+    def __init__(self, d: int, n_heads: int, n_layers: int, mode: str):
+        super().__init__()
+        self.h, self.mode = n_heads, mode
+        self.layers = nn.ModuleList(
+            nn.ModuleDict(dict(
+                ln1=nn.LayerNorm(d), qkv=nn.Linear(d, 3 * d), out=nn.Linear(d, d), ln2=nn.LayerNorm(d),
+                ff=nn.Sequential(nn.Linear(d, 2 * d), nn.ReLU(), nn.Linear(2 * d, d)),
+            ))
+            for _ in range(n_layers)
+        )
+
+    def forward(self, h, edge_index, edge_mask, node_mask):
+        B, N, d = h.shape
+        allowed = graph_attention_mask(edge_index, edge_mask, node_mask, self.mode).unsqueeze(1)  # (B, 1, N, N)
+        for layer in self.layers:
+            q, k, v = layer["qkv"](layer["ln1"](h)).view(B, N, 3, self.h, d // self.h).permute(2, 0, 3, 1, 4)
+            a = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed)
+            h = h + layer["out"](a.transpose(1, 2).reshape(B, N, d))
+            h = h + layer["ff"](layer["ln2"](h))
+        return h * node_mask.unsqueeze(-1).to(h.dtype)
+
+
+class Decoder(nn.Module):
+    """h_agg = Attn(h_c, h_o), eq. (6): multi-head attention with the robot's node as the query."""
+
+    def __init__(self, d: int, n_heads: int):
+        super().__init__()
+        self.h = n_heads
+        self.q, self.kv, self.out = nn.Linear(d, d), nn.Linear(d, 2 * d), nn.Linear(d, d)
+
+    def forward(self, h_c, h_o, node_mask):
+        B, N, d = h_o.shape
+        q = self.q(h_c).view(B, 1, self.h, d // self.h).transpose(1, 2)  # (B, H, 1, dh)
+        k, v = self.kv(h_o).view(B, N, 2, self.h, d // self.h).permute(2, 0, 3, 1, 4)
+        a = F.scaled_dot_product_attention(q, k, v, attn_mask=node_mask.bool().view(B, 1, 1, N))
+        return self.out(a.reshape(B, d))
+
+
+def masked_categorical(logits, action_mask):
+    """Log-probabilities and entropy over valid actions only: masked logits get the dtype's minimum, so their
+    probability is exactly 0 and they add nothing to the entropy."""
+    logits = logits.masked_fill(~action_mask, torch.finfo(logits.dtype).min)
+    logp = logits.log_softmax(-1)
+    entropy = -torch.where(action_mask, logp.exp() * logp, 0.0).sum(-1)
+    return logits, logp, entropy
+
+
+def obs_to_tensors(obs: dict, device="cpu") -> dict:
+    """A numpy observation dict (one env's, or batched) to a batched dict of tensors."""
+    batched = np.ndim(obs["node_mask"]) == 2
+    return {
+        k: torch.as_tensor(np.asarray(v) if batched else np.asarray(v)[None], device=device)
+        for k, v in obs.items()
+    }
+
+
+class Agent(nn.Module):
+    def __init__(self, args: Args):
+        super().__init__()
+        d = args.embed_dim
+        self.encoder, self.alpha = args.encoder, args.alpha
+        self.embed = TypeEncoder(6, d)  # f_t
+        if args.encoder == "hybrid":
+            self.global_attn = GlobalAttention(d, args.beta)
+        if args.encoder in ("hybrid", "gcn"):
+            self.gcn = GCN(d, args.gcn_layers)
+        if args.encoder == "mha":
+            self.mha = MHAEncoder(d, args.n_heads, args.mha_layers, args.mha_mask)
+        self.decoder = Decoder(d, args.n_heads)
+        self.pointer = layer_init(nn.Linear(d, d), std=0.01)  # small: the first policy is near uniform
+        self.critic = nn.Sequential(layer_init(nn.Linear(d, d)), nn.Tanh(), layer_init(nn.Linear(d, 1), std=1.0))
+
+    def encode(self, obs: dict):
+        """h_o (B, n, d) and h_agg (B, d) over the first n node slots, n = the batch's last real node + 1."""
+        node_mask = obs["node_mask"].bool()
+        n = int(node_mask.any(0).nonzero().max()) + 1 if node_mask.any() else 1
+        em = obs["edge_mask"].bool()
+        e = int(em.any(0).nonzero().max()) + 1 if em.any() else 1
+        node_mask, edge_index, edge_mask = node_mask[:, :n], obs["edge_index"][:, :, :e], em[:, :e]
+        robot = obs["robot_index"].long().view(-1)
+        x = node_input_features(
+            obs["node_features"][:, :n].float(), obs["node_type"][:, :n], node_mask, obs["node_dist"][:, :n].float(),
+            robot,
+        )
+        h0 = self.embed(x, obs["node_type"][:, :n], node_mask)
+        if self.encoder == "hybrid":
+            h_g = self.global_attn(h0, node_mask)  # eqs. (2)-(4)
+            h_o = (1.0 - self.alpha) * h_g + self.alpha * self.gcn(h0, edge_index, edge_mask, node_mask)  # eq. (5)
+        elif self.encoder == "gcn":
+            h_o = self.gcn(h0, edge_index, edge_mask, node_mask)  # eq. (5) with alpha = 1
+        else:
+            h_o = self.mha(h0, edge_index, edge_mask, node_mask)
+        h_c = h_o.gather(1, robot.view(-1, 1, 1).expand(-1, 1, h_o.shape[-1])).squeeze(1)
+        h_agg = self.decoder(h_c, h_o, node_mask)  # eq. (6)
+        return h_o, h_agg
+
+    def get_value(self, obs: dict):
+        return self.critic(self.encode(obs)[1])
+
+    def policy(self, obs: dict):
+        """Masked logits (B, max_nodes), log-probabilities, entropy and value."""
+        h_o, h_agg = self.encode(obs)
+        B, n, d = h_o.shape
+        scores = torch.einsum("bd,bnd->bn", self.pointer(h_agg), h_o) / math.sqrt(d)  # eq. (7): h_agg^T h_o[v]
+        logits = torch.full((B, obs["action_mask"].shape[1]), torch.finfo(scores.dtype).min, dtype=scores.dtype,
+                            device=scores.device)
+        logits[:, :n] = scores
+        action_mask = obs["action_mask"].bool()
+        # an observation without a valid action (never produced by the env) falls back to its real nodes
+        action_mask = torch.where(action_mask.any(1, keepdim=True), action_mask, obs["node_mask"].bool())
+        logits, logp, entropy = masked_categorical(logits, action_mask)
+        return logits, logp, entropy, self.critic(h_agg)
+
+    def get_action_and_value(self, obs: dict, action=None):
+        logits, logp, entropy, value = self.policy(obs)
+        if action is None:
+            action = torch.distributions.Categorical(logits=logits).sample()
+        return action, logp.gather(1, action.long().view(-1, 1)).squeeze(1), entropy, value
+
+    @torch.no_grad()
+    def act(self, obs: dict, greedy: bool = True) -> np.ndarray:
+        """Actions for a numpy observation (one env's: returns shape (), or batched: (B,))."""
+        device = next(self.parameters()).device
+        logits, _, _, _ = self.policy(obs_to_tensors(obs, device))
+        if greedy:
+            action = logits.argmax(-1)
+        else:
+            action = torch.distributions.Categorical(logits=logits).sample()
+        action = action.cpu().numpy()
+        return action if np.ndim(obs["node_mask"]) == 2 else action[0]
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be read, is not ours, or does not fit the requested run."""
+
+
+def save_checkpoint(path: str, payload: dict) -> None:
+    """Atomic write: a temp file in the same directory, flushed to disk, then os.replace."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".ckpt-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def load_checkpoint(path: str, device="cpu") -> dict:
+    """Read and validate a checkpoint (weights_only: nothing in it is executed)."""
+    if not os.path.isfile(path):
+        raise CheckpointError(f"checkpoint {path!r} does not exist")
+    try:
+        ckpt = torch.load(path, map_location=device, weights_only=True)
+    except Exception as e:  # truncated zip, garbage bytes, foreign pickle ...
+        raise CheckpointError(f"checkpoint {path!r} is corrupt or not a ppo_hetgraph checkpoint: {e}") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"checkpoint {path!r} is not a {CHECKPOINT_FORMAT} checkpoint")
+    missing = {"model_state_dict", "args", "global_step", "iteration"} - set(ckpt)
+    if missing:
+        raise CheckpointError(f"checkpoint {path!r} lacks {sorted(missing)}")
+    return ckpt
+
+
+def args_from_dict(d: dict) -> Args:
+    known = {f.name for f in fields(Args)}
+    unknown = set(d) - known
+    if unknown:
+        raise CheckpointError(f"checkpoint args have fields this script does not know: {sorted(unknown)}")
+    d = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+    return Args(**d)
+
+
+def load_policy(path: str, device="cpu"):
+    """(agent, args) from a checkpoint, agent in eval mode; CheckpointError on a corrupt or mismatched file."""
+    ckpt = load_checkpoint(path, device)
+    args = args_from_dict(ckpt["args"])
+    agent = Agent(args).to(device)
+    try:
+        agent.load_state_dict(ckpt["model_state_dict"])
+    except RuntimeError as e:
+        raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
+    return agent.eval(), args
+
+
+def resumed_args(cli: Args, saved: Args) -> Args:
+    """The saved run's Args; run-control fields come from the command line, and any other field given on the
+    command line with a value different from the checkpoint's is an error."""
+    default = Args()
+    clash = [
+        f"--{f.name.replace('_', '-')}: checkpoint {getattr(saved, f.name)!r}, command line {getattr(cli, f.name)!r}"
+        for f in fields(Args)
+        if f.name not in RUN_CONTROL_FIELDS and getattr(cli, f.name) != getattr(default, f.name)
+        and getattr(cli, f.name) != getattr(saved, f.name)
+    ]
+    if clash:
+        raise CheckpointError("the command line does not match the checkpoint it resumes:\n  " + "\n  ".join(clash))
+    return Args(**{f.name: getattr(cli if f.name in RUN_CONTROL_FIELDS else saved, f.name) for f in fields(Args)})
+
+
+def guarded_step(agent: nn.Module, optimizer, loss, max_grad_norm: float) -> bool:
+    """Backward, clip and step, unless the loss or the gradient is not finite (then nothing changes)."""
+    optimizer.zero_grad(set_to_none=True)
+    if not torch.isfinite(loss):
+        return False
+    loss.backward()
+    grad_norm = nn.utils.clip_grad_norm_(agent.parameters(), max_grad_norm)
+    if not torch.isfinite(grad_norm):
+        optimizer.zero_grad(set_to_none=True)
+        return False
+    optimizer.step()
+    return True
+
+
+def exploration_rate(coverage_gain: float, distance_m: float) -> float:
+    """charts/exploration_rate: coverage gained in an episode (fraction of the reachable free area) per metre
+    driven, x100: percent of the map per metre."""
+    return 100.0 * coverage_gain / distance_m if distance_m > 0 else 0.0
+
+
+def evaluate(args: Args) -> dict:
+    """--eval-checkpoint: greedy episodes per scene; prints the paper's Table I metrics.
+
+    The graph kind, action mask and node budget are the checkpoint's (they define what the policy saw); the world
+    (scenes, resolution, sensor, goal, map size, decision frequency) is this command line's.
+    """
+    agent, train_args = load_policy(args.eval_checkpoint)
+    hz = args.eval_decision_hz
+    print(f"checkpoint {args.eval_checkpoint}: encoder={train_args.encoder} graph={train_args.graph}, "
+          f"{train_args.total_timesteps} training steps; evaluating at {'full traversal' if hz is None else f'{hz} Hz'}, "
+          f"map side {args.eval_map_side_m or 'paper default'} m, {args.eval_episodes} greedy episodes per scene")
+    print(f"{'scene':<11} {'done':>5} {'coverage':>8} {'runtime_s':>9} {'expl_time_s':>15} {'distance_m':>15} "
+          f"{'velocity':>8}")
+    world = Args(**{**asdict(args), "graph": train_args.graph, "action_mask": train_args.action_mask,
+                    "max_nodes": train_args.max_nodes})
+    results = {}
+    for scene in args.scenes:
+        env = gym.make(args.env_id, **{**env_kwargs(world, args.eval_map_side_m), "scene": scene, "decision_hz": hz})
+        rows = []
+        for e in range(args.eval_episodes):
+            obs, info = env.reset(seed=episode_seed(args.seed, e))
+            runtime_s, done = 0.0, False
+            while not done:
+                t0 = time.perf_counter()
+                action = agent.act(obs, greedy=True)
+                policy_s = time.perf_counter() - t0
+                obs, _, term, trunc, info = env.step(int(action))
+                runtime_s += policy_s + info["compute_time_s"]  # one decision: graph update + network
+                done = term or trunc
+            rows.append((info["completed"], info["coverage"], runtime_s / max(info["decisions"], 1),
+                         info["exploration_time_s"], info["distance_m"]))
+        env.close()
+        r = np.array(rows, dtype=np.float64)
+        velocity = r[:, 4].mean() / max(r[:, 3].mean(), 1e-9)
+        results[scene] = dict(
+            completed=r[:, 0].mean(), coverage=r[:, 1].mean(), runtime_s=r[:, 2].mean(),
+            exploration_time_s=(r[:, 3].mean(), r[:, 3].std()), distance_m=(r[:, 4].mean(), r[:, 4].std()),
+            velocity_mps=velocity,
+        )
+        print(f"{scene:<11} {r[:, 0].mean():5.0%} {r[:, 1].mean():8.3f} {r[:, 2].mean():9.4f} "
+              f"{r[:, 3].mean():8.1f}±{r[:, 3].std():6.1f} {r[:, 4].mean():8.1f}±{r[:, 4].std():6.1f} {velocity:8.3f}")
+    return results
+
+
+# Resuming exactly. Checkpoints are written at iteration boundaries and hold the weights, the optimiser, the step,
+# iteration and episode counters, the per-env episode bookkeeping (index, stage, return so far), the last
+# observation, the RNG states (python, numpy, torch) and each env's full state (its unwrapped object, pickled).
+# A resumed run rebuilds its envs from those states, so it continues mid-episode with the same maps, poses and
+# env RNGs, and on CPU with the same seed ends with the same weights as a run that was never stopped. Episodes
+# are reset here (autoreset disabled), each with a seed derived from (seed, episode index) only. An env that
+# cannot be pickled only costs exactness: the resumed run then starts fresh episodes.
+if __name__ == "__main__":
+    args = tyro.cli(Args)
+    if args.eval_checkpoint:
+        try:
+            evaluate(args)
+        except CheckpointError as e:
+            sys.exit(f"ppo_hetgraph: {e}")
+        sys.exit(0)
+
+    resume = None
+    if args.resume:
+        try:
+            resume = load_checkpoint(args.resume)
+            args = resumed_args(args, args_from_dict(resume["args"]))
+        except CheckpointError as e:
+            sys.exit(f"ppo_hetgraph: {e}")
+    if args.stage is not None and args.stage not in (1, 2, 3, 4):
+        sys.exit(f"ppo_hetgraph: --stage must be 1, 2, 3 or 4, got {args.stage}")
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    if args.resume:
+        ckpt_path = args.resume
+        run_dir = os.path.dirname(os.path.abspath(args.resume))
+        run_name = os.path.basename(run_dir)
+    else:
+        run_name = f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
+        run_dir = os.path.join("runs", run_name)
+        ckpt_path = os.path.join(run_dir, "checkpoint.pt")
+    is_main_process = True  # rank 0 of a later torchrun extension: only it logs and saves
+
+    if args.track and is_main_process:
+        import wandb
+
+        wandb.init(
+            project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
+            name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode,
+        )
+    writer = SummaryWriter(run_dir)
+    writer.add_text(
+        "hyperparameters",
+        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
+    )
+
+    # TRY NOT TO MODIFY: seeding
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.torch_threads)
+    device = torch.device("cuda" if torch.cuda.is_available() and args.cuda else "cpu")
+
+    # env setup: autoreset is disabled and finished envs are reset below, so every stored step is a real
+    # transition (gymnasium 1.x's NEXT_STEP autoreset step never enters the rollout)
+    side = args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m)
+    kw = env_kwargs(args, side)
+    state = pickle.loads(resume["resume_state"]) if resume is not None else None
+    env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.num_envs
+    envs_picklable = False
+    if args.save_model:  # probe in this process: a worker asked to pickle an unpicklable env would die
+        probe = gym.make(args.env_id, **kw)
+        probe.reset(seed=args.seed)
+        try:
+            pickle.dumps(probe.unwrapped)
+            envs_picklable = True
+        except Exception as e:
+            print(f"ppo_hetgraph: the env does not pickle ({e}); a resumed run will start fresh episodes")
+        probe.close()
+    vector_env = gym.vector.AsyncVectorEnv if args.async_envs else gym.vector.SyncVectorEnv
+    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.num_envs)],
+                      autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
+
+    agent = Agent(args).to(device)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+
+    # ALGO Logic: Storage setup (the action masks are part of the stored observations)
+    obs_space = envs.single_observation_space
+    obs_buf = {
+        k: torch.zeros((args.num_steps, args.num_envs) + obs_space[k].shape,
+                       dtype=torch.from_numpy(np.zeros(0, obs_space[k].dtype)).dtype, device=device)
+        for k in obs_space.keys()
+    }
+    actions = torch.zeros((args.num_steps, args.num_envs), dtype=torch.long, device=device)
+    logprobs = torch.zeros((args.num_steps, args.num_envs), device=device)
+    rewards = torch.zeros((args.num_steps, args.num_envs), device=device)
+    ends = torch.zeros((args.num_steps, args.num_envs), device=device)  # this transition ended its episode
+    bootstrap = torch.zeros((args.num_steps, args.num_envs), device=device)  # V(s') at an end: 0, or V(final obs)
+    values = torch.zeros((args.num_steps, args.num_envs), device=device)
+
+    def start_episodes(mask, obs, global_step, episodes_started, ep):
+        """Reset the envs in `mask` into the next episodes: each gets its index's seed and its curriculum stage's
+        decision period (Algorithm 1, line 5). Returns the merged observation and the new episode count."""
+        idx = np.flatnonzero(mask)
+        for n, i in enumerate(idx):
+            ep["index"][i] = episodes_started + n
+            ep["stage"][i] = curriculum_stage(args, episodes_started + n, global_step)
+        hz_of = {i: STAGE_HZ[ep["stage"][i] - 1] for i in idx}
+        for hz in dict.fromkeys(hz_of.values()):  # one masked reset per decision period
+            sub = np.zeros(args.num_envs, dtype=bool)
+            sub[[i for i in idx if hz_of[i] == hz]] = True
+            seeds = [episode_seed(args.seed, int(ep["index"][i])) if sub[i] else None for i in range(args.num_envs)]
+            o, info = envs.reset(seed=seeds, options={"reset_mask": sub, "decision_hz": hz})
+            obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
+                                         for k, v in obs.items()}
+            for i in np.flatnonzero(sub):
+                if info["decision_hz"][i] != (-1.0 if hz is None else hz):
+                    raise RuntimeError(f"env {i} reset at {info['decision_hz'][i]} Hz, asked for {hz}")
+                ep["start_coverage"][i] = info["coverage"][i]
+        ep["ret"][idx], ep["len"][idx] = 0.0, 0
+        return obs, episodes_started + len(idx)
+
+    def checkpoint(iteration):
+        """Everything a resumed run needs to go on as if it had never stopped (see "Resuming exactly")."""
+        env_states = [pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL) for e in envs.get_attr("unwrapped")] \
+            if envs_picklable else None
+        blob = pickle.dumps(dict(env_states=env_states, next_obs=next_obs, episode=ep, python_rng=random.getstate(),
+                                 numpy_rng=np.random.get_state()), protocol=pickle.HIGHEST_PROTOCOL)
+        save_checkpoint(ckpt_path, dict(
+            format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), optimizer_state_dict=optimizer.state_dict(),
+            args=asdict(args), global_step=global_step, iteration=iteration, episodes_started=episodes_started,
+            episodes_finished=episodes_finished, skipped_updates=skipped_updates,
+            torch_rng_state=torch.get_rng_state(), resume_state=blob,
+        ))
+
+    # TRY NOT TO MODIFY: start the game
+    ep = dict(ret=np.zeros(args.num_envs), len=np.zeros(args.num_envs, dtype=np.int64),
+              index=np.zeros(args.num_envs, dtype=np.int64), stage=np.ones(args.num_envs, dtype=np.int64),
+              start_coverage=np.zeros(args.num_envs))
+    global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
+    skipped_updates, consecutive_skips, last_return = 0, 0, float("nan")
+    if resume is not None:
+        try:
+            agent.load_state_dict(resume["model_state_dict"])
+            optimizer.load_state_dict(resume["optimizer_state_dict"])
+        except (RuntimeError, ValueError, KeyError) as e:
+            envs.close()
+            sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} does not fit this network and optimiser: {e}")
+        global_step, iteration = resume["global_step"], resume["iteration"]
+        episodes_started, episodes_finished = resume["episodes_started"], resume["episodes_finished"]
+        skipped_updates = resume["skipped_updates"]
+        torch.set_rng_state(resume["torch_rng_state"])
+        random.setstate(state["python_rng"])
+        np.random.set_state(state["numpy_rng"])
+        ep = state["episode"]
+    if resume is not None and state["env_states"]:
+        next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
+    else:
+        if resume is not None:
+            print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
+        next_obs, episodes_started = start_episodes(np.ones(args.num_envs, bool), None, global_step,
+                                                    episodes_started, ep)
+
+    pbar = None
+    if args.progress_bar and is_main_process:
+        from tqdm import tqdm
+
+        pbar = tqdm(total=args.num_iterations * args.batch_size, initial=global_step, unit="step", dynamic_ncols=True)
+    start_time, start_step, first_iteration, saved_iteration = time.time(), global_step, iteration + 1, iteration
+    stopped_early = False
+    while iteration < args.num_iterations:
+        if args.total_episodes and episodes_finished >= args.total_episodes:
+            break
+        if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
+            break
+        iteration += 1
+        # Annealing the rate if instructed to do so.
+        if args.anneal_lr:
+            frac = 1.0 - (iteration - 1.0) / args.num_iterations
+            if args.total_episodes:
+                frac = min(frac, 1.0 - episodes_finished / args.total_episodes)
+            optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+
+        for step in range(0, args.num_steps):
+            global_step += args.num_envs
+            obs_t = obs_to_tensors(next_obs, device)
+            for k in obs_buf:
+                obs_buf[k][step] = obs_t[k]
+
+            # ALGO LOGIC: action logic
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(obs_t)
+                values[step] = value.flatten()
+            actions[step] = action
+            logprobs[step] = logprob
+
+            # TRY NOT TO MODIFY: execute the game and log data.
+            next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
+            done = np.logical_or(terminations, truncations)
+            rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
+            ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
+            bootstrap[step] = 0.0
+            ep["ret"] += reward
+            ep["len"] += 1
+            if done.any():
+                time_limit = np.logical_and(truncations, ~terminations)
+                if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
+                    with torch.no_grad():
+                        v_final = agent.get_value(obs_to_tensors(next_obs, device)).flatten()
+                    bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
+                for i in np.flatnonzero(done):
+                    episodes_finished += 1
+                    last_return = float(ep["ret"][i])
+                    cov, dist = infos["coverage"][i], infos["distance_m"][i]
+                    writer.add_scalar("charts/episodic_return", last_return, global_step)
+                    writer.add_scalar("charts/episodic_length", ep["len"][i], global_step)
+                    writer.add_scalar("charts/coverage", cov, global_step)
+                    writer.add_scalar("charts/travel_distance", dist, global_step)
+                    writer.add_scalar("charts/exploration_time", infos["exploration_time_s"][i], global_step)
+                    writer.add_scalar("charts/exploration_rate",
+                                      exploration_rate(cov - ep["start_coverage"][i], dist), global_step)
+                    writer.add_scalar("charts/completed", float(infos["completed"][i]), global_step)
+                    writer.add_scalar("charts/decision_hz", infos["decision_hz"][i], global_step)
+                next_obs, episodes_started = start_episodes(done, next_obs, global_step, episodes_started, ep)
+            if pbar is not None:
+                pbar.update(args.num_envs)
+                pbar.set_postfix(stage=int(ep["stage"].max()), episodes=episodes_finished, ret=f"{last_return:.2f}",
+                                 refresh=False)
+
+        # bootstrap value if not done; GAE over each transition's own end flag and bootstrap value
+        with torch.no_grad():
+            next_value = agent.get_value(obs_to_tensors(next_obs, device)).reshape(1, -1)
+            advantages = torch.zeros_like(rewards).to(device)
+            lastgaelam = 0
+            for t in reversed(range(args.num_steps)):
+                nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                nextvalues = torch.where(ends[t].bool(), bootstrap[t], nextvalues)
+                delta = rewards[t] + args.gamma * nextvalues - values[t]
+                advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * (1.0 - ends[t]) * lastgaelam
+            returns = advantages + values
+
+        # flatten the batch
+        b_obs = {k: v.reshape((-1,) + v.shape[2:]) for k, v in obs_buf.items()}
+        b_logprobs = logprobs.reshape(-1)
+        b_actions = actions.reshape(-1)
+        b_advantages = advantages.reshape(-1)
+        b_returns = returns.reshape(-1)
+        b_values = values.reshape(-1)
+
+        # Optimizing the policy and value network
+        b_inds = np.arange(args.batch_size)
+        clipfracs = []
+        for epoch in range(args.update_epochs):
+            np.random.shuffle(b_inds)
+            for start in range(0, args.batch_size, args.minibatch_size):
+                end = start + args.minibatch_size
+                mb_inds = torch.as_tensor(b_inds[start:end], device=device)
+
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(
+                    {k: v[mb_inds] for k, v in b_obs.items()}, b_actions[mb_inds]
+                )
+                logratio = newlogprob - b_logprobs[mb_inds]
+                ratio = logratio.exp()
+
+                with torch.no_grad():
+                    # calculate approx_kl http://joschu.net/blog/kl-approx.html
+                    old_approx_kl = (-logratio).mean()
+                    approx_kl = ((ratio - 1) - logratio).mean()
+                    clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+
+                mb_advantages = b_advantages[mb_inds]
+                if args.norm_adv:
+                    mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+
+                # Policy loss
+                pg_loss1 = -mb_advantages * ratio
+                pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+
+                # Value loss
+                newvalue = newvalue.view(-1)
+                if args.clip_vloss:
+                    v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                    v_clipped = b_values[mb_inds] + torch.clamp(
+                        newvalue - b_values[mb_inds],
+                        -args.clip_coef,
+                        args.clip_coef,
+                    )
+                    v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                    v_loss_max = torch.max(v_loss_unclipped, v_loss_clipped)
+                    v_loss = 0.5 * v_loss_max.mean()
+                else:
+                    v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+
+                entropy_loss = entropy.mean()
+                loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+
+                # a non-finite loss or gradient is counted and skipped, never applied to the weights
+                if guarded_step(agent, optimizer, loss, args.max_grad_norm):
+                    consecutive_skips = 0
+                else:
+                    skipped_updates += 1
+                    consecutive_skips += 1
+                    if consecutive_skips >= args.max_skipped_updates:
+                        stopped_early = True
+                        break
+            if stopped_early:
+                break
+            if args.target_kl is not None and approx_kl > args.target_kl:
+                break
+
+        if stopped_early:
+            print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "
+                  f"non-finite loss or gradient and were skipped; the last good checkpoint is "
+                  f"{ckpt_path if os.path.exists(ckpt_path) else '(none was written)'}", file=sys.stderr)
+            break
+
+        y_pred, y_true = b_values.cpu().numpy(), b_returns.cpu().numpy()
+        var_y = np.var(y_true)
+        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+
+        # TRY NOT TO MODIFY: record rewards for plotting purposes
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+        writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+        writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+        writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
+        writer.add_scalar("charts/curriculum_stage", curriculum_stage(args, episodes_started, global_step),
+                          global_step)
+        writer.add_scalar("charts/SPS", int((global_step - start_step) / (time.time() - start_time)), global_step)
+
+        if args.save_model and is_main_process and iteration % args.save_every == 0:
+            checkpoint(iteration)
+            saved_iteration = iteration
+
+    if args.save_model and is_main_process and not stopped_early:
+        if saved_iteration != iteration:
+            checkpoint(iteration)
+        print(f"model saved to {ckpt_path}")
+    if pbar is not None:
+        pbar.close()
+    envs.close()
+    writer.close()
+    if stopped_early:
+        sys.exit(1)

@@ -1,0 +1,165 @@
+"""The gymnasium environment: API conformance, vectorisation, episodes, errors."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import explore_env
+from explore_env.env import HetGraphExploreEnv, reward_scale_ok
+from explore_env.graph import VIEWPOINT
+
+SMALL = dict(map_side_m=20.0, res_m=0.2, sensor_range_m=10.0, max_nodes=256)
+
+
+def run_random(env, seed, max_steps=3000):
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    total, trace = 0.0, []
+    for _ in range(max_steps):
+        a = int(rng.choice(np.flatnonzero(obs["action_mask"])))
+        obs, r, term, trunc, info = env.step(a)
+        total += r
+        trace.append((a, round(info["distance_m"], 9)))
+        if term or trunc:
+            return term, trunc, info, total, trace
+    raise AssertionError("episode did not end")
+
+
+class DropWallClock(gym.Wrapper):
+    """check_env compares infos of two same-seed runs; ``compute_time_s`` is a wall-clock
+    measurement and differs by nature, so it is the one field left out of the comparison."""
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        info.pop("compute_time_s")
+        return obs, info
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        info.pop("compute_time_s")
+        return obs, r, term, trunc, info
+
+
+def test_check_env_passes():
+    env = HetGraphExploreEnv(scene="pillars", render_mode="rgb_array", **SMALL)
+    check_env(DropWallClock(env))
+
+
+def test_registered_id_and_rgb_render():
+    env = gym.make(explore_env.ENV_ID, scene="maze", render_mode="rgb_array", **SMALL)
+    env.reset(seed=0)
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.shape[:2] == env.unwrapped.belief.shape
+
+
+def test_runs_in_async_vector_env():
+    envs = gym.vector.AsyncVectorEnv(
+        [lambda s=s: gym.make(explore_env.ENV_ID, scene=s, **SMALL) for s in ("pillars", "partitions")]
+    )
+    obs, _ = envs.reset(seed=0)
+    assert obs["node_features"].shape == (2, 256, 4)
+    for _ in range(5):
+        acts = [int(np.flatnonzero(m)[0]) for m in obs["action_mask"]]
+        obs, r, term, trunc, info = envs.step(np.array(acts))
+    assert r.shape == (2,) and "coverage" in info
+    envs.close()
+
+
+@pytest.mark.parametrize("scene", ["pillars", "partitions", "maze"])
+def test_random_masked_policy_always_finishes_an_episode(scene):
+    env = HetGraphExploreEnv(scene=scene, **SMALL)
+    term, trunc, info, _, _ = run_random(env, seed=1)
+    assert term and not trunc
+    assert info["completed"] or info["no_viewpoints"]
+    assert info["coverage"] >= 0.8
+
+
+def test_same_seed_same_episode():
+    a = run_random(HetGraphExploreEnv(scene="partitions", **SMALL), seed=4)
+    b = run_random(HetGraphExploreEnv(scene="partitions", **SMALL), seed=4)
+    assert a[3] == b[3] and a[4] == b[4]
+
+
+def test_mask_allows_only_reachable_viewpoints():
+    env = HetGraphExploreEnv(scene="pillars", **SMALL)
+    obs, _ = env.reset(seed=2)
+    m = obs["action_mask"].astype(bool)
+    assert m.any()
+    assert (obs["node_type"][m] == VIEWPOINT).all()
+    assert (obs["node_dist"][m] >= 0).all()
+
+
+def test_no_mask_variant_allows_every_reachable_node_including_staying():
+    env = HetGraphExploreEnv(scene="pillars", action_mask="none", **SMALL)
+    obs, _ = env.reset(seed=2)
+    assert obs["action_mask"][int(obs["robot_index"])] == 1
+    t0 = env.clock_s
+    obs, r, *_ = env.step(int(obs["robot_index"]))
+    assert r == 0.0 and np.isclose(env.clock_s - t0, 0.5)  # waited one 2 Hz period
+
+
+def test_reward_is_path_cost_plus_completion():
+    env = HetGraphExploreEnv(scene="maze", lam=0.1, r_f=5.0, **SMALL)
+    obs, info = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    while True:
+        a = int(rng.choice(np.flatnonzero(obs["action_mask"])))
+        obs, r, term, trunc, info = env.step(a)
+        bonus = 5.0 if info["completed"] else 0.0
+        assert np.isclose(r, -0.1 * info["path_cost_m"] + bonus)
+        if term or trunc:
+            break
+
+
+def test_curriculum_hook_changes_the_period_at_reset():
+    env = HetGraphExploreEnv(scene="pillars", decision_hz=2.0, **SMALL)
+    env.reset(seed=0)
+    env.pending_decision_hz = None
+    _, info = env.reset(seed=0)
+    assert env.decision_hz is None and info["decision_hz"] == -1.0
+    obs, info = env.reset(seed=0, options={"decision_hz": 0.5})
+    assert env.decision_hz == 0.5
+    obs, _, _, _, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
+    assert info["exploration_time_s"] <= 2.0 + 1e-9
+
+
+def test_full_traversal_reaches_the_chosen_viewpoint():
+    env = HetGraphExploreEnv(scene="partitions", decision_hz=None, **SMALL)
+    obs, _ = env.reset(seed=5)
+    a = int(np.flatnonzero(obs["action_mask"])[0])
+    target = env.graph.pos[a].copy()
+    env.step(a)
+    assert np.allclose(env.pos, target)
+
+
+def test_reward_scale_condition():
+    assert reward_scale_ok(0.01, 10.0, 0.99, 100, 1.0)
+    assert not reward_scale_ok(0.01, 10.0, 0.99, 3000, 1.0)
+
+
+def test_bad_actions_and_arguments_get_clear_errors():
+    env = HetGraphExploreEnv(scene="pillars", **SMALL)
+    obs, _ = env.reset(seed=0)
+    masked = int(np.flatnonzero(obs["action_mask"] == 0)[0])
+    with pytest.raises(ValueError, match="masked"):
+        env.step(masked)
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(10_000)
+    with pytest.raises(ValueError, match="node index"):
+        env.step("left")
+    with pytest.raises(ValueError, match="unknown"):
+        HetGraphExploreEnv(scene="forest")
+    with pytest.raises(ValueError, match="decision_hz"):
+        HetGraphExploreEnv(decision_hz=-1)
+    with pytest.raises(ValueError, match="graph"):
+        HetGraphExploreEnv(graph="dense")
+    with pytest.raises(ValueError, match="action_mask"):
+        HetGraphExploreEnv(action_mask="all")
+    with pytest.raises(ValueError, match="res_m"):
+        HetGraphExploreEnv(res_m=0)
+    with pytest.raises(ValueError, match="coverage_goal"):
+        HetGraphExploreEnv(coverage_goal=1.5)
+    with pytest.raises(RuntimeError, match="reset"):
+        HetGraphExploreEnv().step(0)

@@ -1,0 +1,354 @@
+"""The network and PPO pieces of ppo_hetgraph.py, checked against obvious dense implementations.
+
+Observations are synthetic: random points, Delaunay edges, random node types, padded exactly as the env's
+observation contract says (see explore_env.env.HetGraphExploreEnv).
+"""
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import Delaunay
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import ppo_hetgraph as ph  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def random_graph_obs(rng, n_real, max_nodes, homo=False, n_valid=None):
+    """One observation in the env's format: n_real nodes (robot at a random index) padded to max_nodes."""
+    xy = rng.uniform(0.0, 30.0, (n_real, 2)).astype(np.float32)
+    tri = Delaunay(xy.astype(np.float64))
+    pairs = set()
+    for s in tri.simplices:
+        for a, b in ((0, 1), (1, 2), (0, 2)):
+            i, j = sorted((int(s[a]), int(s[b])))
+            pairs.add((i, j))
+    edges = np.array(sorted(pairs), dtype=np.int64).T
+    types = rng.integers(0, 4, n_real)
+    robot = int(rng.integers(n_real))
+    types[robot] = 4
+    feats = np.zeros((n_real, 4), np.float32)
+    feats[:, :2] = xy
+    feats[types == 2, 2] = rng.uniform(0.2, 4.0, (types == 2).sum())
+    feats[types == 3, 3] = rng.uniform(1.0, 80.0, (types == 3).sum())
+    w = np.linalg.norm(xy[edges[0]] - xy[edges[1]], axis=1)
+    adj = coo_matrix((w, (edges[0], edges[1])), shape=(n_real, n_real))
+    dist = dijkstra(adj, directed=False, indices=robot)
+    action = (types == 3) & np.isfinite(dist)
+    if n_valid is not None:
+        action = np.zeros(n_real, bool)
+        action[rng.choice(np.flatnonzero(np.arange(n_real) != robot), n_valid, replace=False)] = True
+    if not action.any():
+        action[robot] = True
+    if homo:
+        types[:] = 0
+    max_edges = 3 * max_nodes
+    obs = dict(
+        node_features=np.zeros((max_nodes, 4), np.float32), node_type=np.zeros(max_nodes, np.int64),
+        node_mask=np.zeros(max_nodes, np.int8), node_dist=np.full(max_nodes, -1.0, np.float32),
+        edge_index=np.zeros((2, max_edges), np.int64), edge_mask=np.zeros(max_edges, np.int8),
+        action_mask=np.zeros(max_nodes, np.int8), robot_index=np.int64(robot),
+    )
+    obs["node_features"][:n_real] = feats
+    obs["node_type"][:n_real] = types
+    obs["node_mask"][:n_real] = 1
+    obs["node_dist"][:n_real] = np.where(np.isfinite(dist), dist, -1.0)
+    obs["edge_index"][:, : edges.shape[1]] = edges
+    obs["edge_mask"][: edges.shape[1]] = 1
+    obs["action_mask"][:n_real] = action
+    return obs
+
+
+def batch(obs_list):
+    return {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
+
+
+def naive_linear_attention(q, k, v):
+    """Eqs. (2)-(4) for one graph with every matrix formed densely, the N x N one included."""
+    n = q.shape[0]
+    qt, kt = q / torch.linalg.norm(q), k / torch.linalg.norm(k)  # Frobenius norms
+    a = qt @ kt.T  # N x N
+    ones = torch.ones(n, 1, dtype=q.dtype)
+    diag = 1.0 + (a @ ones) / n  # eq. (3)
+    return torch.linalg.inv(torch.diag(diag.squeeze(1))) @ (v + a @ v / n)  # eq. (4), D^-1 [V + Q~K~^T V / N]
+
+
+def test_linear_attention_equals_naive_eqs_3_4():
+    g = torch.Generator().manual_seed(0)
+    for n in (1, 2, 7, 60):
+        q, k, v = (torch.randn(n, 16, generator=g, dtype=torch.float64) for _ in range(3))
+        out = ph.linear_global_attention(q[None], k[None], v[None], torch.ones(1, n, dtype=torch.bool))[0]
+        torch.testing.assert_close(out, naive_linear_attention(q, k, v), rtol=1e-9, atol=1e-9)
+
+
+def test_linear_attention_padded_batch_equals_each_graph_alone():
+    g = torch.Generator().manual_seed(1)
+    sizes, n_max, d = (5, 40, 17), 48, 8
+    q, k, v = (torch.randn(len(sizes), n_max, d, generator=g, dtype=torch.float64) * 5 for _ in range(3))
+    mask = torch.zeros(len(sizes), n_max, dtype=torch.bool)
+    for b, n in enumerate(sizes):
+        mask[b, :n] = True
+    out = ph.linear_global_attention(q, k, v, mask)
+    for b, n in enumerate(sizes):
+        torch.testing.assert_close(out[b, :n], naive_linear_attention(q[b, :n], k[b, :n], v[b, :n]))
+        assert torch.all(out[b, n:] == 0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 30), pad=st.integers(1, 30), seed=st.integers(0, 2**16))
+def test_linear_attention_real_nodes_unchanged_by_padding(n, pad, seed):
+    g = torch.Generator().manual_seed(seed)
+    q, k, v = (torch.randn(1, n, 8, generator=g, dtype=torch.float64) for _ in range(3))
+    junk = [torch.randn(1, pad, 8, generator=g, dtype=torch.float64) * 100 for _ in range(3)]
+    ref = ph.linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
+    mask = torch.cat([torch.ones(1, n), torch.zeros(1, pad)], 1).bool()
+    out = ph.linear_global_attention(*(torch.cat([a, j], 1) for a, j in zip((q, k, v), junk)), mask)
+    torch.testing.assert_close(out[:, :n], ref)
+
+
+def test_linear_attention_forms_no_n_by_n_matrix():
+    # 200,000 nodes: an N x N float32 matrix would need 160 GB, so finishing at all shows it is never formed
+    n, d = 200_000, 16
+    q, k, v = (torch.randn(1, n, d) for _ in range(3))
+    out = ph.linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
+    assert out.shape == (1, n, d) and torch.isfinite(out).all()
+
+
+def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
+    rng = np.random.default_rng(2)
+    obs = batch([random_graph_obs(rng, 30, 40), random_graph_obs(rng, 12, 40)])
+    t = ph.obs_to_tensors(obs)
+    h = torch.randn(2, 40, 5, dtype=torch.float64)
+    out = ph.gcn_propagate(h, t["edge_index"], t["edge_mask"])
+    for b in range(2):
+        a = torch.zeros(40, 40, dtype=torch.float64)
+        e = t["edge_index"][b][:, t["edge_mask"][b].bool()]
+        a[e[0], e[1]] = 1.0
+        a[e[1], e[0]] = 1.0
+        a_hat = a + torch.eye(40, dtype=torch.float64)
+        dinv = torch.diag(a_hat.sum(1).rsqrt())
+        torch.testing.assert_close(out[b], dinv @ a_hat @ dinv @ h[b])
+
+
+def test_node_input_features_are_local_and_min_max_normalised():
+    rng = np.random.default_rng(3)
+    obs = batch([random_graph_obs(rng, 50, 64), random_graph_obs(rng, 20, 64)])
+    t = ph.obs_to_tensors(obs)
+    x = ph.node_input_features(t["node_features"], t["node_type"], t["node_mask"], t["node_dist"], t["robot_index"])
+    assert x.shape == (2, 64, 6)
+    for b, n in enumerate((50, 20)):
+        xy = obs["node_features"][b, :n, :2].astype(np.float64)
+        extent = max((xy.max(0) - xy.min(0)).max(), 1.0)
+        r = obs["robot_index"][b]
+        np.testing.assert_allclose(x[b, :n, 0:2].numpy(), (xy - xy[r]) / extent, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(x[b, :n, 2:4].numpy(), (xy - xy.min(0)) / extent, rtol=1e-5, atol=1e-6)
+        assert np.all(np.abs(x[b, :n, 0:2].numpy()) <= 1 + 1e-6)
+        assert x[b, :n, 2:4].min() >= 0 and np.isclose(x[b, :n, 2:4].max(), 1.0)
+        np.testing.assert_allclose(x[b, r, 0:2].numpy(), 0.0)
+        ty, f = obs["node_type"][b, :n], obs["node_features"][b, :n]
+        attr = np.where(ty == 2, np.clip(f[:, 2] / 5.0, 0, 2), 0.0) + np.where(ty == 3, f[:, 3] / f[:, 3].max(), 0)
+        np.testing.assert_allclose(x[b, :n, 4].numpy(), attr, rtol=1e-5, atol=1e-6)
+        d = obs["node_dist"][b, :n]
+        np.testing.assert_allclose(x[b, :n, 5].numpy(), np.where(d >= 0, np.minimum(d / extent, 2.0), 2.0),
+                                   rtol=1e-5, atol=1e-6)
+        assert torch.all(x[b, n:] == 0)
+
+
+def test_type_encoder_sends_each_node_through_its_own_types_mlp():
+    enc = ph.TypeEncoder(6, 8)
+    x = torch.randn(1, 20, 6)
+    types = torch.arange(20).remainder(5).view(1, 20)
+    mask = torch.ones(1, 20, dtype=torch.bool)
+    for t in range(5):
+        sel = types[0] == t
+        torch.testing.assert_close(enc(x, types, mask)[0, sel], enc.mlps[t](x[0, sel]))
+
+
+def make_agent(encoder, **kw):
+    torch.manual_seed(0)
+    return ph.Agent(ph.Args(encoder=encoder, **kw)).eval()
+
+
+@pytest.mark.parametrize("encoder", ["hybrid", "gcn", "mha"])
+def test_agent_real_outputs_unchanged_by_more_padding_and_junk_in_padded_slots(encoder):
+    rng = np.random.default_rng(4)
+    agent = make_agent(encoder)
+    small = batch([random_graph_obs(np.random.default_rng(s), n, 48) for s, n in ((5, 40), (6, 9))])
+    big = {k: v.copy() for k, v in batch([random_graph_obs(np.random.default_rng(s), n, 96)
+                                          for s, n in ((5, 40), (6, 9))]).items()}
+    for b, n in enumerate((40, 9)):  # junk where node_mask / edge_mask are 0
+        big["node_features"][b, n:] = rng.normal(0, 100, big["node_features"][b, n:].shape)
+        big["node_type"][b, n:] = rng.integers(0, 5, 96 - n)
+        big["node_dist"][b, n:] = rng.uniform(0, 50, 96 - n)
+        real_edges = int(big["edge_mask"][b].sum())
+        big["edge_index"][b, :, real_edges:] = rng.integers(0, 96, (2, 3 * 96 - real_edges))
+    with torch.no_grad():
+        l1, _, e1, v1 = agent.policy(ph.obs_to_tensors(small))
+        l2, _, e2, v2 = agent.policy(ph.obs_to_tensors(big))
+    torch.testing.assert_close(l1, l2[:, :48], rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(v1, v2, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(e1, e2, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("encoder", ["hybrid", "gcn", "mha"])
+def test_masked_actions_get_probability_zero(encoder):
+    rng = np.random.default_rng(7)
+    agent = make_agent(encoder)
+    obs = batch([random_graph_obs(rng, n, 64, n_valid=v) for n, v in ((50, 5), (30, 1), (64, 20))])
+    t = ph.obs_to_tensors(obs)
+    with torch.no_grad():
+        logits, logp, entropy, value = agent.policy(t)
+    mask = t["action_mask"].bool()
+    assert torch.all(logp.exp()[~mask] == 0)
+    torch.testing.assert_close(logp.exp().sum(1), torch.ones(3))
+    torch.manual_seed(0)
+    for _ in range(50):
+        a, _, _, _ = agent.get_action_and_value(t)
+        assert mask.gather(1, a.view(-1, 1)).all()
+    greedy = agent.act(obs)
+    assert greedy.shape == (3,) and all(obs["action_mask"][b, greedy[b]] for b in range(3))
+    single = agent.act({k: v[1] for k, v in obs.items()})
+    assert single.shape == () and obs["action_mask"][1, single]
+
+
+def test_entropy_counts_only_valid_actions_and_is_finite():
+    g = torch.Generator().manual_seed(8)
+    logits = torch.randn(4, 30, generator=g) * 3
+    mask = torch.rand(4, 30, generator=g) < 0.3
+    mask[0] = False
+    mask[0, 3] = True  # a single valid action: entropy 0
+    logits.requires_grad_(True)
+    _, logp, entropy = ph.masked_categorical(logits, mask)
+    assert torch.isfinite(entropy).all() and torch.isfinite(logp[mask]).all()
+    for b in range(4):
+        p = torch.softmax(logits[b][mask[b]], 0)
+        torch.testing.assert_close(entropy[b], -(p * p.log()).sum())
+    assert entropy[0] == 0
+    (entropy.sum() + logp[mask].sum()).backward()
+    assert torch.isfinite(logits.grad).all()
+
+
+def test_mha_attention_mask_allows_exactly_edges_self_and_real_nodes():
+    rng = np.random.default_rng(9)
+    obs = batch([random_graph_obs(rng, 20, 28), random_graph_obs(rng, 8, 28)])
+    t = ph.obs_to_tensors(obs)
+    for mode in ("edges", "nodes"):
+        allowed = ph.graph_attention_mask(t["edge_index"], t["edge_mask"], t["node_mask"], mode)
+        for b in range(2):
+            real = obs["node_mask"][b].astype(bool)
+            expect = np.eye(28, dtype=bool)
+            if mode == "nodes":
+                expect |= real[:, None] & real[None, :]
+            else:
+                e = obs["edge_index"][b][:, obs["edge_mask"][b].astype(bool)]
+                expect[e[0], e[1]] = expect[e[1], e[0]] = True
+            np.testing.assert_array_equal(allowed[b].numpy(), expect)
+
+
+def test_mha_never_attends_across_a_masked_pair():
+    rng = np.random.default_rng(10)
+    obs = batch([random_graph_obs(rng, 25, 32)])
+    t = ph.obs_to_tensors(obs)
+    torch.manual_seed(0)
+    enc = ph.MHAEncoder(16, 4, 1, "edges").eval()
+    h = torch.randn(1, 32, 16)
+    allowed = ph.graph_attention_mask(t["edge_index"], t["edge_mask"], t["node_mask"], "edges")[0]
+    ref = enc(h, t["edge_index"], t["edge_mask"], t["node_mask"])
+    for j in (0, 7, 19, 24, 28):  # perturbing node j changes only the nodes allowed to attend to it
+        h2 = h.clone()
+        h2[0, j] += 10 * torch.randn(16)
+        out = enc(h2, t["edge_index"], t["edge_mask"], t["node_mask"])
+        changed = (out - ref).abs().amax(-1)[0] > 1e-6
+        for i in range(25):
+            if i != j and not allowed[i, j]:
+                assert not changed[i], f"node {i} attended to non-neighbour {j}"
+
+
+def test_homogeneous_graph_uses_only_the_first_type_mlp():
+    rng = np.random.default_rng(11)
+    agent = make_agent("hybrid")
+    obs = batch([random_graph_obs(rng, 30, 32, homo=True)])
+    with torch.no_grad():
+        ref = agent.policy(ph.obs_to_tensors(obs))[0]
+        for t in range(1, 5):
+            for p in agent.embed.mlps[t].parameters():
+                p.add_(1.0)
+        torch.testing.assert_close(agent.policy(ph.obs_to_tensors(obs))[0], ref)
+
+
+def test_curriculum_splits_episodes_0625_0125_0125_0125():
+    args = ph.Args(total_episodes=16)
+    stages = [ph.curriculum_stage(args, e, 0) for e in range(16)]
+    assert stages == [1] * 10 + [2] * 2 + [3] * 2 + [4] * 2
+    assert [ph.STAGE_HZ[s - 1] for s in (1, 2, 3, 4)] == [None, 0.125, 0.5, 2.0]
+    by_steps = ph.Args(total_timesteps=1000)
+    assert [ph.curriculum_stage(by_steps, 0, s) for s in (0, 624, 625, 749, 750, 875, 999, 5000)] == \
+        [1, 1, 2, 2, 3, 4, 4, 4]
+    assert ph.curriculum_stage(ph.Args(curriculum=False), 0, 0) == 4
+    assert ph.curriculum_stage(ph.Args(stage=2), 15, 10**9) == 2
+
+
+def test_guarded_step_leaves_weights_untouched_on_nan_loss_or_gradient():
+    torch.manual_seed(0)
+    net = torch.nn.Linear(3, 1)
+    opt = torch.optim.Adam(net.parameters(), lr=0.1)
+    before = [p.detach().clone() for p in net.parameters()]
+    assert not ph.guarded_step(net, opt, net(torch.randn(2, 3)).sum() * float("nan"), 0.5)
+    finite_loss_nan_grad = torch.sqrt((net.bias * 0.0).abs()).sum()  # loss 0, d/db = 0 * inf = nan
+    assert torch.isfinite(finite_loss_nan_grad)
+    assert not ph.guarded_step(net, opt, finite_loss_nan_grad, 0.5)
+    for p, b in zip(net.parameters(), before):
+        assert torch.equal(p, b)
+    assert not opt.state  # Adam never stepped
+    assert ph.guarded_step(net, opt, net(torch.randn(2, 3)).sum(), 0.5)
+    assert not torch.equal(net.bias, before[1])
+
+
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    args = ph.Args(encoder="gcn", embed_dim=32)
+    agent = ph.Agent(args)
+    payload = dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=ph.asdict(args),
+                   global_step=10, iteration=1)
+    path = str(tmp_path / "run" / "checkpoint.pt")
+    ph.save_checkpoint(path, payload)
+    assert os.listdir(tmp_path / "run") == ["checkpoint.pt"]  # no temp file left behind
+    loaded, loaded_args = ph.load_policy(path)
+    assert loaded_args == args
+    for (k, a), (_, b) in zip(agent.state_dict().items(), loaded.state_dict().items()):
+        assert torch.equal(a, b), k
+
+    raw = open(path, "rb").read()
+    (tmp_path / "truncated.pt").write_bytes(raw[: len(raw) // 2])
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all")
+    for name in ("truncated.pt", "garbage.pt", "missing.pt"):
+        with pytest.raises(ph.CheckpointError, match="corrupt|does not exist"):
+            ph.load_policy(str(tmp_path / name))
+    torch.save({"weights": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(ph.CheckpointError, match="not a ppo_hetgraph"):
+        ph.load_policy(str(tmp_path / "foreign.pt"))
+    wrong = dict(payload, args=ph.asdict(ph.Args(encoder="hybrid", embed_dim=32)))
+    ph.save_checkpoint(str(tmp_path / "wrong.pt"), wrong)
+    with pytest.raises(ph.CheckpointError, match="does not match"):
+        ph.load_policy(str(tmp_path / "wrong.pt"))
+
+
+def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
+    saved = ph.Args(encoder="gcn", seed=3, total_timesteps=1000)
+    with pytest.raises(ph.CheckpointError, match="--encoder"):
+        ph.resumed_args(ph.Args(encoder="mha", resume="x"), saved)
+    merged = ph.resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
+    assert (merged.encoder, merged.seed, merged.total_timesteps, merged.exit_after_iterations) == ("gcn", 3, 5000, 2)
+
+
+def test_exploration_rate_is_percent_of_map_per_metre():
+    assert math.isclose(ph.exploration_rate(0.5, 100.0), 0.5)
+    assert ph.exploration_rate(0.5, 0.0) == 0.0
