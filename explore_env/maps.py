@@ -90,7 +90,7 @@ class GridMap:
 
 SCENES = ("pillars", "partitions", "maze")
 
-DEFAULT_EXTENT_M = {"pillars": (99.5, 99.5), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
+DEFAULT_EXTENT_M = {"pillars": (99.3, 99.3), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
 """Default (width, height) in metres, outer wall included, per scene."""
 
 PAPER_TARGETS = {"pillars": (5491.0, 1.100), "partitions": (5462.0, 1.643), "maze": (3888.0, 1.500)}
@@ -130,7 +130,7 @@ PART_JITTER = 0.2
 # maze (randomized depth-first search), then MAZE_P_BRAID of its walls knocked out.
 MAZE_CORRIDOR_M = 5.0
 MAZE_WALL_M = 0.6
-MAZE_P_BRAID = 0.5
+MAZE_GRAPH_COMPLEXITY = 2.2
 MAZE_BASE = "kruskal"
 
 
@@ -258,6 +258,25 @@ def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndar
     return occ
 
 
+def _graph_complexity(walls_v: np.ndarray, walls_h: np.ndarray, pitch_x: float, pitch_y: float) -> float:
+    """Mean path / straight-line ratio between maze cells at least 10 m apart, walking
+    cell to cell through open walls (a quick stand-in for ``complexity``)."""
+    ny, nx = walls_h.shape[0] - 1, walls_v.shape[1] - 1
+    ids = np.arange(nx * ny).reshape(ny, nx)
+    open_v, open_h = ~walls_v[:, 1:-1], ~walls_h[1:-1, :]
+    rows = np.concatenate([ids[:, :-1][open_v], ids[:-1, :][open_h]])
+    cols = np.concatenate([ids[:, 1:][open_v], ids[1:, :][open_h]])
+    weights = np.concatenate([np.full(open_v.sum(), pitch_x), np.full(open_h.sum(), pitch_y)])
+    graph = coo_matrix((weights, (rows, cols)), shape=(nx * ny, nx * ny)).tocsr()
+    path = dijkstra(graph, directed=False)
+    jj, ii = np.divmod(np.arange(nx * ny), nx)
+    straight = np.hypot((ii[:, None] - ii[None, :]) * pitch_x, (jj[:, None] - jj[None, :]) * pitch_y)
+    far = straight >= 10.0
+    if not far.any():
+        return 1.0
+    return float((path[far] / straight[far]).mean())
+
+
 def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     t = _cells(MAZE_WALL_M, res)
     pitch_m = MAZE_CORRIDOR_M + MAZE_WALL_M
@@ -302,16 +321,36 @@ def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
             if root(a) != root(b):
                 parent[root(a)] = root(b)
                 walls[j, i] = False
-    # Braid: open one wall of some dead ends, so that the maze has loops.
+    # Braid: open interior walls in a random order (one wall of each dead end first, then
+    # the others) until the corridor graph's complexity falls to MAZE_GRAPH_COMPLEXITY.
+    order = []
     for k in rng.permutation(nx * ny):
         j, i = divmod(int(k), nx)
         sides = [(walls_v, j, i), (walls_v, j, i + 1), (walls_h, j, i), (walls_h, j + 1, i)]
         closed = [(walls, a, b) for walls, a, b in sides if walls[a, b]]
         inner = [(walls, a, b) for walls, a, b in closed
                  if (walls is walls_v and 0 < b < nx) or (walls is walls_h and 0 < a < ny)]
-        if len(closed) == 3 and inner and rng.random() < MAZE_P_BRAID:
+        if len(closed) == 3 and inner:
             walls, a, b = inner[int(rng.integers(len(inner)))]
             walls[a, b] = False
+            order.append((walls, a, b))
+    rest = [(walls_v, j, i) for j, i in np.argwhere(walls_v[:, 1:-1]) + (0, 1)]
+    rest += [(walls_h, j, i) for j, i in np.argwhere(walls_h[1:-1, :]) + (1, 0)]
+    order += [rest[k] for k in rng.permutation(len(rest))]
+    for walls, a, b in order:
+        walls[a, b] = True
+    lo, hi = 0, len(order)  # fewest openings that reach the target: a bisection
+    pitch_x, pitch_y = (xs[1] - xs[0]) * res, (ys[1] - ys[0]) * res
+    while lo < hi:
+        mid = (lo + hi) // 2
+        for walls, a, b in order[:mid]:
+            walls[a, b] = False
+        value = _graph_complexity(walls_v, walls_h, pitch_x, pitch_y)
+        for walls, a, b in order[:mid]:
+            walls[a, b] = True
+        lo, hi = (lo, mid) if value <= MAZE_GRAPH_COMPLEXITY else (mid + 1, hi)
+    for walls, a, b in order[:lo]:
+        walls[a, b] = False
     occ = np.zeros((h, w), dtype=bool)
     for j, i in np.argwhere(walls_v):
         occ[ys[j]:ys[j + 1] + t, xs[i]:xs[i] + t] = True

@@ -59,11 +59,12 @@ def _tables() -> tuple[np.ndarray, np.ndarray]:
     return table, corner
 
 
-def medial_axis(free: np.ndarray) -> np.ndarray:
+def medial_axis(free: np.ndarray, distance: np.ndarray | None = None) -> np.ndarray:
     """Medial axis of a boolean free mask; same algorithm as skimage's, tables cached.
 
     Ties in the thinning order are broken by cell index (deterministic) instead of a
-    random permutation.
+    random permutation. ``distance`` (the distance transform of ``free``) may be passed
+    in when the caller has it.
     """
     free = np.ascontiguousarray(free, dtype=bool)
     if not _HAVE_LOOP:
@@ -71,7 +72,8 @@ def medial_axis(free: np.ndarray) -> np.ndarray:
     if not free.any():
         return free.copy()
     table, corner_table = _tables()
-    distance = ndi.distance_transform_edt(free)
+    if distance is None:
+        distance = ndi.distance_transform_edt(free)
     corner = _table_lookup(free, corner_table)
     ii, jj = np.nonzero(free)
     result = np.ascontiguousarray(free, np.uint8)
@@ -150,7 +152,7 @@ def esdf(belief: np.ndarray, res_m: float) -> np.ndarray:
     return _edt(free) * np.float32(res_m)
 
 
-def skeleton_mask(belief: np.ndarray, coarsen: int = 2) -> np.ndarray:
+def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | None = None) -> np.ndarray:
     """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid.
 
     Each coarse skeleton cell maps back to one free fine cell of its block (the block's
@@ -162,12 +164,18 @@ def skeleton_mask(belief: np.ndarray, coarsen: int = 2) -> np.ndarray:
     k = max(1, int(coarsen))
     if k == 1:
         return medial_axis(free)
-    Hc, Wc = -(-H // k), -(-W // k)
-    pad = np.zeros((Hc * k, Wc * k), bool)
-    pad[:H, :W] = free
-    blocks = pad.reshape(Hc, k, Wc, k)
-    coarse_free = blocks.all(axis=(1, 3))
-    axis = medial_axis(coarse_free)
+    from .viewpoints import coarse_belief
+
+    coarse_free = coarse_belief(belief, k) == FREE  # a coarse cell is free if all its cells are
+    Hc, Wc = coarse_free.shape
+    dist = None
+    if esdf_m is not None:
+        # ordering distance for the coarse thinning: the fine clearance at each block's
+        # centre cell (in coarse cells); avoids a second distance transform
+        rr = np.minimum(np.arange(Hc) * k + k // 2, H - 1)
+        cc = np.minimum(np.arange(Wc) * k + k // 2, W - 1)
+        dist = np.where(coarse_free, esdf_m[np.ix_(rr, cc)], 0.0)
+    axis = medial_axis(coarse_free, dist)
     out = np.zeros((H, W), bool)
     rc, cc = np.nonzero(axis)
     # map to the block centre cell (free, since the whole block is free)
@@ -190,7 +198,8 @@ def skeleton_nodes(
     Skeleton cells with clearance below ``min_clearance_m`` (the spurs the medial axis
     sends into corners) are dropped before thinning.
     """
-    mask = skeleton_mask(belief, coarsen) & (esdf_m >= min_clearance_m)
+    res = float(res_m) * max(1, int(coarsen))
+    mask = skeleton_mask(belief, coarsen, esdf_m / res) & (esdf_m >= min_clearance_m)
     cells, _ = thin_cells(mask, spacing_cells)
     d = esdf_m[cells[:, 0], cells[:, 1]] if cells.size else np.zeros(0, np.float32)
     return cells, d.astype(np.float32)

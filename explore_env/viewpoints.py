@@ -126,20 +126,28 @@ def _gain(belief, cells, range_cells, n_rays):
     return out
 
 
+@njit(cache=True, nogil=True)
+def _coarse(belief, k):
+    H, W = belief.shape
+    Hc = (H + k - 1) // k
+    Wc = (W + k - 1) // k
+    out = np.full((Hc, Wc), FREE, np.int8)
+    for r in range(Hc * k):
+        for c in range(Wc * k):
+            v = belief[r, c] if (r < H and c < W) else OCCUPIED
+            o = out[r // k, c // k]
+            if v == OCCUPIED or (v == UNKNOWN and o == FREE):
+                out[r // k, c // k] = v
+    return out
+
+
 def coarse_belief(belief: np.ndarray, k: int) -> np.ndarray:
-    """Belief on a ``k``-times coarser grid: OCCUPIED if any fine cell is, else UNKNOWN if
-    any fine cell is, else FREE (so a coarse ray is never more optimistic about walls)."""
+    """Belief on a ``k``-times coarser grid: OCCUPIED if any fine cell is (or the block
+    runs off the map), else UNKNOWN if any fine cell is, else FREE (so a coarse ray is
+    never more optimistic about walls than a fine one)."""
     if k <= 1:
         return belief
-    H, W = belief.shape
-    Hc, Wc = -(-H // k), -(-W // k)
-    pad = np.full((Hc * k, Wc * k), OCCUPIED, np.int8)
-    pad[:H, :W] = belief
-    b = pad.reshape(Hc, k, Wc, k)
-    out = np.full((Hc, Wc), FREE, np.int8)
-    out[(b == UNKNOWN).any(axis=(1, 3))] = UNKNOWN
-    out[(b == OCCUPIED).any(axis=(1, 3))] = OCCUPIED
-    return out
+    return _coarse(np.ascontiguousarray(belief), int(k))
 
 
 def gain_m2(belief: np.ndarray, cells: np.ndarray, range_m: float, res_m: float, n_rays: int = 60,
