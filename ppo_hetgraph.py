@@ -14,6 +14,7 @@ import random
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import asdict, dataclass, fields
 from typing import Literal, Optional
 
@@ -26,6 +27,8 @@ import tyro
 from torch.utils.tensorboard import SummaryWriter
 
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
+
+warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
 
 
 @dataclass
@@ -179,12 +182,15 @@ STAGE_HZ = (None, 0.125, 0.5, 2.0)
 NUM_NODE_TYPES = 5  # 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot
 CLEARANCE_SCALE_M = 5.0  # skeleton clearance d is divided by this (d is rarely above ~5 m indoors)
 CHECKPOINT_FORMAT = "ppo_hetgraph/1"
-# Args that may differ between a checkpoint and the command line that resumes it.
+# On --resume: per-invocation fields always come from the command line; run-control fields from it when given
+# there (a value other than the default); every other field is the checkpoint's and must not be contradicted.
+INVOCATION_FIELDS = {
+    "resume", "exit_after_iterations", "progress_bar", "torch_threads", "async_envs", "cuda",
+    "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz",
+}
 RUN_CONTROL_FIELDS = {
-    "total_timesteps", "resume", "save_model", "save_every", "exit_after_iterations", "track",
-    "wandb_project_name", "wandb_entity", "wandb_mode", "progress_bar", "torch_threads", "max_skipped_updates",
-    "async_envs", "cuda", "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz",
-    "batch_size", "minibatch_size", "num_iterations",
+    "total_timesteps", "save_model", "save_every", "max_skipped_updates", "track", "wandb_project_name",
+    "wandb_entity", "wandb_mode", "batch_size", "minibatch_size", "num_iterations",
 }
 
 
@@ -277,37 +283,41 @@ class TypeEncoder(nn.Module):
         super().__init__()
         self.d = d
         self.mlps = nn.ModuleList(
-            nn.Sequential(layer_init(nn.Linear(in_dim, d)), nn.ReLU(), layer_init(nn.Linear(d, d)))
+            nn.Sequential(layer_init(nn.Linear(in_dim, d)), nn.ReLU(inplace=True), layer_init(nn.Linear(d, d)))
             for _ in range(n_types)
         )
 
     def forward(self, x, node_type, node_mask):
         B, N, _ = x.shape
         xf, tf, mf = x.reshape(B * N, -1), node_type.reshape(-1), node_mask.reshape(-1).bool()
-        out = x.new_zeros(B * N, self.d)
+        # every real node's row is written below; padded nodes keep h0 = 0
+        out = x.new_empty(B * N, self.d) if bool(mf.all()) else x.new_zeros(B * N, self.d)
         for t, mlp in enumerate(self.mlps):
             idx = ((tf == t) & mf).nonzero().squeeze(1)
             if idx.numel():
-                out = out.index_copy(0, idx, mlp(xf[idx]))
+                out.index_copy_(0, idx, mlp(xf.index_select(0, idx)))
         return out.view(B, N, self.d)
 
 
 def linear_global_attention(q, k, v, node_mask):
     """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N], O(N) in time and memory.
 
-    q, k, v: (B, N, d); node_mask: (B, N). N is each graph's real node count; padded rows are zeroed first so
-    they take no part in the Frobenius norms or the sums, and their output is 0.
+    q, k, v: (B, N, d); node_mask: (B, N). N is each graph's real node count; padded rows are zeroed first (when
+    there are any) so they take no part in the Frobenius norms or the sums, and their output is 0. The two
+    norms and 1/N are folded into one scalar c per graph: Q~(K~^T V)/N = Q (c K^T V), c = 1/(||Q||_F ||K||_F N).
     """
-    m = node_mask.unsqueeze(-1).to(q.dtype)
-    q, k, v = q * m, k * m, v * m
-    n = m.sum(1).clamp_min(1.0)  # (B, 1)
-    q = q / q.pow(2).sum((1, 2), keepdim=True).sqrt().clamp_min(1e-12)  # eq. (2): Q~ = Q / ||Q||_F
-    k = k / k.pow(2).sum((1, 2), keepdim=True).sqrt().clamp_min(1e-12)  # eq. (2): K~ = K / ||K||_F
-    k_sum = k.sum(1)  # K~^T 1, (B, d)
-    diag = 1.0 + torch.einsum("bnd,bd->bn", q, k_sum) / n  # eq. (3): D = diag(1 + Q~(K~^T 1)/N)
-    kv = torch.einsum("bnd,bne->bde", k, v)  # K~^T V, (B, d, d): no N x N matrix anywhere
-    num = v + torch.einsum("bnd,bde->bne", q, kv) / n.unsqueeze(-1)
-    return num / diag.clamp_min(1e-6).unsqueeze(-1)  # eq. (4), the D^-1 [...] term
+    if not bool(node_mask.all()):
+        m = node_mask.unsqueeze(-1).to(q.dtype)
+        q, k, v = q * m, k * m, v * m
+    n = node_mask.sum(1).to(q.dtype).clamp_min(1.0)
+    q_norm = torch.linalg.vector_norm(q, dim=(1, 2)).clamp_min(1e-12)  # eq. (2): ||Q||_F, one per graph
+    k_norm = torch.linalg.vector_norm(k, dim=(1, 2)).clamp_min(1e-12)  # eq. (2): ||K||_F
+    c = (1.0 / (q_norm * k_norm * n)).view(-1, 1, 1)
+    kv = torch.bmm(k.transpose(1, 2), v) * c  # K~^T V / N, (B, d, d): no N x N matrix anywhere
+    k_sum = k.sum(1, keepdim=True).transpose(1, 2) * c  # K~^T 1 / N, (B, d, 1)
+    diag = 1.0 + torch.bmm(q, k_sum)  # eq. (3): D = diag(1 + Q~(K~^T 1)/N), (B, N, 1)
+    num = torch.baddbmm(v, q, kv)  # V + Q~(K~^T V)/N
+    return num / diag.clamp_min(1e-6)  # eq. (4), the D^-1 [...] term
 
 
 class GlobalAttention(nn.Module):
@@ -316,29 +326,44 @@ class GlobalAttention(nn.Module):
     def __init__(self, d: int, beta: float):
         super().__init__()
         self.beta = beta
-        self.f_q, self.f_k, self.f_v = nn.Linear(d, d), nn.Linear(d, d), nn.Linear(d, d)  # eq. (2)
+        # eq. (2): f_Q, f_K, f_V are linear maps (no bias, so padded rows, where h0 = 0, stay 0)
+        self.f_q, self.f_k, self.f_v = (nn.Linear(d, d, bias=False) for _ in range(3))
 
     def forward(self, h0, node_mask):
-        att = linear_global_attention(self.f_q(h0), self.f_k(h0), self.f_v(h0), node_mask)
-        return self.beta * att + (1.0 - self.beta) * h0  # eq. (4)
+        q, k, v = self.f_q(h0), self.f_k(h0), self.f_v(h0)
+        return torch.add(h0 * (1.0 - self.beta), linear_global_attention(q, k, v, node_mask), alpha=self.beta)  # (4)
 
 
-def gcn_propagate(h, edge_index, edge_mask):
-    """A_hat h with A_hat = D^-1/2 (A + I) D^-1/2, by edge-list message passing (O(N + E), no N x N matrix).
+def gcn_operator(edge_index, edge_mask, n_nodes: int):
+    """The off-diagonal part of A_hat = D^-1/2 (A + I) D^-1/2 as a sparse CSR matrix over the batch's B * n nodes,
+    and A_hat's diagonal 1/deg (the self loops); deg counts the self loop. O(N + E): one sort of the edge list.
 
-    h: (B, N, d); edge_index: (B, 2, E), undirected edges listed once; edge_mask: (B, E).
+    edge_index: (B, 2, E), undirected edges listed once; edge_mask: (B, E).
     """
-    B, N, d = h.shape
-    offset = (torch.arange(B, device=h.device) * N).view(B, 1)
+    B = edge_index.shape[0]
+    total = B * n_nodes
     em = edge_mask.bool()
+    offset = (torch.arange(B, device=edge_index.device) * n_nodes).view(B, 1)
     src, dst = (edge_index[:, 0] + offset)[em], (edge_index[:, 1] + offset)[em]
     row, col = torch.cat([src, dst]), torch.cat([dst, src])  # both directions
-    deg = torch.ones(B * N, dtype=h.dtype, device=h.device).index_add(0, row, torch.ones_like(row, dtype=h.dtype))
-    dinv = deg.rsqrt()
+    counts = torch.bincount(row, minlength=total)
+    dinv = (counts + 1).to(torch.float32).rsqrt()
+    itype = torch.int32 if total < 2**31 - 1 else torch.int64
+    row_sorted, order = torch.sort(row.to(itype))
+    col = col.to(itype)[order]
+    crow = torch.zeros(total + 1, dtype=itype, device=row.device)
+    crow[1:] = torch.cumsum(counts, 0)
+    values = dinv[row_sorted.long()] * dinv[col.long()]
+    adj = torch.sparse_csr_tensor(crow, col, values, (total, total), check_invariants=False)
+    return adj, dinv * dinv
+
+
+def gcn_propagate(h, op):
+    """A_hat h for h (B, N, d) and op = gcn_operator(...) over the same B * N nodes: sparse, no N x N matrix."""
+    B, N, d = h.shape
+    adj, self_w = op
     hf = h.reshape(B * N, d)
-    out = hf * (dinv * dinv).unsqueeze(-1)  # the self loop (I)
-    out = out.index_add(0, row, hf[col] * (dinv[row] * dinv[col]).unsqueeze(-1))
-    return out.view(B, N, d)
+    return torch.addcmul(adj.to(hf.dtype) @ hf, hf, self_w.to(hf.dtype).unsqueeze(-1)).view(B, N, d)
 
 
 class GCN(nn.Module):
@@ -348,12 +373,12 @@ class GCN(nn.Module):
         super().__init__()
         self.layers = nn.ModuleList(layer_init(nn.Linear(d, d), std=1.0) for _ in range(n_layers))
 
-    def forward(self, h, edge_index, edge_mask, node_mask):
+    def forward(self, h, op, node_mask):
         for i, lin in enumerate(self.layers):
-            h = lin(gcn_propagate(h, edge_index, edge_mask))
+            h = lin(gcn_propagate(h, op))
             if i < len(self.layers) - 1:
-                h = F.relu(h)
-        return h * node_mask.unsqueeze(-1).to(h.dtype)
+                h = F.relu(h, inplace=True)
+        return h if bool(node_mask.all()) else h * node_mask.unsqueeze(-1).to(h.dtype)  # padded nodes: 0
 
 
 def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):
@@ -404,19 +429,29 @@ class MHAEncoder(nn.Module):
 
 
 class Decoder(nn.Module):
-    """h_agg = Attn(h_c, h_o), eq. (6): multi-head attention with the robot's node as the query."""
+    """h_agg = Attn(h_c, h_o), eq. (6): multi-head attention with the robot's node as the only query.
+
+    Standard MHA (q = W_q h_c, k = W_k h_o, v = W_v h_o, softmax(q.k / sqrt(d_h)) v per head, then W_o), computed
+    with the projections folded into the single query: q_h.(W_k,h h) = (W_k,h^T q_h).h, and the weighted sum of
+    values is W_v,h (sum_v a_v h_o[v]) + b_v,h since the weights sum to 1. O(N d H), no N x d x d work.
+    """
 
     def __init__(self, d: int, n_heads: int):
         super().__init__()
         self.h = n_heads
-        self.q, self.kv, self.out = nn.Linear(d, d), nn.Linear(d, 2 * d), nn.Linear(d, d)
+        self.q, self.v, self.out = nn.Linear(d, d), nn.Linear(d, d), nn.Linear(d, d)
+        self.k = nn.Linear(d, d, bias=False)  # a key bias shifts all of a head's scores equally: no effect
 
     def forward(self, h_c, h_o, node_mask):
         B, N, d = h_o.shape
-        q = self.q(h_c).view(B, 1, self.h, d // self.h).transpose(1, 2)  # (B, H, 1, dh)
-        k, v = self.kv(h_o).view(B, N, 2, self.h, d // self.h).permute(2, 0, 3, 1, 4)
-        a = F.scaled_dot_product_attention(q, k, v, attn_mask=node_mask.bool().view(B, 1, 1, N))
-        return self.out(a.reshape(B, d))
+        dh = d // self.h
+        q = self.q(h_c).view(B, self.h, dh)
+        u = torch.einsum("bhe,hed->bhd", q, self.k.weight.view(self.h, dh, d))  # W_k,h^T q_h
+        scores = torch.bmm(u, h_o.transpose(1, 2)) / math.sqrt(dh)  # (B, H, N)
+        scores = scores.masked_fill(~node_mask.bool().unsqueeze(1), float("-inf"))
+        pooled = torch.bmm(scores.softmax(-1), h_o)  # (B, H, d): sum_v a_hv h_o[v]
+        heads = torch.einsum("bhd,hed->bhe", pooled, self.v.weight.view(self.h, dh, d)) + self.v.bias.view(self.h, dh)
+        return self.out(heads.reshape(B, d))
 
 
 def masked_categorical(logits, action_mask):
@@ -468,9 +503,10 @@ class Agent(nn.Module):
         h0 = self.embed(x, obs["node_type"][:, :n], node_mask)
         if self.encoder == "hybrid":
             h_g = self.global_attn(h0, node_mask)  # eqs. (2)-(4)
-            h_o = (1.0 - self.alpha) * h_g + self.alpha * self.gcn(h0, edge_index, edge_mask, node_mask)  # eq. (5)
+            h_local = self.gcn(h0, gcn_operator(edge_index, edge_mask, n), node_mask)
+            h_o = torch.lerp(h_g, h_local, self.alpha)  # eq. (5): (1 - alpha) h_g + alpha GN(h0, A)
         elif self.encoder == "gcn":
-            h_o = self.gcn(h0, edge_index, edge_mask, node_mask)  # eq. (5) with alpha = 1
+            h_o = self.gcn(h0, gcn_operator(edge_index, edge_mask, n), node_mask)  # eq. (5) with alpha = 1
         else:
             h_o = self.mha(h0, edge_index, edge_mask, node_mask)
         h_c = h_o.gather(1, robot.view(-1, 1, 1).expand(-1, 1, h_o.shape[-1])).squeeze(1)
@@ -484,7 +520,8 @@ class Agent(nn.Module):
         """Masked logits (B, max_nodes), log-probabilities, entropy and value."""
         h_o, h_agg = self.encode(obs)
         B, n, d = h_o.shape
-        scores = torch.einsum("bd,bnd->bn", self.pointer(h_agg), h_o) / math.sqrt(d)  # eq. (7): h_agg^T h_o[v]
+        # eq. (7): logits(v) = h_agg^T h_o[v], through a learned bilinear map (single-head attention scores)
+        scores = torch.bmm(h_o, self.pointer(h_agg).unsqueeze(-1)).squeeze(-1) / math.sqrt(d)
         logits = torch.full((B, obs["action_mask"].shape[1]), torch.finfo(scores.dtype).min, dtype=scores.dtype,
                             device=scores.device)
         logits[:, :n] = scores
@@ -571,18 +608,20 @@ def load_policy(path: str, device="cpu"):
 
 
 def resumed_args(cli: Args, saved: Args) -> Args:
-    """The saved run's Args; run-control fields come from the command line, and any other field given on the
-    command line with a value different from the checkpoint's is an error."""
-    default = Args()
-    clash = [
-        f"--{f.name.replace('_', '-')}: checkpoint {getattr(saved, f.name)!r}, command line {getattr(cli, f.name)!r}"
-        for f in fields(Args)
-        if f.name not in RUN_CONTROL_FIELDS and getattr(cli, f.name) != getattr(default, f.name)
-        and getattr(cli, f.name) != getattr(saved, f.name)
-    ]
+    """The Args of a resumed run: the checkpoint's, with the command line's per-invocation fields, its explicitly
+    given run-control fields, and a CheckpointError for any other field it gives a different value."""
+    default, merged, clash = Args(), {}, []
+    for f in fields(Args):
+        c, s, given = getattr(cli, f.name), getattr(saved, f.name), getattr(cli, f.name) != getattr(default, f.name)
+        if f.name in INVOCATION_FIELDS or (f.name in RUN_CONTROL_FIELDS and given):
+            merged[f.name] = c
+        else:
+            merged[f.name] = s
+            if given and c != s:
+                clash.append(f"--{f.name.replace('_', '-')}: checkpoint {s!r}, command line {c!r}")
     if clash:
         raise CheckpointError("the command line does not match the checkpoint it resumes:\n  " + "\n  ".join(clash))
-    return Args(**{f.name: getattr(cli if f.name in RUN_CONTROL_FIELDS else saved, f.name) for f in fields(Args)})
+    return Args(**merged)
 
 
 def guarded_step(agent: nn.Module, optimizer, loss, max_grad_norm: float) -> bool:

@@ -40,9 +40,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
+
+try:
+    import yaml
+except ImportError:  # PyYAML is optional: map_server YAML files are flat enough to read by hand
+    yaml = None
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 
@@ -90,7 +96,7 @@ class GridMap:
 
 SCENES = ("pillars", "partitions", "maze")
 
-DEFAULT_EXTENT_M = {"pillars": (99.3, 99.3), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
+DEFAULT_EXTENT_M = {"pillars": (104.2, 104.2), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
 """Default (width, height) in metres, outer wall included, per scene."""
 
 PAPER_TARGETS = {"pillars": (5491.0, 1.100), "partitions": (5462.0, 1.643), "maze": (3888.0, 1.500)}
@@ -101,37 +107,39 @@ MAX_RES_M = 0.5  # coarser grids cannot draw 1.5 m gaps and 2-cell walls faithfu
 MAX_CELLS = 25_000_000
 
 WALL_M = 0.4  # outer border and partition walls
-GAP_M = 1.5  # narrowest passage a generator leaves (doorways, gaps between pillars)
 
 # Pillars: a forest of square boxes and cylinders on a lattice of PILLAR_PITCH_M (sides in
 # PILLAR_SIDE_M, centres jittered by up to PILLAR_JITTER of the pitch), each at least
-# PILLAR_GAP_M from the others and the outer wall. Scattered, smaller pillars give a far
-# lower complexity than the paper's 1.10; this dense forest of ~2 m lanes matches it.
-PILLAR_PITCH_M = 6.0
-PILLAR_SIDE_M = (3.8, 4.4)
+# PILLAR_GAP_M from the others and the outer wall. Scattered, smaller pillars (even at 25%
+# cover) give a complexity of only ~1.02-1.04; this dense forest of 1.5-2 m lanes gives 1.10.
+PILLAR_PITCH_M = 7.0
+PILLAR_SIDE_M = (5.0, 5.5)
 PILLAR_P_ROUND = 0.1
-PILLAR_P_EMPTY = 0.0
 PILLAR_JITTER = 0.03
 PILLAR_GAP_M = 1.5
 PILLAR_SITE_TRIES = 10
 
-# Partitions: long walls cut the floor into bands PART_BAND_M deep, each wall with one
-# doorway per PART_DOOR_SPACING_M of length; short walls split each band into rooms
-# PART_ROOM_M wide, each with a doorway (or, with PART_P_OPEN, no wall at all). Half of
-# the seeds run the bands along x, the others along y.
+# Partitions: long walls cut the floor into bands PART_BAND_M deep; short walls split each
+# band into rooms PART_ROOM_M wide, each short wall with a doorway (or, with PART_P_OPEN,
+# no wall at all). Each long wall has a doorway; more are opened (at most one per stretch
+# of PART_DOOR_SLOT_M, every wall its second before any its third, ...) until the room
+# graph's path / straight-line ratio is PART_GRAPH_COMPLEXITY (a grid complexity of
+# ~1.64). Half of the seeds run the bands along x, the others along y.
 PART_BAND_M = 8.5
 PART_ROOM_M = (8.0, 16.0)
 PART_DOOR_M = (1.5, 3.0)
-PART_DOOR_SPACING_M = 40.0
+PART_DOOR_SLOT_M = 12.0
 PART_P_OPEN = 0.05
 PART_JITTER = 0.2
+PART_GRAPH_COMPLEXITY = 1.79
 
-# Maze: square cells of MAZE_CORRIDOR_M corridors between MAZE_WALL_M walls; a perfect
-# maze (randomized depth-first search), then MAZE_P_BRAID of its walls knocked out.
+# Maze: cells of MAZE_CORRIDOR_M corridors between MAZE_WALL_M walls; a perfect maze
+# (randomized Kruskal), then walls opened until the cell graph's path / straight-line
+# ratio is MAZE_GRAPH_COMPLEXITY (which gives a grid complexity of ~1.50 with little
+# spread between seeds; opening walls at random instead spreads it by +-0.2).
 MAZE_CORRIDOR_M = 5.0
 MAZE_WALL_M = 0.6
-MAZE_GRAPH_COMPLEXITY = 2.2
-MAZE_BASE = "kruskal"
+MAZE_GRAPH_COMPLEXITY = 2.22
 
 
 def _cells(length_m: float, res_m: float, at_least: int = 2) -> int:
@@ -156,6 +164,17 @@ def _border(h: int, w: int, t: int) -> np.ndarray:
     return occ
 
 
+def _two_cells_thick(occ: np.ndarray) -> np.ndarray:
+    """Free every obstacle cell that lies in no 2x2 block of obstacle cells (the odd
+    protruding cell of a rasterized disc), so that every obstacle is two cells thick."""
+    block = occ[:-1, :-1] & occ[1:, :-1] & occ[:-1, 1:] & occ[1:, 1:]
+    covered = np.zeros_like(occ)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            covered[dr:dr + block.shape[0], dc:dc + block.shape[1]] |= block
+    return occ & covered
+
+
 def _fill_pockets(occ: np.ndarray) -> np.ndarray:
     """Mark every free cell outside the largest 4-connected free region as occupied."""
     labels, n = ndimage.label(~occ)
@@ -178,8 +197,6 @@ def _pillars(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray
     sites = [(x0 + (i + 0.5) * PILLAR_PITCH_M, y0 + (j + 0.5) * PILLAR_PITCH_M)
              for j in range(ny) for i in range(nx)]
     for k in rng.permutation(len(sites)):
-        if rng.random() < PILLAR_P_EMPTY:
-            continue
         for _ in range(PILLAR_SITE_TRIES):
             half = max(0.5 * rng.uniform(*PILLAR_SIDE_M), res)  # at least two cells across
             round_ = rng.random() < PILLAR_P_ROUND
@@ -200,13 +217,45 @@ def _pillars(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray
             body = dist <= 0
             if body.any() and not (body & forbidden[r0:r1, c0:c1]).any():
                 occ[r0:r1, c0:c1] |= body
-                forbidden[r0:r1, c0:c1] |= dist <= PILLAR_GAP_M
+                # Half a cell more, so that the gap holds between cell edges.
+                forbidden[r0:r1, c0:c1] |= dist <= PILLAR_GAP_M + 0.5 * res
                 break
     return occ
 
 
 def _door(rng: np.random.Generator, res: float) -> int:
     return _cells(rng.uniform(*PART_DOOR_M), res)
+
+
+def _mean_detour(points_m: np.ndarray, edges: list, n_ends: int | None = None,
+                 weights: np.ndarray | None = None) -> float:
+    """Mean graph-path / straight-line ratio over pairs of the first `n_ends` nodes (all
+    by default) at least 10 m apart, each pair weighted by the product of its nodes'
+    `weights` (areas; equal by default). points_m: (N, 2) node positions; edges: (a, b)
+    index pairs, as long as the straight line between their nodes."""
+    n = len(points_m)
+    ends = points_m[: n if n_ends is None else n_ends]
+    straight = np.hypot(*(ends[:, None, :] - ends[None, :, :]).transpose(2, 0, 1))
+    far = straight >= 10.0
+    if not far.any():
+        return 1.0
+    if not edges:
+        return math.inf
+    a, b = np.array(edges).T
+    graph = coo_matrix((np.hypot(*(points_m[a] - points_m[b]).T), (a, b)), shape=(n, n)).tocsr()
+    path = dijkstra(graph, directed=False, indices=np.arange(len(ends)))[:, : len(ends)]
+    pair_w = np.ones_like(straight) if weights is None else np.outer(weights, weights)
+    return float(np.average(path[far] / straight[far], weights=pair_w[far]))
+
+
+def _fewest(n_candidates: int, detour_with, target: float) -> int:
+    """The smallest k for which detour_with(k) <= target (detour_with never grows with
+    k), by bisection; n_candidates if none reaches it."""
+    lo, hi = 0, n_candidates
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if detour_with(mid) <= target else (mid + 1, hi)
+    return lo
 
 
 def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
@@ -225,8 +274,10 @@ def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndar
     blocked = np.zeros((n + 1, w), dtype=bool)
     blocked[:, : 2 * t] = blocked[:, w - 2 * t:] = True
     room_lo, room_hi = (_cells(v, res) for v in PART_ROOM_M)
+    rooms, edges = [], []  # rooms: (band, first free column, end column); edges: (a, b, door)
     for k in range(n):
         y0, y1 = ys[k], ys[k + 1] + t  # the band, its two long walls included
+        start = t
         x = t + int(rng.integers(room_lo, room_hi + 1))
         while x + t + room_lo <= w - t:
             x0, x1 = x, x + t
@@ -237,44 +288,65 @@ def _partitions(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndar
             blocked[k:k + 2, x0 - t:x1 + t] = True
             width = _door(rng, res)
             lo, hi = y0 + 2 * t, y1 - 2 * t - width
-            if hi < lo:  # a shallow band: open the whole wall
-                occ[y0 + t:y1 - t, x0:x1] = False
-            else:
-                a0 = int(rng.integers(lo, hi + 1))
-                occ[a0:a0 + width, x0:x1] = False
-    n_doors = max(1, int(round(w * res / PART_DOOR_SPACING_M)))
+            a0 = int(rng.integers(lo, hi + 1)) if hi >= lo else y0 + t
+            width = width if hi >= lo else y1 - y0 - 2 * t  # a shallow band: no wall
+            occ[a0:a0 + width, x0:x1] = False
+            rooms.append((k, start, x0))
+            edges.append((len(rooms) - 1, len(rooms), (x0 + t / 2, a0 + width / 2)))
+            start = x1
+        rooms.append((k, start, w - t))
+    # Candidate doorways in the long walls: one in each stretch of PART_DOOR_SLOT_M.
+    rounds = []
+    n_slots = max(1, int(round(w * res / PART_DOOR_SLOT_M)))
     for k in range(1, n):
-        for d in range(n_doors):  # one doorway in each of n_doors stretches of the wall
+        slots = []
+        for d in range(n_slots):
             width = _door(rng, res)
-            s0, s1 = d * w // n_doors, (d + 1) * w // n_doors
-            # Door starts in the stretch whose span [a, a + width) misses every blocked column.
             run = np.convolve(blocked[k].astype(int), np.ones(width, dtype=int), "valid")
-            starts = np.flatnonzero(run == 0)
-            starts = starts[(starts >= s0) & (starts < s1)]
-            if len(starts) == 0:
-                starts = np.arange(t, w - t - width + 1)
-            a0 = int(starts[rng.integers(len(starts))])
-            occ[ys[k]:ys[k] + t, a0:a0 + width] = False
+            starts = np.flatnonzero(run == 0)  # spans [a, a + width) clear of short walls
+            starts = starts[(starts >= d * w // n_slots) & (starts < (d + 1) * w // n_slots)]
+            if len(starts):
+                slots.append((k, int(starts[rng.integers(len(starts))]), width))
+        if not slots:  # no clear span at all: open anywhere
+            width = _door(rng, res)
+            slots.append((k, int(rng.integers(t, w - t - width + 1)), width))
+        rounds.append([slots[i] for i in rng.permutation(len(slots))])
+    # Round robin: every wall gets its first doorway, then every wall its second, ...
+    candidates = []
+    for r in range(max(map(len, rounds), default=0)):
+        this_round = [doors[r] for doors in rounds if len(doors) > r]
+        candidates += [this_round[i] for i in rng.permutation(len(this_round))]
+
+    def room_at(band, col):
+        return next(i for i, (b, c0, c1) in enumerate(rooms) if b == band and c0 <= col < c1 + t)
+
+    for k, a0, width in candidates:
+        x = a0 + width / 2
+        edges.append((room_at(k - 1, x), room_at(k, x), (x, ys[k] + t / 2)))
+    # Rooms are rectangles, so shortest paths run straight between doorways: a graph of
+    # four points per room (the quarters' centres: the ends) and the doorways, with
+    # straight edges inside each room.
+    ends, areas = [], []
+    for b, c0, c1 in rooms:
+        r0, r1 = ys[b] + t, ys[b + 1]
+        for fx, fy in ((0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)):
+            ends.append((c0 + fx * (c1 - c0), r0 + fy * (r1 - r0)))
+            areas.append((c1 - c0) * (r1 - r0))
+    points = np.array(ends + [door for _, _, door in edges]) * res
+    n_fixed = len(edges) - len(candidates)
+
+    def detour(m):  # with the short-wall doors and the first m long-wall doors
+        members = [[4 * r, 4 * r + 1, 4 * r + 2, 4 * r + 3] for r in range(len(rooms))]
+        for i, (a, b, _) in enumerate(edges[: n_fixed + m]):
+            members[a].append(len(ends) + i)
+            members[b].append(len(ends) + i)
+        links = [(u, v) for nodes in members for j, u in enumerate(nodes) for v in nodes[j + 1:]]
+        return _mean_detour(points, links, n_ends=len(ends), weights=np.array(areas, float))
+
+    m = max(len(rounds), _fewest(len(candidates), detour, PART_GRAPH_COMPLEXITY))
+    for k, a0, width in candidates[:m]:
+        occ[ys[k]:ys[k] + t, a0:a0 + width] = False
     return occ
-
-
-def _graph_complexity(walls_v: np.ndarray, walls_h: np.ndarray, pitch_x: float, pitch_y: float) -> float:
-    """Mean path / straight-line ratio between maze cells at least 10 m apart, walking
-    cell to cell through open walls (a quick stand-in for ``complexity``)."""
-    ny, nx = walls_h.shape[0] - 1, walls_v.shape[1] - 1
-    ids = np.arange(nx * ny).reshape(ny, nx)
-    open_v, open_h = ~walls_v[:, 1:-1], ~walls_h[1:-1, :]
-    rows = np.concatenate([ids[:, :-1][open_v], ids[:-1, :][open_h]])
-    cols = np.concatenate([ids[:, 1:][open_v], ids[1:, :][open_h]])
-    weights = np.concatenate([np.full(open_v.sum(), pitch_x), np.full(open_h.sum(), pitch_y)])
-    graph = coo_matrix((weights, (rows, cols)), shape=(nx * ny, nx * ny)).tocsr()
-    path = dijkstra(graph, directed=False)
-    jj, ii = np.divmod(np.arange(nx * ny), nx)
-    straight = np.hypot((ii[:, None] - ii[None, :]) * pitch_x, (jj[:, None] - jj[None, :]) * pitch_y)
-    far = straight >= 10.0
-    if not far.any():
-        return 1.0
-    return float((path[far] / straight[far]).mean())
 
 
 def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
@@ -287,40 +359,22 @@ def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     # walls_v[j, i]: wall between cell (i-1, j) and (i, j); walls_h[j, i]: (i, j-1)-(i, j).
     walls_v = np.ones((ny, nx + 1), dtype=bool)
     walls_h = np.ones((ny + 1, nx), dtype=bool)
-    if MAZE_BASE == "dfs":
-        seen = np.zeros((ny, nx), dtype=bool)
-        stack = [(int(rng.integers(ny)), int(rng.integers(nx)))]
-        seen[stack[0]] = True
-        while stack:  # randomized depth-first search: a perfect maze
-            j, i = stack[-1]
-            steps = [(dj, di) for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0))
-                     if 0 <= j + dj < ny and 0 <= i + di < nx and not seen[j + dj, i + di]]
-            if not steps:
-                stack.pop()
-                continue
-            dj, di = steps[int(rng.integers(len(steps)))]
-            if di:
-                walls_v[j, max(i, i + di)] = False
-            else:
-                walls_h[max(j, j + dj), i] = False
-            seen[j + dj, i + di] = True
-            stack.append((j + dj, i + di))
-    else:
-        parent = list(range(nx * ny))
+    parent = list(range(nx * ny))
 
-        def root(a):
-            while parent[a] != a:
-                parent[a] = parent[parent[a]]
-                a = parent[a]
-            return a
+    def root(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
 
-        edges = [(walls_v, j, i, j * nx + i - 1, j * nx + i) for j in range(ny) for i in range(1, nx)]
-        edges += [(walls_h, j, i, (j - 1) * nx + i, j * nx + i) for j in range(1, ny) for i in range(nx)]
-        for k in rng.permutation(len(edges)):  # randomized Kruskal: a perfect maze
-            walls, j, i, a, b = edges[k]
-            if root(a) != root(b):
-                parent[root(a)] = root(b)
-                walls[j, i] = False
+    edges = [(walls_v, j, i, j * nx + i - 1, j * nx + i) for j in range(ny) for i in range(1, nx)]
+    edges += [(walls_h, j, i, (j - 1) * nx + i, j * nx + i)
+              for j in range(1, ny) for i in range(nx)]
+    for k in rng.permutation(len(edges)):  # randomized Kruskal: a perfect maze
+        walls, j, i, a, b = edges[k]
+        if root(a) != root(b):
+            parent[root(a)] = root(b)
+            walls[j, i] = False
     # Braid: open interior walls in a random order (one wall of each dead end first, then
     # the others) until the corridor graph's complexity falls to MAZE_GRAPH_COMPLEXITY.
     order = []
@@ -339,17 +393,20 @@ def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     order += [rest[k] for k in rng.permutation(len(rest))]
     for walls, a, b in order:
         walls[a, b] = True
-    lo, hi = 0, len(order)  # fewest openings that reach the target: a bisection
-    pitch_x, pitch_y = (xs[1] - xs[0]) * res, (ys[1] - ys[0]) * res
-    while lo < hi:
-        mid = (lo + hi) // 2
-        for walls, a, b in order[:mid]:
+    ids = np.arange(nx * ny).reshape(ny, nx)
+    centres = np.stack(np.meshgrid((xs[:-1] + xs[1:] + t) / 2, (ys[:-1] + ys[1:] + t) / 2), -1)
+
+    def detour(m):  # with the first m walls of `order` open
+        for walls, a, b in order[:m]:
             walls[a, b] = False
-        value = _graph_complexity(walls_v, walls_h, pitch_x, pitch_y)
-        for walls, a, b in order[:mid]:
+        open_v, open_h = ~walls_v[:, 1:-1], ~walls_h[1:-1, :]
+        links = list(zip(ids[:, :-1][open_v], ids[:, 1:][open_v]))
+        links += list(zip(ids[:-1, :][open_h], ids[1:, :][open_h]))
+        for walls, a, b in order[:m]:
             walls[a, b] = True
-        lo, hi = (lo, mid) if value <= MAZE_GRAPH_COMPLEXITY else (mid + 1, hi)
-    for walls, a, b in order[:lo]:
+        return _mean_detour(centres.reshape(-1, 2) * res, links)
+
+    for walls, a, b in order[: _fewest(len(order), detour, MAZE_GRAPH_COMPLEXITY)]:
         walls[a, b] = False
     occ = np.zeros((h, w), dtype=bool)
     for j, i in np.argwhere(walls_v):
@@ -402,7 +459,7 @@ def make_scene(
         raise ValueError(f"a {width_m} x {height_m} m map at {res_m} m has {h * w} cells "
                          f"(more than {MAX_CELLS}); use a coarser res_m")
     rng = np.random.default_rng(seed)
-    occ = _fill_pockets(_GENERATORS[scene](rng, h, w, res_m))
+    occ = _fill_pockets(_two_cells_thick(_GENERATORS[scene](rng, h, w, res_m)))
     gm = GridMap(occ, res_m, name=f"{scene}-{seed}",
                  meta={"scene": scene, "seed": int(seed), "extent_m": (width_m, height_m)})
     gm.start_xy = random_start(gm, rng, clearance_m=0.5)
@@ -468,7 +525,8 @@ def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
     if clearance.max() < robot_radius_m - 1e-9:
         raise ValueError(
             f"{name}: no free cell has clearance >= the robot radius {robot_radius_m} m "
-            f"(widest free spot: {clearance.max():.2f} m); the free space is too small for the robot"
+            f"(widest free spot: {clearance.max():.2f} m); the free space is too small for "
+            "the robot"
         )
     if gm.start_xy is None:
         return
@@ -477,7 +535,8 @@ def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
     except (TypeError, ValueError):
         raise ValueError(f"{name}: start_xy must be two numbers, got {gm.start_xy!r}") from None
     h, w = occ.shape
-    if not (math.isfinite(x) and math.isfinite(y) and 0 <= x < w * gm.res_m and 0 <= y < h * gm.res_m):
+    if not (math.isfinite(x) and math.isfinite(y)
+            and 0 <= x < w * gm.res_m and 0 <= y < h * gm.res_m):
         raise ValueError(
             f"{name}: start ({x:.2f}, {y:.2f}) m is outside the map "
             f"(x in [0, {w * gm.res_m:.2f}), y in [0, {h * gm.res_m:.2f}))"
@@ -488,37 +547,65 @@ def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
     if clearance[r, c] < robot_radius_m - 1e-9:
         raise ValueError(
             f"{name}: start ({x:.2f}, {y:.2f}) m has clearance {clearance[r, c]:.2f} m, less "
-            f"than the robot radius {robot_radius_m} m: the start region is too small for the robot"
+            f"than the robot radius {robot_radius_m} m: start region too small for the robot"
         )
 
 
 # --------------------------------------------------------------------------- complexity
 
+def _grid_graph(free: np.ndarray):
+    """The 8-connected graph of free cells (diagonal steps only where both side cells are
+    free: no corner cutting), as a CSR matrix over the cells of np.argwhere(free)."""
+    h, w = free.shape
+    cells = np.argwhere(free)
+    index = np.full((h, w), -1, dtype=np.int64)
+    index[free] = np.arange(len(cells))
+    rows, cols, weights = [], [], []
+    for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+        c_lo, c_hi = max(0, -dc), w - max(0, dc)  # steps (r, c) -> (r + dr, c + dc)
+        ok = free[: h - dr, c_lo:c_hi] & free[dr:, c_lo + dc:c_hi + dc]
+        if dr and dc:
+            ok &= free[: h - dr, c_lo + dc:c_hi + dc] & free[dr:, c_lo:c_hi]
+        r, c = np.nonzero(ok)
+        c = c + c_lo
+        rows.append(index[r, c])
+        cols.append(index[r + dr, c + dc])
+        weights.append(np.full(len(r), cost))
+    n = len(cells)
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(n, n)).tocsr()
+    return graph, cells
+
+
 def complexity(
     gm: GridMap,
-    n_pairs: int = 200,
+    n_pairs: int = 2000,
     seed: int = 0,
     *,
     min_dist_m: float | None = None,
-    grid_res_m: float = 0.4,
-    max_sources: int = 128,
+    grid_res_m: float = 0.2,
+    max_sources: int = 64,
+    octile: bool = True,
 ) -> float:
     """The paper's scene complexity (sec. V-B): the mean, over random pairs of free
     points, of shortest collision-free path length / straight-line distance.
 
     Pairs: n_pairs pairs of free cells in the same connected region whose straight-line
     distance is at least `min_dist_m` (default: 10 m, or 20% of the map diagonal on maps
-    smaller than 50 m across), so that short hops do not dominate. They come from up to
-    `max_sources` random sources (one Dijkstra each), each with an equal share of
-    uniformly drawn targets.
+    smaller than 50 m across), so that short hops do not dominate: up to `max_sources`
+    random sources (one Dijkstra each), each with an equal share of random targets. The
+    estimate's spread over `seed` is about +-0.02 on the default scenes (+-0.04 with 200
+    pairs); it takes about a second on a default-size map.
 
-    Path length: Dijkstra on the 8-connected free-cell graph (diagonal steps only where
-    both side cells are free), on a copy coarsened to about `grid_res_m` (a coarse cell is
-    free only if all its cells are). An 8-connected path overestimates a straight line by
-    up to 8% (octile vs. Euclidean metric), so each path length is divided by the octile
-    distance between the two cells rather than the Euclidean one: an empty room scores
-    exactly 1.0, and a detour's ratio carries only the octile error of its legs relative
-    to the straight line's (a few percent at most).
+    Path: Dijkstra on the 8-connected free-cell graph (diagonal steps only where both side
+    cells are free), on a copy coarsened to about `grid_res_m` when the map is finer (a
+    coarse cell is free only if all its cells are). An 8-connected path overestimates a
+    straight line by up to 8% (its octile metric), so each path length is divided by the
+    octile distance between its ends rather than the Euclidean one: an empty room scores
+    exactly 1.0, and paths that bend are measured within a few percent (against exact
+    shortest paths around a wall: +0.02 at 0.2 m cells, +0.03 at 0.4 m, exact at 0.1 m;
+    coarser grids also narrow passages, so the default keeps 0.2 m). ``octile=False``
+    divides by the Euclidean distance instead (the raw ratio, ~1.05 in an empty room).
     """
     n_pairs = int(_check_number(n_pairs, "n_pairs"))
     rng = np.random.default_rng(seed)
@@ -529,45 +616,38 @@ def complexity(
         free = np.pad(free, ((0, -h % f), (0, -w % f)), constant_values=False)
         free = free.reshape(free.shape[0] // f, f, free.shape[1] // f, f).all(axis=(1, 3))
     res = gm.res_m * f
-    h, w = free.shape
     if min_dist_m is None:
-        min_dist_m = min(10.0, 0.2 * math.hypot(h * res, w * res))
-    index = np.full((h, w), -1, dtype=np.int64)
-    cells = np.argwhere(free)
-    if len(cells) < 2:
-        raise ValueError(f"{gm.name}: too few free cells to measure complexity")
-    index[free] = np.arange(len(cells))
-    rows, cols, weights = [], [], []
-    for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-        c_lo, c_hi = max(0, -dc), w - max(0, dc)  # steps (r, c) -> (r + dr, c + dc)
-        ok = free[: h - dr, c_lo:c_hi] & free[dr:, c_lo + dc:c_hi + dc]
-        if dr and dc:  # a diagonal step needs both side cells free: no corner cutting
-            ok &= free[: h - dr, c_lo + dc:c_hi + dc] & free[dr:, c_lo:c_hi]
-        r, c = np.nonzero(ok)
-        c = c + c_lo
-        rows.append(index[r, c])
-        cols.append(index[r + dr, c + dc])
-        weights.append(np.full(len(r), cost))
+        min_dist_m = min(10.0, 0.2 * math.hypot(free.shape[0] * res, free.shape[1] * res))
+    graph, cells = _grid_graph(free)
     n = len(cells)
-    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(n, n)).tocsr()
+    if n < 2:
+        raise ValueError(f"{gm.name}: too few free cells to measure complexity")
     n_src = min(n_pairs, max_sources)
-    sources = rng.choice(n, size=min(n, 3 * n_src), replace=False)
+    # Sources spread over the map (one random cell in each tile of a ~sqrt(n_src)^2
+    # grid: far less spread than uniform draws), then uniform draws as spares.
+    g = max(1, math.isqrt(n_src))
+    shuffled = rng.permutation(n)
+    tile = (cells[shuffled, 0] * g // free.shape[0]) * g + cells[shuffled, 1] * g // free.shape[1]
+    spread = shuffled[np.unique(tile, return_index=True)[1]]
+    sources = np.concatenate([rng.permutation(spread), shuffled[: 3 * n_src]])
     ratios, used = [], 0
     for s in sources:
         if used == n_src:
             break
         d = np.abs(cells - cells[s])
-        euclid_m = np.hypot(d[:, 0], d[:, 1]) * res
+        euclid = np.hypot(d[:, 0], d[:, 1])
+        cand = np.nonzero(euclid * res >= min_dist_m)[0]
         dist = dijkstra(graph, directed=False, indices=s)
-        cand = np.nonzero(np.isfinite(dist) & (euclid_m >= min_dist_m))[0]
+        cand = cand[np.isfinite(dist[cand])]
         if len(cand) == 0:
             continue
         k = n_pairs // n_src + (used < n_pairs % n_src)
-        targets = cand[rng.integers(len(cand), size=k)]
-        dmax, dmin = d[targets].max(axis=1), d[targets].min(axis=1)
-        octile = dmax + (math.sqrt(2) - 1) * dmin
-        ratios.append(dist[targets] / octile)
+        t = cand[rng.integers(len(cand), size=k)]
+        if octile:
+            straight = d[t].max(axis=1) + (math.sqrt(2) - 1) * d[t].min(axis=1)
+        else:
+            straight = euclid[t]
+        ratios.append(dist[t] / straight)
         used += 1
     if not ratios:
         raise ValueError(
@@ -590,8 +670,6 @@ def _read_grey(path: Path, where: Path | None = None) -> np.ndarray:
     """An image file as an (H, W) float array of grey levels in [0, 255], row 0 at the top.
     Colour is averaged over R, G, B (as map_server does); alpha is ignored; 16-bit images
     are scaled to 8 bits."""
-    from PIL import Image, UnidentifiedImageError
-
     try:
         with Image.open(path) as im:
             im.load()
@@ -602,16 +680,17 @@ def _read_grey(path: Path, where: Path | None = None) -> np.ndarray:
             arr = np.asarray(im)
     except FileNotFoundError:
         raise
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError, Image.DecompressionBombError) as e:
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError,
+            Image.DecompressionBombError) as e:
         named = f"{path}" if where is None else f"{path} (named in {where})"
         raise ValueError(f"{named}: cannot read the image: {e}") from None
     arr = arr.astype(np.float64)
-    if arr.ndim == 3:
-        arr = arr[..., : min(3, arr.shape[2])].mean(axis=2) if arr.shape[2] != 2 else arr[..., 0]
+    if arr.ndim == 3:  # LA: the grey channel; RGB(A): the mean of R, G, B
+        arr = arr[..., 0] if arr.shape[2] == 2 else arr[..., :3].mean(axis=2)
     elif mode == "1":
         arr = arr * 255.0
-    elif mode.startswith("I") and arr.max(initial=0) > 255:
-        arr = arr / 257.0
+    elif mode.startswith("I;16") or (mode == "I" and arr.max(initial=0) > 255):
+        arr = arr / 257.0  # 16-bit (a 16-bit PGM opens as mode I)
     if arr.ndim != 2 or min(arr.shape) < 1:
         raise ValueError(f"{path}: the image is empty or not 2-D (shape {arr.shape})")
     return arr
@@ -628,12 +707,40 @@ def _read_dungeon_image(path: Path):
     return occupied, start_rc
 
 
-def _read_ros(path: Path, res_m: float | None):
-    import yaml
+def _parse_flat_yaml(text: str) -> dict:
+    """``key: value`` lines with numbers, strings and ``[a, b, c]`` lists (no PyYAML)."""
 
+    def scalar(v: str):
+        v = v.strip().strip("'\"")
+        for kind in (int, float):
+            try:
+                return kind(v)
+            except ValueError:
+                pass
+        return v
+
+    data = {}
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        key, sep, value = line.partition(":")
+        if not sep or not key.strip():
+            raise ValueError(f"line {n}: expected 'key: value', got {line!r}")
+        value = value.strip()
+        if value.startswith("[") and value.endswith("]"):
+            data[key.strip()] = [scalar(v) for v in value[1:-1].split(",") if v.strip()]
+        else:
+            data[key.strip()] = scalar(value)
+    return data
+
+
+def _read_ros(path: Path, res_m: float | None):
+    errors = (OSError, UnicodeDecodeError, ValueError) + ((yaml.YAMLError,) if yaml else ())
     try:
-        data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        text = path.read_text()
+        data = yaml.safe_load(text) if yaml is not None else _parse_flat_yaml(text)
+    except errors as e:
         raise ValueError(f"{path}: not valid YAML: {e}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a YAML mapping with keys image, resolution, origin")
@@ -656,7 +763,9 @@ def _read_ros(path: Path, res_m: float | None):
         thresholds.append(float(value))
     occupied_thresh, free_thresh = thresholds
     if free_thresh > occupied_thresh:
-        raise ValueError(f"{path}: free_thresh {free_thresh} is above occupied_thresh {occupied_thresh}")
+        raise ValueError(
+            f"{path}: free_thresh {free_thresh} is above occupied_thresh {occupied_thresh}"
+        )
     mode = data.get("mode", "trinary")
     if mode not in ("trinary", "scale", "raw"):
         raise ValueError(f"{path}: mode must be trinary, scale or raw, got {mode!r}")
@@ -744,7 +853,8 @@ def load_map(
             f"{path}: unsupported map file extension {path.suffix!r}; "
             f"use one of {', '.join(IMAGE_EXTS + YAML_EXTS)}"
         )
-    gm = GridMap(np.ascontiguousarray(occupied), float(res), origin_m=origin, name=str(path), meta=meta)
+    gm = GridMap(np.ascontiguousarray(occupied), float(res), origin_m=origin, name=str(path),
+                 meta=meta)
     if not gm.free.any():
         raise ValueError(f"{path}: the map has no free cell")
     if start_xy is not None:
@@ -776,8 +886,6 @@ def _start_block(gm: GridMap) -> np.ndarray:
 def save_png(gm: GridMap, path) -> None:
     """Write `gm` as a DungeonMaps grey PNG (127 occupied, 195 free, a 208 start block),
     row 0 at the top. The resolution and origin are not stored."""
-    from PIL import Image
-
     path = Path(os.fspath(path))
     if path.suffix.lower() != ".png":
         raise ValueError(f"{path}: save_png writes .png files")
@@ -789,8 +897,6 @@ def save_png(gm: GridMap, path) -> None:
 def save_ros(gm: GridMap, yaml_path) -> None:
     """Write `gm` as a ROS map_server map: ``<name>.yaml`` and ``<name>.pgm`` beside it
     (trinary: 0 occupied, 254 free). The start, if set, goes in a ``start_xy`` key."""
-    from PIL import Image
-
     yaml_path = Path(os.fspath(yaml_path))
     if yaml_path.suffix.lower() not in YAML_EXTS:
         raise ValueError(f"{yaml_path}: save_ros writes .yaml or .yml files")
@@ -826,7 +932,8 @@ if __name__ == "__main__":
             t2 = time.perf_counter()
             areas.append(gm.free.sum() * gm.res_m ** 2)
             values.append(value)
-            print(f"{scene:<11} {seed:>4}  {areas[-1]:7.0f}  {value:10.3f}  {t1 - t0:12.2f}  {t2 - t1:12.2f}")
+            print(f"{scene:<11} {seed:>4}  {areas[-1]:7.0f}  {value:10.3f}"
+                  f"  {t1 - t0:12.2f}  {t2 - t1:12.2f}")
         area_ref, value_ref = PAPER_TARGETS[scene]
         print(f"{scene:<11} mean  {np.mean(areas):7.0f}  {np.mean(values):10.3f}"
               f"   (paper: {area_ref:.0f} m^2, {value_ref:.3f})")

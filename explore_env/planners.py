@@ -15,15 +15,17 @@ sensor, motion model and decision frequency); only ``oracle_tour`` sees the true
   the route length up to viewpoint ``i``), by greedy insertion then 2-opt and Or-opt
   moves; the first viewpoint of the route is the goal. When the horizon is empty the
   best global viewpoint by the same utility is the goal.
-- ``tare``: TARE-like. Frontier points (the belief's frontier cells thinned to
-  ``frontier_spacing_m``) are covered greedily by viewpoints (a viewpoint covers a
-  frontier point within ``cover_range_m`` whose segment crosses only FREE cells); the
-  chosen viewpoints are ordered into the shortest open tour from the robot over graph
-  path lengths (nearest neighbour, then 2-opt and Or-opt); the first leg is taken.
+- ``tare``: TARE-like, dual resolution. Inside a local horizon, frontier points (the
+  belief's frontier cells thinned to ``frontier_spacing_m``) are covered greedily by
+  viewpoints (a viewpoint covers a frontier point within ``cover_range_m`` whose segment
+  crosses only FREE cells); beyond it, each ``subspace_m`` square holding viewpoints is
+  represented by its nearest one. The shortest open tour from the robot over all of these
+  (graph path lengths; nearest neighbour, then 2-opt and Or-opt) gives the goal: its first
+  leg. The previous goal is kept while a tour through it is nearly as short (hysteresis).
 - ``policy``: a trained network from a ``ppo_hetgraph.py`` checkpoint (imported lazily).
 
-Replanning: every planner re-plans at every decision from scratch; goals are never
-committed to. Two guards common to all of them (``Planner.candidates``): viewpoints
+Replanning: every planner re-plans at every decision from the current belief and graph
+(only TARE's hysteresis remembers the previous goal). Two guards common to all of them (``Planner.candidates``): viewpoints
 closer than ``min_goal_m`` to the robot are not offered (driving there takes no time and
 changes nothing), and a viewpoint the robot already stood on (within ``visited_m``) is
 not offered again, since its gain is an optimistic estimate that staying did not reveal.
@@ -35,10 +37,11 @@ converges in well under a millisecond, is deterministic (OR-tools' guided local 
 bounded by wall time, so its answer depends on the machine's load), and needs no extra
 dependency.
 
-``oracle_tour``: with the true map, a greedy set cover of the reachable free cells by a
-lattice of candidate viewpoints (a full LiDAR scan on the true map from each), until the
-coverage goal is met, then the shortest open tour from the start over the chosen ones on
-geodesic (8-connected grid, shortcut by line of sight) distances: the reference row.
+``oracle_tour``: with the true map known in advance, a greedy, cost-aware set cover of
+the reachable free cells by a lattice of candidate viewpoints (what a scan from each, and
+scans along the tour's legs, see on the true map) until the coverage goal is met, the
+shortest open tour from the start over the chosen ones on geodesic distances, driven and
+cut where the goal is reached: the reference row (a short tour, not a proven optimum).
 """
 
 from __future__ import annotations
@@ -270,10 +273,10 @@ def graph_csr(g) -> csr_matrix:
 
 
 def pairwise_path_lengths(g, nodes: np.ndarray) -> np.ndarray:
-    """(K, K) graph path lengths between ``nodes`` (one Dijkstra per node, from that set only)."""
+    """(K, K) graph path lengths (m) between ``nodes``: one Dijkstra per node of the set
+    (scipy), inf where apart."""
     nodes = np.asarray(nodes, np.int64)
-    d = dijkstra(graph_csr(g), directed=False, indices=nodes)
-    D = d[:, nodes]
+    D = dijkstra(graph_csr(g), directed=False, indices=nodes)[:, nodes]
     return np.minimum(D, D.T)
 
 
@@ -426,42 +429,90 @@ class FAEL(Planner):
 
 
 class TARE(Planner):
-    """TARE-like: greedy set cover of the frontier by viewpoints, then the shortest tour.
+    """TARE-like: dual resolution. Inside a local horizon, a greedy set cover of the
+    frontier by viewpoints; beyond it, one viewpoint per ``subspace_m`` square that holds
+    any (the nearest by path); then the shortest open tour over both; the first leg is
+    taken.
 
     frontier_spacing_m: frontier cells are thinned to one point per block of this side.
     cover_range_m: a viewpoint covers frontier points up to this far (in line of sight).
-    max_stops: at most this many chosen viewpoints enter the tour (cover order).
+    local_radius_m: the local horizon, as graph path length from the robot.
+    subspace_m: side of the global subspaces (squares of the map).
+    commit_ratio, commit_m: the previous goal (matched within ``match_m``) is kept while
+    a tour through it first is at most this much longer than the best tour (replanning
+    at 2 Hz otherwise flips between near-equal tours and the robot dithers in place).
     """
 
     name = "tare"
     label = LABELS[name]
 
-    def __init__(self, frontier_spacing_m: float = 1.0, cover_range_m: float = 15.0, max_stops: int = 40, **kw):
+    def __init__(self, frontier_spacing_m: float = 1.0, cover_range_m: float = 15.0, local_radius_m: float = 20.0,
+                 subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
+                 **kw):
         super().__init__(**kw)
         self.frontier_spacing_m = float(frontier_spacing_m)
         self.cover_range_m = float(cover_range_m)
-        self.max_stops = int(max_stops)
+        self.local_radius_m = float(local_radius_m)
+        self.subspace_m = float(subspace_m)
+        self.commit_ratio, self.commit_m, self.match_m = float(commit_ratio), float(commit_m), float(match_m)
         self.last_tour: np.ndarray = np.zeros(0, np.int64)
+        self._goal_xy: np.ndarray | None = None
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self._goal_xy = None
+        self.last_tour = np.zeros(0, np.int64)
+
+    def stops(self, env, cand: np.ndarray) -> np.ndarray:
+        """The tour's stops: the local cover, then one viewpoint per global subspace."""
+        g, res = env.graph, env.res_m
+        d = g.dist[cand]
+        local, far = cand[d <= self.local_radius_m], cand[d > self.local_radius_m]
+        out = []
+        if len(local):
+            fc, fw = thin_cells(frontier_cells(env.belief), max(1, int(round(self.frontier_spacing_m / res))))
+            if len(fc):
+                vc = np.stack([g.pos[local, 1] / res, g.pos[local, 0] / res], 1).astype(np.int64)
+                cover = _coverage_pairs(env.belief, vc, fc, self.cover_range_m / res)
+                out += [int(local[k]) for k in greedy_set_cover(cover, fw, tie=g.dist[local])]
+        if len(far):
+            key = np.floor(g.pos[far] / self.subspace_m).astype(np.int64)
+            order = np.lexsort((far, g.dist[far], key[:, 1], key[:, 0]))
+            k2 = key[order]
+            first = np.ones(len(order), bool)
+            first[1:] = np.any(k2[1:] != k2[:-1], axis=1)
+            out += [int(v) for v in far[order[first]]]
+        return np.asarray(out, np.int64)
 
     def choose(self, env, obs, cand):
         g = env.graph
-        res = env.res_m
-        fc, fw = thin_cells(frontier_cells(env.belief), max(1, int(round(self.frontier_spacing_m / res))))
-        vc = np.stack([g.pos[cand, 1] / res, g.pos[cand, 0] / res], 1).astype(np.int64)
-        if len(fc):
-            cover = _coverage_pairs(env.belief, vc, fc, self.cover_range_m / res)
-            chosen = greedy_set_cover(cover, fw, tie=g.dist[cand])
-        else:
-            chosen = []
-        if not chosen:  # nothing coverable in sight: fall back on the nearest viewpoint
-            self.last_tour = np.zeros(0, np.int64)
-            return cand[np.lexsort((cand, g.dist[cand]))[0]]
-        stops = cand[np.asarray(chosen[: self.max_stops])]
+        stops = self.stops(env, cand)
+        prev = -1
+        if self._goal_xy is not None:
+            dp = np.linalg.norm(g.pos[cand] - self._goal_xy, axis=1)
+            if dp.min() <= self.match_m:
+                prev = int(cand[np.argmin(dp)])
+                if prev not in stops:
+                    stops = np.append(stops, prev)
+        if len(stops) == 0:  # nothing coverable in sight: fall back on the nearest viewpoint
+            goal = int(cand[np.lexsort((cand, g.dist[cand]))[0]])
+            self.last_tour = np.array([g.robot, goal])
+            self._goal_xy = g.pos[goal].copy()
+            return goal
         nodes = np.concatenate([[g.robot], stops])
         D = pairwise_path_lengths(g, nodes)
         order = tour_2opt(D)
+        if prev >= 0 and nodes[order[1]] != prev:
+            j = int(np.flatnonzero(nodes == prev)[0])
+            sub = np.concatenate([[j], np.setdiff1d(np.arange(1, len(nodes)), [j])])
+            Ds = D[np.ix_(sub, sub)]
+            o2 = tour_2opt(Ds)
+            if D[0, j] + tour_length(Ds, o2) <= tour_length(D, order) * (1 + self.commit_ratio) + self.commit_m:
+                order = np.concatenate([[0], sub[o2]])
         self.last_tour = nodes[order]
-        return nodes[order[1]]
+        goal = int(nodes[order[1]])
+        self._goal_xy = g.pos[goal].copy()
+        return goal
 
 
 class Policy(Planner):
@@ -566,119 +617,216 @@ class OracleTour:
     time_s: float
 
 
-def _grid_graph(free: np.ndarray):
-    """8-connected graph over ``free`` cells (no corner cutting), lengths in cells."""
-    h, w = free.shape
-    index = np.full((h, w), -1, np.int64)
-    cells = np.argwhere(free)
-    index[free] = np.arange(len(cells))
-    rows, cols, wts = [], [], []
-    for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-        c_lo, c_hi = max(0, -dc), w - max(0, dc)
-        ok = free[: h - dr, c_lo:c_hi] & free[dr:, c_lo + dc:c_hi + dc]
-        if dr and dc:
-            ok &= free[: h - dr, c_lo + dc:c_hi + dc] & free[dr:, c_lo:c_hi]
-        r, c = np.nonzero(ok)
-        c = c + c_lo
-        rows.append(index[r, c])
-        cols.append(index[r + dr, c + dc])
-        wts.append(np.full(len(r), cost))
-    n = len(cells)
-    m = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
-    return m, index, cells
-
-
-def _shortcut(cells: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """String-pull a grid path (K, 2) (row, col): keep a vertex only where line of sight
-    (FREE cells only, ``known`` a FREE/OCCUPIED grid) to the next kept one breaks."""
-    if len(cells) <= 2:
-        return cells
-    out = [0]
+@njit(cache=True)
+def _shortcut(cells, known):
+    """String-pull a grid path (K, 2) (row, col): from each kept vertex, jump to the
+    farthest later vertex in line of sight (FREE cells only, ``known`` FREE/OCCUPIED)."""
+    K = cells.shape[0]
+    keep = np.zeros(K, np.bool_)
+    keep[0] = True
+    keep[K - 1] = True
     i = 0
-    while i < len(cells) - 1:
-        j = len(cells) - 1
+    while i < K - 1:
+        j = K - 1
         while j > i + 1:
-            a, b = cells[i], cells[j]
-            if segment_is_free(known, a[1] + 0.5, a[0] + 0.5, b[1] + 0.5, b[0] + 0.5):
+            if segment_is_free(known, cells[i, 1] + 0.5, cells[i, 0] + 0.5, cells[j, 1] + 0.5, cells[j, 0] + 0.5):
                 break
             j -= 1
-        out.append(j)
+        keep[j] = True
         i = j
-    return cells[out]
+    return cells[keep]
+
+
+def _along(path_xy: np.ndarray, every_m: float) -> np.ndarray:
+    """Points every ``every_m`` along a polyline (M, 2), and its end (the env's scan spots)."""
+    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] <= 0:
+        return path_xy[:1]
+    s = np.append(np.arange(every_m, cum[-1], every_m), cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    f = np.where(seg[k] > 0, (s - cum[k]) / np.maximum(seg[k], 1e-12), 0.0)
+    return path_xy[k] + f[:, None] * (path_xy[k + 1] - path_xy[k])
+
+
+class _TrueMap:
+    """The oracle's view of the true map: reachable cells, an 8-connected grid graph
+    (no corner cutting), scans as bit sets over the reachable cells."""
+
+    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float):
+        self.truth = np.ascontiguousarray(truth, bool)
+        self.res_m, self.range_m = float(res_m), float(range_m)
+        self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))
+        labels, _ = ndi.label(~self.truth)
+        self.reach = labels == labels[self.start_rc]
+        self.flat = np.flatnonzero(self.reach.ravel())
+        self.n_reach = len(self.flat)
+        self.known = np.where(self.truth, 2, FREE).astype(np.int8)
+        self.scratch = np.zeros(self.truth.shape, np.int8)
+        h, w = self.reach.shape
+        self.index = np.full((h, w), -1, np.int64)
+        self.cells = np.argwhere(self.reach)
+        self.index[self.reach] = np.arange(len(self.cells))
+        rows, cols, wts = [], [], []
+        for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+            c_lo, c_hi = max(0, -dc), w - max(0, dc)
+            ok = self.reach[: h - dr, c_lo:c_hi] & self.reach[dr:, c_lo + dc:c_hi + dc]
+            if dr and dc:
+                ok &= self.reach[: h - dr, c_lo + dc:c_hi + dc] & self.reach[dr:, c_lo:c_hi]
+            r, c = np.nonzero(ok)
+            c = c + c_lo
+            rows.append(self.index[r, c])
+            cols.append(self.index[r + dr, c + dc])
+            wts.append(np.full(len(r), cost * res_m))
+        n = len(self.cells)
+        self.grid = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+
+    def xy(self, rc) -> np.ndarray:
+        rc = np.asarray(rc, np.float64)
+        return np.stack([(rc[..., 1] + 0.5) * self.res_m, (rc[..., 0] + 0.5) * self.res_m], -1)
+
+    def seen(self, points_xy) -> np.ndarray:
+        """Bits (packed) of the reachable cells scans from ``points_xy`` (P, 2) see."""
+        self.scratch[:] = UNKNOWN
+        for p in points_xy:
+            scan(self.truth, self.scratch, p, self.range_m, self.res_m)
+        return np.packbits(self.scratch.ravel()[self.flat] != UNKNOWN)
+
+    def count(self, bits: np.ndarray) -> int:
+        return int(np.bitwise_count(bits).sum())
+
+    def leg(self, pred_row: np.ndarray, a: int, b: int) -> np.ndarray:
+        """The shortest path from grid node ``a`` to ``b`` (xy, shortcut by line of sight),
+        ``pred_row`` the predecessors of a Dijkstra from ``a``."""
+        seq = [b]
+        while seq[-1] != a:
+            seq.append(int(pred_row[seq[-1]]))
+        return self.xy(_shortcut(self.cells[np.asarray(seq[::-1])], self.known))
 
 
 def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,
-                spacing_m: float = 2.0, min_clearance_m: float = 0.4) -> OracleTour:
+                spacing_m: float = 2.0, min_clearance_m: float = 0.4, sense_every_m: float = 0.5,
+                cost_offset_m: float = 2.0) -> OracleTour:
     """The oracle reference (see module docstring) on the true map ``truth`` (H, W) bool.
 
     Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least
-    ``min_clearance_m``. Coverage is counted, as in the env, over the free cells
-    reachable from the start; the start's own scan counts as seen.
+    ``min_clearance_m``; each one's set is what a full scan from it sees on the true map.
+    Coverage is counted, as in the env, over the free cells reachable from the start.
+    The cover is greedy by cost: each round inserts, at its cheapest place in the tour so
+    far, the candidate with the most newly seen cells per metre of that insertion (plus
+    ``cost_offset_m``, so a near stop must also see something); what is seen counts the
+    scans at the stops and those every ``sense_every_m`` along the tour's legs (the env's
+    robot scans on the move), until ``coverage_goal`` is met. Stops the goal does not need
+    are then pruned, the order polished by 2-opt and Or-opt, and the tour driven (scans
+    every ``sense_every_m``) and cut where the coverage goal is reached.
     """
     t0 = time.perf_counter()
-    truth = np.ascontiguousarray(truth, bool)
-    H, W = truth.shape
-    sr, sc = int(start_xy[1] // res_m), int(start_xy[0] // res_m)
-    labels, _ = ndi.label(~truth)
-    reach = labels == labels[sr, sc]
-    flat = np.flatnonzero(reach.ravel())
-    n_reach = len(flat)
-    edt = ndi.distance_transform_edt(np.pad(~truth, 1, constant_values=False))[1:-1, 1:-1]
+    tm = _TrueMap(truth, start_xy, res_m, sensor_range_m)
+    start_xy = np.asarray(start_xy, np.float64)
+    need = int(math.ceil(coverage_goal * tm.n_reach))
+    edt = ndi.distance_transform_edt(np.pad(~tm.truth, 1, constant_values=False))[1:-1, 1:-1]
     clear = np.where(edt > 0, (edt - 0.5) * res_m, 0.0)
     step = max(1, int(round(spacing_m / res_m)))
-    lattice = np.zeros_like(reach)
+    lattice = np.zeros_like(tm.reach)
     lattice[step // 2::step, step // 2::step] = True
-    cand = np.argwhere(lattice & reach & (clear >= min_clearance_m))
+    cand = np.argwhere(lattice & tm.reach & (clear >= min_clearance_m))
+    start_bits = tm.seen([start_xy])
+    vis = np.stack([tm.seen(tm.xy(rc)[None]) for rc in cand]) if len(cand) else np.zeros((0, len(start_bits)), np.uint8)
+    node = {-1: int(tm.index[tm.start_rc])}  # tour stop -> grid node; -1 is the start
+    node.update({k: int(tm.index[r, c]) for k, (r, c) in enumerate(cand)})
+    cand_nodes = np.array([node[k] for k in range(len(cand))], np.int64)
+    dist, pred = {}, {}
 
-    def seen(rc) -> np.ndarray:
-        b = np.zeros(truth.shape, np.int8)
-        scan(truth, b, ((rc[1] + 0.5) * res_m, (rc[0] + 0.5) * res_m), sensor_range_m, res_m)
-        return b.ravel()[flat] != UNKNOWN
+    def settle(k: int) -> None:  # Dijkstra from stop k: metres to every candidate, predecessors
+        d, p = dijkstra(tm.grid, directed=False, indices=node[k], return_predecessors=True)
+        dist[k], pred[k] = d[cand_nodes], p
+        dist[k] = np.append(dist[k], d[node[-1]])  # index -1 is the start
 
-    covered = np.zeros(n_reach, bool)
-    sb = np.zeros(truth.shape, np.int8)
-    scan(truth, sb, (float(start_xy[0]), float(start_xy[1])), sensor_range_m, res_m)
-    covered |= sb.ravel()[flat] != UNKNOWN
-    vis = np.stack([np.packbits(seen(rc)) for rc in cand]) if len(cand) else np.zeros((0, (n_reach + 7) // 8), np.uint8)
-    cov_bits = np.packbits(covered)
-    # lazy greedy: gains only shrink as cover grows
-    gains = np.bitwise_count(vis & ~cov_bits).sum(1).astype(np.int64) if len(cand) else np.zeros(0, np.int64)
-    chosen: list[int] = []
-    need = int(math.ceil(coverage_goal * n_reach))
-    n_cov = int(covered.sum())
-    stale = np.zeros(len(cand), bool)
-    while n_cov < need and len(cand):
-        k = int(np.argmax(gains))
-        if gains[k] <= 0:
+    legs: dict = {}
+
+    def leg_bits(a: int, b: int) -> np.ndarray:
+        if (a, b) not in legs:
+            legs[(a, b)] = tm.seen(_along(tm.leg(pred[a], node[a], node[b]), sense_every_m))
+        return legs[(a, b)]
+
+    def seen_by(tour: list) -> np.ndarray:
+        bits = start_bits.copy()
+        for k in tour[1:]:
+            bits |= vis[k]
+        for a, b in zip(tour[:-1], tour[1:]):
+            bits |= leg_bits(a, b)
+        return bits
+
+    settle(-1)
+    tour = [-1]
+    cov = start_bits.copy()
+    while tm.count(cov) < need and len(cand):
+        gain = np.bitwise_count(vis & ~cov).sum(1).astype(np.float64)
+        if gain.max() <= 0:
             break
-        if stale[k]:
-            gains[k] = int(np.bitwise_count(vis[k] & ~cov_bits).sum())
-            stale[k] = False
-            continue
-        chosen.append(k)
-        cov_bits |= vis[k]
-        n_cov = int(np.bitwise_count(cov_bits).sum())
-        gains[k] = 0
-        stale[:] = True
-        stale[k] = False
-    # geodesic distances between the start and the chosen viewpoints
-    gm, index, cells = _grid_graph(reach)
-    stops = np.concatenate([[[sr, sc]], cand[chosen]]).astype(np.int64) if chosen else np.array([[sr, sc]])
-    src = index[stops[:, 0], stops[:, 1]]
-    dist, pred = dijkstra(gm, directed=False, indices=src, return_predecessors=True)
-    D = dist[:, src] * res_m
+        ins = dist[tour[-1]][:-1].copy()  # appended at the end
+        at = np.full(len(cand), len(tour))
+        for q in range(len(tour) - 1):
+            a, b = tour[q], tour[q + 1]
+            c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
+            better = c < ins
+            ins[better], at[better] = c[better], q + 1
+        score = np.where(gain > 0, gain / (ins + cost_offset_m), -np.inf)
+        k = int(np.argmax(score))
+        tour.insert(int(at[k]), k)
+        settle(k)
+        cov = seen_by(tour)
+    # prune: drop a stop (largest detour first) while the tour still sees the goal
+    changed = True
+    while changed and len(tour) > 1:
+        changed = False
+        def detour(q):
+            a, s_ = tour[q - 1], tour[q]
+            return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
+        for q in sorted(range(1, len(tour)), key=detour, reverse=True):
+            trial = tour[:q] + tour[q + 1:]
+            if tm.count(seen_by(trial)) >= need:
+                tour = trial
+                changed = True
+                break
+    # polish the order (2-opt, Or-opt) and keep whichever drive reaches the goal sooner
+    ids = tour
+    D = np.array([[dist[a][b] for b in ids] for a in ids])
     D = np.minimum(D, D.T)
     order = tour_2opt(D)
-    known = np.where(truth, 2, FREE).astype(np.int8)
-    pts = [np.asarray([[sr, sc]])]
-    for a, b in zip(order[:-1], order[1:]):
-        seq = [src[b]]
-        while seq[-1] != src[a]:
-            seq.append(pred[a, seq[-1]])
-        pts.append(_shortcut(cells[np.asarray(seq[::-1])], known)[1:])
-    path_rc = np.concatenate(pts)
-    path_xy = np.stack([(path_rc[:, 1] + 0.5) * res_m, (path_rc[:, 0] + 0.5) * res_m], 1).astype(np.float64)
-    path_xy[0] = start_xy
-    length = float(np.sum(np.linalg.norm(np.diff(path_xy, axis=0), axis=1)))
-    stops_xy = np.stack([(stops[order, 1] + 0.5) * res_m, (stops[order, 0] + 0.5) * res_m], 1)
-    return OracleTour(stops_xy, path_xy, length, n_cov / n_reach, len(cand), time.perf_counter() - t0)
+    best = None
+    for o in (np.arange(len(ids)), order):
+        stops = [ids[q] for q in o]
+        path = [start_xy[None]] + [tm.leg(pred[a], node[a], node[b])[1:] for a, b in zip(stops[:-1], stops[1:])]
+        path_xy = np.concatenate(path)
+        tm.scratch[:] = UNKNOWN
+        scan(tm.truth, tm.scratch, start_xy, sensor_range_m, res_m)
+        cut, length, c = _drive_until_covered(tm.truth, tm.reach, tm.scratch.copy(), path_xy, res_m,
+                                              sensor_range_m, coverage_goal, sense_every_m)
+        key = (c < coverage_goal, length)
+        if best is None or key < best[0]:
+            stops_xy = np.concatenate([start_xy[None], tm.xy(cand[stops[1:]])]) if len(stops) > 1 else start_xy[None]
+            best = (key, stops_xy, cut, length, c)
+    _, stops_xy, path_xy, length, c = best
+    return OracleTour(stops_xy, path_xy, length, c, len(cand), time.perf_counter() - t0)
+
+
+def _drive_until_covered(truth, reach, belief, path_xy, res_m, range_m, goal, every_m):
+    """Cut a polyline where scans every ``every_m`` along it (into ``belief``, in place)
+    first bring the coverage of ``reach`` to ``goal``: (cut path, its length, coverage)."""
+    n_reach = int(reach.sum())
+    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = float(cum[-1])
+    cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
+    if cov >= goal or total == 0:
+        return path_xy[:1], 0.0, cov
+    for s in np.append(np.arange(every_m, total, every_m), total):
+        k = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
+        f = 0.0 if seg[k] <= 0 else (s - cum[k]) / seg[k]
+        p = path_xy[k] + f * (path_xy[k + 1] - path_xy[k])
+        scan(truth, belief, p, range_m, res_m)
+        cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
+        if cov >= goal:
+            return np.concatenate([path_xy[: k + 1], p[None]]), float(s), cov
+    return path_xy, total, cov

@@ -128,7 +128,7 @@ def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
     obs = batch([random_graph_obs(rng, 30, 40), random_graph_obs(rng, 12, 40)])
     t = ph.obs_to_tensors(obs)
     h = torch.randn(2, 40, 5, dtype=torch.float64)
-    out = ph.gcn_propagate(h, t["edge_index"], t["edge_mask"])
+    out = ph.gcn_propagate(h, ph.gcn_operator(t["edge_index"], t["edge_mask"], 40))
     for b in range(2):
         a = torch.zeros(40, 40, dtype=torch.float64)
         e = t["edge_index"][b][:, t["edge_mask"][b].bool()]
@@ -137,6 +137,23 @@ def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
         a_hat = a + torch.eye(40, dtype=torch.float64)
         dinv = torch.diag(a_hat.sum(1).rsqrt())
         torch.testing.assert_close(out[b], dinv @ a_hat @ dinv @ h[b])
+
+
+def test_decoder_equals_standard_multi_head_attention_with_the_robot_as_query():
+    g = torch.Generator().manual_seed(12)
+    torch.manual_seed(0)
+    dec = ph.Decoder(16, 4)
+    h_o = torch.randn(2, 30, 16, generator=g)
+    mask = torch.ones(2, 30, dtype=torch.bool)
+    mask[1, 11:] = False
+    h_c = h_o[:, 3]
+    out = dec(h_c, h_o, mask)
+    for b, n in enumerate((30, 11)):  # naive: project every node to keys and values, softmax, per head
+        q = dec.q(h_c[b]).view(4, 4)
+        k, v = dec.k(h_o[b, :n]).view(n, 4, 4), dec.v(h_o[b, :n]).view(n, 4, 4)
+        att = torch.softmax(torch.einsum("he,nhe->hn", q, k) / 2.0, -1)
+        ref = dec.out(torch.einsum("hn,nhe->he", att, v).reshape(16))
+        torch.testing.assert_close(out[b], ref, rtol=1e-5, atol=1e-5)
 
 
 def test_node_input_features_are_local_and_min_max_normalised():
@@ -347,6 +364,9 @@ def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
         ph.resumed_args(ph.Args(encoder="mha", resume="x"), saved)
     merged = ph.resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
     assert (merged.encoder, merged.seed, merged.total_timesteps, merged.exit_after_iterations) == ("gcn", 3, 5000, 2)
+    interrupted = ph.Args(encoder="gcn", seed=3, total_timesteps=1000, exit_after_iterations=1, save_model=True)
+    merged = ph.resumed_args(ph.Args(resume="x"), interrupted)  # defaults on the command line: the run's own
+    assert (merged.total_timesteps, merged.save_model, merged.exit_after_iterations) == (1000, True, None)
 
 
 def test_exploration_rate_is_percent_of_map_per_metre():

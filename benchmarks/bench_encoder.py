@@ -1,0 +1,209 @@
+"""Forward time and peak memory of the three encoders of ppo_hetgraph.py against graph size N (CPU).
+
+    python benchmarks/bench_encoder.py                      # N = 100 ... 100,000, all encoders, plus a training run
+    python benchmarks/bench_encoder.py --sizes 1000 10000 --no-train
+
+One graph (batch 1): N random points in a square joined by Delaunay edges (about 3N, the env's max_edges), random
+node types, every node real. The timed call is the whole policy forward (input features, encoder, decoder, policy
+and value heads: Agent.policy) under torch.no_grad, median over repeats after a warm-up. Peak memory is the rise of
+the process's resident set (VmHWM after resetting it through /proc/self/clear_refs) during one forward. The growth
+exponent is the slope of log(time) against log(N) fitted over N >= --fit-from (below that fixed overheads rule).
+mha needs N x N attention weights and masks, so sizes above --mha-max-n are skipped for it.
+
+The training throughput is charts/SPS (env decisions per second, both envs together) at the end of a short real
+run of ppo_hetgraph.py with --num-envs 2 and its default world. Writes a table to stdout and JSON to --out.
+"""
+
+import argparse
+import gc
+import glob
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import torch
+from scipy.spatial import Delaunay
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+import ppo_hetgraph as ph  # noqa: E402
+
+
+def graph_obs(n: int, seed: int = 0) -> dict:
+    """A batch-1 observation dict of tensors in the env's format, N real nodes."""
+    rng = np.random.default_rng(seed)
+    side = 2.0 * np.sqrt(n)  # about one node per 4 m^2, as the env's graphs
+    xy = rng.uniform(0.0, side, (n, 2))
+    tri = Delaunay(xy).simplices
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]])
+    e = np.unique(np.sort(e, axis=1), axis=0).T[:, : 3 * n]
+    types = rng.integers(0, 4, n)
+    robot = int(rng.integers(n))
+    types[robot] = 4
+    feats = np.zeros((n, 4), np.float32)
+    feats[:, :2] = xy
+    feats[types == 2, 2] = rng.uniform(0.2, 4.0, (types == 2).sum())
+    feats[types == 3, 3] = rng.uniform(1.0, 80.0, (types == 3).sum())
+    edge_index = np.zeros((2, 3 * n), np.int64)
+    edge_index[:, : e.shape[1]] = e
+    edge_mask = np.zeros(3 * n, np.int8)
+    edge_mask[: e.shape[1]] = 1
+    obs = dict(
+        node_features=feats, node_type=types.astype(np.int64), node_mask=np.ones(n, np.int8),
+        node_dist=np.linalg.norm(xy - xy[robot], axis=1).astype(np.float32) * 1.3,
+        edge_index=edge_index, edge_mask=edge_mask, action_mask=(types == 3).astype(np.int8),
+        robot_index=np.int64(robot),
+    )
+    return ph.obs_to_tensors(obs)
+
+
+def rss_kib(field: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    return 0
+
+
+def peak_forward_mib(agent, obs) -> float:
+    """Resident-set rise during one forward, MiB."""
+    gc.collect()
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")  # reset VmHWM (peak RSS) to the current RSS
+        base = rss_kib("VmRSS")
+        with torch.no_grad():
+            agent.policy(obs)
+        return (rss_kib("VmHWM") - base) / 1024.0
+    except OSError:  # no /proc: ru_maxrss is a high-water mark since start, an upper bound
+        base = rss_kib("VmRSS")
+        with torch.no_grad():
+            agent.policy(obs)
+        return (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) / 1024.0
+
+
+def time_forward_ms(agent, obs, min_repeats: int, budget_s: float) -> float:
+    with torch.no_grad():
+        agent.policy(obs)  # warm-up
+        times, start = [], time.perf_counter()
+        while len(times) < min_repeats or (time.perf_counter() - start < budget_s and len(times) < 50):
+            t0 = time.perf_counter()
+            agent.policy(obs)
+            times.append(time.perf_counter() - t0)
+    return 1000.0 * statistics.median(times)
+
+
+def fit_exponent(ns, ts, fit_from):
+    pts = [(n, t) for n, t in zip(ns, ts) if n >= fit_from and t is not None]
+    if len(pts) < 2:
+        return None
+    x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def training_throughput(timesteps: int) -> dict:
+    """charts/SPS at the end of a real run of ppo_hetgraph.py with --num-envs 2 (in a temp dir)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), "--num-envs", "2", "--total-timesteps",
+           str(timesteps), "--no-progress-bar"]
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            return dict(command=" ".join(cmd[1:]), error=proc.stderr[-2000:])
+        ea = EventAccumulator(glob.glob(os.path.join(tmp, "runs", "*", "events*"))[0])
+        ea.Reload()
+        sps = ea.Scalars("charts/SPS")
+        episodes = len(ea.Scalars("charts/episodic_return")) if "charts/episodic_return" in ea.Tags()["scalars"] else 0
+    return dict(command="python ppo_hetgraph.py " + " ".join(cmd[2:]), sps=sps[-1].value, steps=sps[-1].step,
+                episodes=episodes, wall_s=wall)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000, 30000, 100000])
+    p.add_argument("--encoders", nargs="+", default=["hybrid", "gcn", "mha"])
+    p.add_argument("--threads", type=int, default=1, help="torch threads (training uses 1 by default)")
+    p.add_argument("--mha-max-n", type=int, default=10000, help="largest N run for mha (N x N memory)")
+    p.add_argument("--fit-from", type=int, default=1000, help="smallest N in the growth-exponent fit")
+    p.add_argument("--min-repeats", type=int, default=5)
+    p.add_argument("--budget-s", type=float, default=2.0, help="time spent repeating one measurement")
+    p.add_argument("--train", action=argparse.BooleanOptionalAction, default=True,
+                   help="also measure training throughput from a real ppo_hetgraph.py run")
+    p.add_argument("--train-timesteps", type=int, default=1024)
+    p.add_argument("--out", default=os.path.join(ROOT, "results", "bench_encoder.json"))
+    a = p.parse_args()
+    torch.set_num_threads(a.threads)
+    machine = dict(platform=platform.platform(), processor=platform.processor() or "", cpus=os.cpu_count(),
+                   torch=torch.__version__, threads=a.threads)
+    try:
+        machine["cpu_model"] = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                                    if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    print(f"# {machine}")
+    print(f"{'encoder':<8} {'N':>8} {'edges':>8} {'forward_ms':>11} {'peak_MiB':>9}")
+    rows = []
+    for n in a.sizes:
+        obs = graph_obs(n)
+        n_edges = int(obs["edge_mask"].sum())
+        for enc in a.encoders:
+            if enc == "mha" and n > a.mha_max_n:
+                rows.append(dict(encoder=enc, n=n, edges=n_edges, forward_ms=None, peak_mib=None,
+                                 skipped=f"N > --mha-max-n {a.mha_max_n} (N x N attention)"))
+                print(f"{enc:<8} {n:>8} {n_edges:>8} {'skipped':>11} {'':>9}")
+                continue
+            torch.manual_seed(0)
+            agent = ph.Agent(ph.Args(encoder=enc)).eval()
+            ms = time_forward_ms(agent, obs, a.min_repeats, a.budget_s)
+            mib = peak_forward_mib(agent, obs)
+            rows.append(dict(encoder=enc, n=n, edges=n_edges, forward_ms=ms, peak_mib=mib))
+            print(f"{enc:<8} {n:>8} {n_edges:>8} {ms:11.2f} {mib:9.1f}", flush=True)
+            del agent
+        del obs
+        gc.collect()
+
+    summary = {}
+    for enc in a.encoders:
+        r = [x for x in rows if x["encoder"] == enc]
+        ns, ts = [x["n"] for x in r], [x["forward_ms"] for x in r]
+        mem = [max(x["peak_mib"], 1e-3) if x["peak_mib"] is not None else None for x in r]
+        summary[enc] = dict(time_exponent=fit_exponent(ns, ts, a.fit_from),
+                            memory_exponent=fit_exponent(ns, mem, a.fit_from))
+    at = {(x["encoder"], x["n"]): x["forward_ms"] for x in rows}
+    if at.get(("hybrid", 10000)) and at.get(("mha", 10000)):
+        summary["mha_over_hybrid_at_10000"] = at[("mha", 10000)] / at[("hybrid", 10000)]
+    print()
+    for enc in a.encoders:
+        s = summary[enc]
+        te = "n/a" if s["time_exponent"] is None else f"{s['time_exponent']:.2f}"
+        me = "n/a" if s["memory_exponent"] is None else f"{s['memory_exponent']:.2f}"
+        print(f"{enc:<8} growth exponent (N >= {a.fit_from}): time {te}, peak memory {me}")
+    if "mha_over_hybrid_at_10000" in summary:
+        print(f"mha / hybrid forward time at N = 10,000: {summary['mha_over_hybrid_at_10000']:.1f}x")
+    train = None
+    if a.train:
+        train = training_throughput(a.train_timesteps)
+        if "error" in train:
+            print(f"training run failed: {train['error']}")
+        else:
+            print(f"training throughput: {train['sps']:.0f} env decisions/s ({train['steps']} steps, "
+                  f"{train['episodes']} episodes, {train['wall_s']:.0f} s wall) from `{train['command']}`")
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    with open(a.out, "w") as f:
+        json.dump(dict(machine=machine, settings=vars(a), rows=rows, summary=summary, training=train), f, indent=2)
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,373 @@
+"""Table I of the paper: runtime, exploration time, movement distance and velocity of each
+method on Pillars, Partitions and Maze, from identical random starts, to 95% coverage.
+
+Every method runs in the same env (``explore_env/HetGraphExplore-v0``: 40 m LiDAR, 2 m/s,
+2.5 m/s^2, 2 Hz decisions by default) through the planner interface of
+``explore_env.planners``. Trial ``t`` of a scene resets every method's env with the seed
+``seed + t``, so all methods get the same map and start (both are recorded and checked).
+The oracle (the true map known in advance: a greedy cover by viewpoints and a tour) is
+the reference row; each method's distance is also given as a ratio to it.
+
+    python benchmarks/table1.py --methods nearest_frontier fael tare --scenes pillars partitions maze --trials 10 --out results/table1
+    python benchmarks/table1.py --quick                          # small maps, 1 trial: what the tests run
+    python benchmarks/table1.py --map-dir maps/ --trials 3       # every PNG / ROS YAML map in a folder
+    python benchmarks/table1.py --checkpoint runs/x/checkpoint.pt  # adds the learned policy ("Proposed")
+
+Writes to ``--out``: ``results.json`` (settings, machine, one record per episode),
+``table1.md`` (the paper's layout) and ``trajectories.png`` (the paper's Fig. 2 idea: one
+panel per method for trial ``--fig-trial``, the path blue to red by time).
+
+Runtime is the mean wall-clock time per decision of the env's sensing and graph update
+(``info["compute_time_s"]``) plus the planner's own planning time, measured inside the
+worker processes (one episode per process at a time, so on a loaded machine it is slower
+than on an idle one). Averages are over all trials; std is the sample standard deviation
+(ddof=1); velocity is average distance / average time, as in the paper's table.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import tyro
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # ppo_hetgraph.py (the learned policy) lives at the repository root
+    sys.path.insert(0, str(ROOT))
+
+
+@dataclass
+class Args:
+    methods: list[str] = field(default_factory=lambda: ["nearest_frontier", "fael", "tare"])
+    """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint)"""
+    scenes: list[str] = field(default_factory=lambda: ["pillars", "partitions", "maze"])
+    """generated scenes to run (ignored with --map-dir)"""
+    trials: int = 10
+    """trials per scene; trial t resets every method with the seed `seed + t`"""
+    out: str = "results/table1"
+    """output folder for results.json, table1.md and trajectories.png"""
+    map_dir: Optional[str] = None
+    """run on every map file (PNG or ROS YAML) in this folder instead of the generated scenes"""
+    checkpoint: list[str] = field(default_factory=list)
+    """ppo_hetgraph.py checkpoints to add as rows (hybrid encoder: "Proposed", mha: "DRLE-like")"""
+    seed: int = 0
+    """seed of trial 0"""
+    map_side_m: Optional[float] = None
+    """side of the generated maps in metres; None is the paper's size"""
+    decision_hz: Optional[float] = 2.0
+    """decision frequency in Hz for every method; None is full traversal (drive to each goal)"""
+    coverage_goal: float = 0.95
+    """an episode ends at this coverage"""
+    max_decisions: Optional[int] = None
+    """truncate episodes after this many decisions; None is the env's default (1,500 s of decisions)"""
+    oracle: bool = True
+    """compute the oracle reference row (true map known in advance)"""
+    workers: int = os.cpu_count() or 1
+    """worker processes (one episode each at a time); 1 runs everything in this process"""
+    fig_trial: int = 0
+    """the trial drawn in trajectories.png"""
+    quick: bool = False
+    """small maps (24 m side) and 1 trial: a couple of minutes"""
+
+
+LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
+LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
+
+
+# --------------------------------------------------------------------------- workers
+
+def _init_worker() -> None:
+    import warnings
+
+    warnings.filterwarnings("ignore", message=".*reward scale.*")
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):
+        pass
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+def _make_env(task: dict, extra: dict | None = None):
+    import gymnasium as gym
+
+    import explore_env  # noqa: F401  (registers the env)
+
+    kw = dict(decision_hz=task["decision_hz"], coverage_goal=task["coverage_goal"])
+    if task["map_path"] is not None:
+        kw["map_path"] = task["map_path"]
+    else:
+        kw.update(scene=task["scene"], map_side_m=task["map_side_m"])
+    if task["max_decisions"] is not None:
+        kw["max_decisions"] = task["max_decisions"]
+    kw.update(extra or {})
+    return gym.make("explore_env/HetGraphExplore-v0", **kw)
+
+
+def run_task(task: dict) -> dict:
+    """One task: an episode of one method, or (method "map") the map's statistics and oracle."""
+    _init_worker()
+    from explore_env.planners import make_planner, oracle_tour, run_episode
+
+    keep = task["trial"] == task["fig_trial"]
+    base = {k: task[k] for k in ("scene", "trial", "seed")}
+    t0 = time.perf_counter()
+    if task["method"] == "map":
+        from explore_env.maps import complexity
+
+        env = _make_env(task)
+        env.reset(seed=task["seed"])
+        u = env.unwrapped
+        rec = dict(base, method="map", map=u.gm.name, start_xy=[float(v) for v in u.pos],
+                   area_m2=float(u._n_reach * u.res_m ** 2), complexity=float(complexity(u.gm)))
+        if task["oracle"]:
+            o = oracle_tour(u.truth, u.pos, u.res_m, u.sensor_range_m, task["coverage_goal"])
+            rec.update(oracle_length_m=o.length_m, oracle_coverage=o.coverage, oracle_stops=len(o.stops_xy) - 1,
+                       oracle_time_s=o.time_s, oracle_lower_time_s=o.length_m / u.v_max)
+            if keep:
+                rec["path"] = o.path_xy
+        if keep:
+            rec["truth"] = np.asarray(u.truth)
+            rec["res_m"] = u.res_m
+        env.close()
+    else:
+        planner = make_planner(task["method"], checkpoint=task.get("checkpoint"))
+        env = _make_env(task, planner.env_kwargs)
+        rec = run_episode(env, planner, task["seed"], keep_trajectory=keep)
+        if keep:
+            rec["path"] = rec.pop("trajectory")
+        rec.update(base, method=task["method"], label=getattr(planner, "label", task["method"]),
+                   checkpoint=task.get("checkpoint"), max_nodes=env.unwrapped.max_nodes)
+        env.close()
+    rec["wall_s"] = time.perf_counter() - t0
+    return rec
+
+
+# --------------------------------------------------------------------------- the table
+
+def _stats(xs) -> tuple[float, float]:
+    xs = np.asarray(xs, np.float64)
+    return float(xs.mean()), float(xs.std(ddof=1)) if len(xs) > 1 else 0.0
+
+
+def summarise(episodes: list[dict], maps: list[dict], order: list[str]) -> dict:
+    """Per scene and row label: the Table I numbers (and the oracle row)."""
+    out: dict = {}
+    for scene in dict.fromkeys(m["scene"] for m in maps):
+        ms = {m["trial"]: m for m in maps if m["scene"] == scene}
+        rows = {}
+        for label in order:
+            eps = sorted((e for e in episodes if e["scene"] == scene and e["label"] == label), key=lambda e: e["trial"])
+            if not eps:
+                continue
+            t_avg, t_std = _stats([e["exploration_time_s"] for e in eps])
+            d_avg, d_std = _stats([e["distance_m"] for e in eps])
+            ratios = [e["distance_m"] / ms[e["trial"]]["oracle_length_m"] for e in eps
+                      if ms.get(e["trial"], {}).get("oracle_length_m", 0) > 0]
+            rows[label] = dict(runtime_s=float(np.mean([e["runtime_s"] for e in eps])), time_avg=t_avg, time_std=t_std,
+                               dist_avg=d_avg, dist_std=d_std, velocity=d_avg / t_avg if t_avg > 0 else float("nan"),
+                               ratio=float(np.mean(ratios)) if ratios else float("nan"),
+                               completed=sum(e["completed"] for e in eps), n=len(eps),
+                               coverage=float(np.mean([e["coverage"] for e in eps])))
+        if all("oracle_length_m" in m for m in ms.values()):
+            d_avg, d_std = _stats([m["oracle_length_m"] for m in ms.values()])
+            t_avg, t_std = _stats([m["oracle_lower_time_s"] for m in ms.values()])
+            rows["Oracle"] = dict(runtime_s=float("nan"), time_avg=t_avg, time_std=t_std, dist_avg=d_avg, dist_std=d_std,
+                                  velocity=d_avg / t_avg if t_avg > 0 else float("nan"), ratio=1.0,
+                                  completed=len(ms), n=len(ms),
+                                  coverage=float(np.mean([m["oracle_coverage"] for m in ms.values()])))
+        out[scene] = dict(area_m2=float(np.mean([m["area_m2"] for m in ms.values()])),
+                          complexity=float(np.mean([m["complexity"] for m in ms.values()])), rows=rows)
+    return out
+
+
+def markdown(summary: dict) -> str:
+    cols = [("runtime_s", "Runtime (s)", "{:.3f}"), ("time_avg", "Expl. time avg (s)", "{:.1f}"),
+            ("time_std", "Expl. time std", "{:.1f}"), ("dist_avg", "Distance avg (m)", "{:.1f}"),
+            ("dist_std", "Distance std", "{:.1f}"), ("velocity", "Velocity (m/s)", "{:.3f}"),
+            ("ratio", "Distance / oracle", "{:.2f}"), ("completed", "Completed", "{}")]
+    lines = ["| Scene & Expl. Area & Complexity | Method | " + " | ".join(c[1] for c in cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
+    for scene, s in summary.items():
+        methods = {k: v for k, v in s["rows"].items() if k != "Oracle"}
+        best = {key: min((r[key] for r in methods.values() if np.isfinite(r[key])), default=None)
+                for key in LOWER_IS_BETTER}
+        for q, (label, r) in enumerate(s["rows"].items()):
+            head = f"{scene.capitalize()} {s['area_m2']:.0f} m² {s['complexity']:.3f}" if q == 0 else ""
+            cells = []
+            for key, _, fmt in cols:
+                v = r[key]
+                if key == "completed":
+                    cells.append(f"{v}/{r['n']}")
+                    continue
+                if not np.isfinite(v):
+                    cells.append("–")
+                    continue
+                txt = fmt.format(v)
+                if label != "Oracle" and key in LOWER_IS_BETTER and len(methods) > 1 and best[key] is not None \
+                        and fmt.format(best[key]) == txt and not (key.endswith("_std") and r["n"] < 2):
+                    txt = f"**{txt}**"
+                cells.append(txt)
+            lines.append(f"| {head} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], trial: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from explore_env.render import plot_trajectory
+
+    scenes = [m["scene"] for m in maps if m["trial"] == trial and "truth" in m]
+    labels = order + (["Oracle"] if any("path" in m for m in maps) else [])
+    fig, axes = plt.subplots(len(scenes), len(labels), figsize=(3.2 * len(labels), 3.3 * len(scenes)), squeeze=False)
+    for i, scene in enumerate(scenes):
+        m = next(m for m in maps if m["scene"] == scene and m["trial"] == trial)
+        for j, label in enumerate(labels):
+            ax = axes[i, j]
+            if label == "Oracle":
+                path, title = m.get("path"), f"Oracle\n{m.get('oracle_length_m', 0):.0f} m"
+            else:
+                e = next((e for e in episodes if e["scene"] == scene and e["trial"] == trial and e["label"] == label), None)
+                path = None if e is None else e.get("path")
+                title = label if e is None else f"{label}\n{e['distance_m']:.0f} m, {e['exploration_time_s']:.0f} s"
+            plot_trajectory(ax, m["truth"], np.zeros((0, 2)) if path is None else path, m["res_m"],
+                            title=f"{scene}: {title}" if j == 0 else title)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- main
+
+def map_files(folder: str) -> list[str]:
+    """Map files of a folder: ROS YAMLs, and images no YAML of the folder names."""
+    from explore_env.maps import IMAGE_EXTS, YAML_EXTS
+
+    d = Path(folder)
+    if not d.is_dir():
+        raise SystemExit(f"table1: --map-dir {folder!r} is not a folder")
+    files = sorted(p for p in d.iterdir() if p.suffix.lower() in IMAGE_EXTS + YAML_EXTS)
+    named = set()
+    for p in files:
+        if p.suffix.lower() in YAML_EXTS:
+            for line in p.read_text(errors="replace").splitlines():
+                if line.strip().startswith("image:"):
+                    named.add((d / line.split(":", 1)[1].strip().strip("'\"")).resolve())
+    files = [str(p) for p in files if p.suffix.lower() in YAML_EXTS or p.resolve() not in named]
+    if not files:
+        raise SystemExit(f"table1: no map files (PNG or ROS YAML) in {folder!r}")
+    return files
+
+
+def main(args: Args) -> dict:
+    if args.quick:
+        args.trials = 1 if args.trials == Args.trials else args.trials
+        args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
+    for m in args.methods:
+        if m not in ("nearest_frontier", "fael", "tare"):
+            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; the policy comes with --checkpoint)")
+    for c in args.checkpoint:
+        if not os.path.isfile(c):
+            raise SystemExit(f"table1: checkpoint {c!r} does not exist")
+    if args.trials < 1:
+        raise SystemExit("table1: --trials must be at least 1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
+    os.environ.setdefault("MKL_NUM_THREADS", "1")
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from tqdm import tqdm
+
+    if args.map_dir is not None:
+        sources = [(Path(p).stem, p) for p in map_files(args.map_dir)]
+    else:
+        from explore_env.maps import SCENES
+
+        bad = [s for s in args.scenes if s not in SCENES]
+        if bad:
+            raise SystemExit(f"table1: unknown scenes {bad}; choose from {', '.join(SCENES)}")
+        sources = [(s, None) for s in args.scenes]
+
+    runs = [(m, None) for m in args.methods] + [("policy", c) for c in args.checkpoint]
+    common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
+                  max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle)
+    tasks = []
+    for t in range(args.trials):
+        for scene, path in sources:
+            base = dict(common, scene=scene, map_path=path, trial=t, seed=args.seed + t)
+            tasks.append(dict(base, method="map"))
+            tasks += [dict(base, method=m, checkpoint=c) for m, c in runs]
+
+    t_start = time.perf_counter()
+    results = []
+    bar = tqdm(total=len(tasks), desc="table1", unit="task", dynamic_ncols=True)
+    if args.workers <= 1:
+        for task in tasks:
+            results.append(run_task(task))
+            bar.update(1)
+    else:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(args.workers, len(tasks)), initializer=_init_worker) as pool:
+            for rec in pool.imap_unordered(run_task, tasks):
+                results.append(rec)
+                bar.update(1)
+                bar.set_postfix_str(f"{rec['method']} {rec['scene']} #{rec['trial']}")
+    bar.close()
+    wall = time.perf_counter() - t_start
+
+    rank = {scene: q for q, (scene, _) in enumerate(sources)}
+    maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
+    episodes = sorted((r for r in results if r["method"] != "map"),
+                      key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
+    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + [e["label"] for e in episodes]))
+    # identical starts across methods, per trial
+    start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}
+    mism = [e for e in episodes if not np.allclose(e["start_xy"], start[(e["scene"], e["trial"])])]
+    if mism:
+        print(f"table1: warning: {len(mism)} episodes did not start where their trial's map task did")
+    summary = summarise(episodes, maps, order)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = dict(command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]), args=asdict(args), wall_time_s=wall,
+                machine=dict(cpu=platform.processor() or platform.machine(), cores=os.cpu_count(),
+                             python=platform.python_version(), platform=platform.platform()),
+                runtime_definition="mean wall-clock s per decision: env sensing + graph update + planning",
+                date=time.strftime("%Y-%m-%d %H:%M:%S"))
+    strip = ("path", "truth")
+    js = dict(meta=meta,
+              episodes=[{k: v for k, v in e.items() if k not in strip} for e in episodes],
+              maps=[{k: v for k, v in m.items() if k not in strip} for m in maps],
+              summary=summary)
+    (out / "results.json").write_text(json.dumps(js, indent=1, default=float))
+    hz = "full traversal" if args.decision_hz is None else f"{args.decision_hz:g} Hz"
+    size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
+    table = markdown(summary)
+    note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}, stop at {args.coverage_goal:.0%} coverage, "
+            f"seeds {args.seed}..{args.seed + args.trials - 1}. Wall time {wall:.0f} s with {args.workers} worker(s) on "
+            f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
+            f"Command: `python benchmarks/{meta['command']}`\n\n"
+            "Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "
+            "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
+            "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "
+            "2 m/s (a lower bound). Best (lowest) value among the methods in bold.\n\n")
+    (out / "table1.md").write_text(note + table)
+    figure(out / "trajectories.png", episodes, maps, order, args.fig_trial)
+    print(table)
+    print(f"wall time {wall:.1f} s; wrote {out / 'results.json'}, {out / 'table1.md'}, {out / 'trajectories.png'}")
+    return js
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

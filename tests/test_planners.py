@@ -1,0 +1,199 @@
+"""The planners of Table I: tours, set cover, complete episodes, valid actions, determinism
+and the oracle as a reference below every planner."""
+
+import itertools
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import explore_env  # noqa: F401
+from explore_env.planners import (
+    FAEL,
+    TARE,
+    NearestFrontier,
+    _discounted,
+    greedy_set_cover,
+    make_planner,
+    oracle_tour,
+    route_discounted,
+    run_episode,
+    tour_2opt,
+    tour_length,
+)
+
+SCENES = ("pillars", "partitions", "maze")
+PLANNERS = ("nearest_frontier", "fael", "tare")
+SIDE_M = 24.0
+
+pytestmark = pytest.mark.filterwarnings("ignore:.*reward scale")
+SEED = 1
+
+
+def make_env(scene, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=SIDE_M, decision_hz=2.0, **kw)
+
+
+# --------------------------------------------------------------------------- tours
+
+def brute_force_open_tour(D):
+    n = len(D)
+    return min(tour_length(D, [0, *p]) for p in itertools.permutations(range(1, n)))
+
+
+def test_tour_visits_every_stop_once_from_the_start_and_is_near_optimal():
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        n = int(rng.integers(2, 8))
+        p = rng.uniform(0, 20, (n, 2))
+        D = np.linalg.norm(p[:, None] - p[None], axis=2)
+        order = tour_2opt(D)
+        assert order[0] == 0 and sorted(order.tolist()) == list(range(n))
+        assert tour_length(D, order) <= 1.10 * brute_force_open_tour(D) + 1e-9
+
+
+def test_tour_along_a_line_is_the_sweep():
+    x = np.array([0.0, 5.0, 1.0, 4.0, 2.0, 3.0])
+    D = np.abs(x[:, None] - x[None])
+    assert tour_length(D, tour_2opt(D)) == pytest.approx(5.0)
+
+
+def test_discounted_route_is_near_the_brute_force_optimum():
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        n = int(rng.integers(2, 7))
+        p = rng.uniform(0, 20, (n, 2))
+        D = np.linalg.norm(p[:, None] - p[None], axis=2)
+        gain = rng.uniform(1, 100, n)
+        order, value = route_discounted(D, gain, 0.15)
+        assert order[0] == 0 and sorted(order.tolist()) == list(range(n))
+        assert value == pytest.approx(_discounted(D, gain, 0.15, order))
+        best = max(_discounted(D, gain, 0.15, np.array([0, *q])) for q in itertools.permutations(range(1, n)))
+        assert value >= 0.97 * best
+
+
+def test_discounted_route_takes_the_big_near_gain_first():
+    # robot at 0; stop 1 near with a big gain, stop 2 far with a small one
+    p = np.array([[0.0, 0.0], [2.0, 0.0], [-10.0, 0.0]])
+    D = np.linalg.norm(p[:, None] - p[None], axis=2)
+    order, _ = route_discounted(D, np.array([0.0, 100.0, 10.0]), 0.15)
+    assert order.tolist() == [0, 1, 2]
+
+
+def test_greedy_set_cover_covers_all_coverable_with_the_obvious_sets():
+    # elements 0..5; set 0 = {0,1,2,3}, set 1 = {0,1}, set 2 = {4}, set 3 = {3,4}; element 5 uncoverable
+    cover = np.zeros((4, 6), bool)
+    cover[0, :4] = cover[1, :2] = cover[2, 4] = cover[3, 3:5] = True
+    chosen = greedy_set_cover(cover, np.ones(6))
+    assert chosen[0] == 0 and cover[chosen].any(0)[:5].all() and len(chosen) == 2
+
+
+# --------------------------------------------------------------------------- episodes
+
+@pytest.fixture(scope="module")
+def episodes():
+    """One episode per planner and scene (small maps), with the chosen actions checked."""
+    out = {}
+    for scene in SCENES:
+        env = make_env(scene)
+        for name in PLANNERS:
+            planner = make_planner(name)
+            out[(name, scene)] = run_checked(env, planner, SEED)
+        env.close()
+    return out
+
+
+def run_checked(env, planner, seed):
+    obs, info = env.reset(seed=seed)
+    u = env.unwrapped
+    planner.reset(u)
+    picks, done = [], False
+    while not done:
+        a = planner(u, obs)
+        assert obs["action_mask"][a] == 1, f"{planner.name} picked masked action {a}"
+        picks.append(a)
+        obs, _, term, trunc, info = env.step(a)
+        done = term or trunc
+    return dict(info=info, picks=picks, trajectory=np.asarray(u.trajectory), truth=u.truth.copy(),
+                start=np.asarray(u.trajectory[0]), res_m=u.res_m, range_m=u.sensor_range_m)
+
+
+@pytest.mark.parametrize("scene", SCENES)
+@pytest.mark.parametrize("name", PLANNERS)
+def test_every_planner_completes_each_scene_with_valid_actions(episodes, name, scene):
+    info = episodes[(name, scene)]["info"]
+    assert info["completed"], f"{name} on {scene}: coverage {info['coverage']:.3f} after {info['decisions']} decisions"
+    assert info["coverage"] >= 0.95
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_same_seed_same_result(episodes, name):
+    env = make_env("partitions")
+    again = run_checked(env, make_planner(name), SEED)
+    first = episodes[(name, "partitions")]
+    assert again["picks"] == first["picks"]
+    np.testing.assert_array_equal(again["trajectory"], first["trajectory"])
+    assert again["info"]["distance_m"] == first["info"]["distance_m"]
+
+
+def test_run_episode_reports_the_table_fields():
+    env = make_env("maze")
+    rec = run_episode(env, NearestFrontier(), SEED)
+    for key in ("completed", "coverage", "exploration_time_s", "distance_m", "decisions", "runtime_s",
+                "plan_time_s", "graph_time_s", "start_xy", "map"):
+        assert key in rec
+    assert rec["runtime_s"] == pytest.approx(rec["plan_time_s"] + rec["graph_time_s"])
+    assert rec["decisions"] > 0 and rec["distance_m"] > 0
+
+
+def test_planners_are_deterministic_objects_with_names():
+    assert [type(make_planner(n)) for n in PLANNERS] == [NearestFrontier, FAEL, TARE]
+    with pytest.raises(ValueError):
+        make_planner("policy")
+    with pytest.raises(ValueError):
+        make_planner("random")
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_oracle_tour_is_shorter_than_every_planner(episodes, scene):
+    ep = episodes[(PLANNERS[0], scene)]
+    o = oracle_tour(ep["truth"], ep["start"], ep["res_m"], ep["range_m"], 0.95)
+    assert o.coverage >= 0.95
+    assert o.length_m == pytest.approx(np.sum(np.linalg.norm(np.diff(o.path_xy, axis=0), axis=1)), rel=1e-6)
+    for name in PLANNERS:
+        assert o.length_m < episodes[(name, scene)]["info"]["distance_m"], name
+
+
+def test_oracle_path_stays_in_free_space():
+    env = make_env("maze")
+    env.reset(seed=SEED)
+    u = env.unwrapped
+    o = oracle_tour(u.truth, u.pos, u.res_m, u.sensor_range_m)
+    for a, b in zip(o.path_xy[:-1], o.path_xy[1:]):
+        for f in np.linspace(0, 1, 50):
+            x, y = a + f * (b - a)
+            assert not u.truth[int(y / u.res_m), int(x / u.res_m)]
+
+
+# --------------------------------------------------------------------------- the learned policy
+
+def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
+    ppo = pytest.importorskip("ppo_hetgraph")
+    import torch
+    from dataclasses import asdict
+
+    for encoder, label in (("hybrid", "Proposed"), ("mha", "DRLE-like")):
+        args = ppo.Args(encoder=encoder, max_nodes=256)
+        torch.manual_seed(0)
+        agent = ppo.Agent(args)
+        path = tmp_path / f"{encoder}.pt"
+        ppo.save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
+                                        "args": asdict(args), "global_step": 0, "iteration": 0})
+        planner = make_planner("policy", checkpoint=str(path))
+        assert planner.label == label and planner.env_kwargs["max_nodes"] == 256
+        env = make_env("maze", max_decisions=8, **planner.env_kwargs)
+        rec = run_episode(env, planner, SEED)
+        assert rec["decisions"] >= 1

@@ -1,0 +1,105 @@
+"""benchmarks/table1.py end to end, with tiny budgets (--quick), as a subprocess."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "table1.py"
+METHODS = ("nearest_frontier", "fael", "tare")
+SCENES = ("pillars", "partitions", "maze")
+LABELS = ("Nearest frontier", "FAEL-like", "TARE-like")
+FIELDS = ("method", "scene", "map", "trial", "seed", "completed", "coverage", "exploration_time_s", "distance_m",
+          "decisions", "runtime_s", "start_xy")
+
+
+def run(*argv, timeout=300):
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    p = subprocess.run([sys.executable, str(SCRIPT), *argv], cwd=ROOT, capture_output=True, text=True,
+                       timeout=timeout, env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return p
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("table1")
+    run("--quick", "--methods", *METHODS, "--scenes", *SCENES, "--out", str(out), "--workers", "2")
+    return out
+
+
+def table_rows(md: str):
+    """(scene, method) of every data row of the markdown table (the scene cell is filled on a group's first row)."""
+    rows, scene = [], None
+    for line in md.splitlines():
+        if not line.startswith("| ") or line.startswith("| Scene") or line.startswith("|---"):
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        scene = cells[0].split()[0].lower() if cells[0] else scene
+        rows.append((scene, cells[1], cells))
+    return rows
+
+
+def test_quick_writes_the_three_files(quick):
+    for name in ("results.json", "table1.md", "trajectories.png"):
+        assert (quick / name).stat().st_size > 0, name
+    assert (quick / "trajectories.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_results_json_has_one_record_per_episode_with_the_fields(quick):
+    js = json.loads((quick / "results.json").read_text())
+    eps = js["episodes"]
+    assert sorted((e["method"], e["scene"]) for e in eps) == sorted((m, s) for m in METHODS for s in SCENES)
+    for e in eps:
+        for f in FIELDS:
+            assert f in e, f
+        assert e["runtime_s"] > 0 and e["decisions"] > 0
+    assert js["meta"]["args"]["quick"] is True and js["meta"]["wall_time_s"] > 0
+
+
+def test_identical_starts_per_trial_across_methods(quick):
+    js = json.loads((quick / "results.json").read_text())
+    for scene in SCENES:
+        eps = [e for e in js["episodes"] if e["scene"] == scene]
+        assert len({e["seed"] for e in eps}) == 1
+        assert len({e["map"] for e in eps}) == 1
+        np.testing.assert_allclose([e["start_xy"] for e in eps], [eps[0]["start_xy"]] * len(eps))
+        m = next(m for m in js["maps"] if m["scene"] == scene)
+        np.testing.assert_allclose(m["start_xy"], eps[0]["start_xy"])
+
+
+def test_markdown_table_has_a_row_for_every_method_and_scene(quick):
+    rows = table_rows((quick / "table1.md").read_text())
+    have = {(s, m) for s, m, _ in rows}
+    for scene in SCENES:
+        for label in LABELS + ("Oracle",):
+            assert (scene, label) in have, (scene, label)
+    assert all(len(c) == 10 for _, _, c in rows)
+
+
+def test_the_oracle_is_below_every_planner_in_the_table(quick):
+    js = json.loads((quick / "results.json").read_text())
+    for m in js["maps"]:
+        for e in js["episodes"]:
+            if e["scene"] == m["scene"] and e["trial"] == m["trial"]:
+                assert m["oracle_length_m"] < e["distance_m"], (e["method"], e["scene"])
+
+
+def test_map_dir_runs_on_every_map_file(tmp_path):
+    from explore_env.maps import make_scene, save_png, save_ros
+
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    save_png(make_scene("maze", seed=3, width_m=20, height_m=20), maps / "a.png")
+    save_ros(make_scene("partitions", seed=4, width_m=20, height_m=20), maps / "b.yaml")
+    out = tmp_path / "out"
+    run("--map-dir", str(maps), "--methods", "nearest_frontier", "--trials", "1", "--no-oracle", "--workers", "1",
+        "--out", str(out))
+    js = json.loads((out / "results.json").read_text())
+    assert sorted(e["scene"] for e in js["episodes"]) == ["a", "b"]  # b.pgm is b.yaml's image, not a map of its own
+    assert {s for s, _, _ in table_rows((out / "table1.md").read_text())} == {"a", "b"}
