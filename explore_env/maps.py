@@ -428,9 +428,9 @@ def make_scene(
 ) -> GridMap:
     """Draw one of the paper's randomized scenes (sec. V-B).
 
-    scene: one of ``SCENES``: ``"pillars"`` (an open floor of scattered boxes and
-        cylinders), ``"partitions"`` (rooms divided by walls with doorways) or ``"maze"``
-        (5 m corridors between walls, with loops).
+    scene: one of ``SCENES``: ``"pillars"`` (a forest of 5 m boxes and cylinders with
+        1.5-2 m lanes between them), ``"partitions"`` (rows of rooms, walls with 1.5-3 m
+        doorways) or ``"maze"`` (5 m corridors between walls, with loops).
     seed: the only source of randomness; equal arguments give an identical map.
     width_m, height_m: extent in metres, outer wall included (``DEFAULT_EXTENT_M`` when
         None; the defaults give the paper's free area).
@@ -906,7 +906,8 @@ def save_ros(gm: GridMap, yaml_path) -> None:
         f"image: {pgm.name}",
         "mode: trinary",
         f"resolution: {float(gm.res_m)!r}",
-        f"origin: [{float(gm.origin_m[0])!r}, {float(gm.origin_m[1])!r}, 0.0]",
+        f"origin: [{float(gm.origin_m[0])!r}, {float(gm.origin_m[1])!r}, "
+        f"{float(gm.meta.get('origin_yaw', 0.0))!r}]",
         "negate: 0",
         "occupied_thresh: 0.65",
         "free_thresh: 0.196",

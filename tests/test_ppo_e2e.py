@@ -1,0 +1,138 @@
+"""End-to-end runs of ppo_hetgraph.py in a subprocess, as CleanRL's own tests do, on tiny maps.
+
+Each run trains for a few iterations on 16 m maps at 0.4 m resolution, in a temporary working directory, and the
+test reads what it left behind: TensorBoard events, checkpoints, the printed evaluation table.
+"""
+
+import glob
+import os
+import subprocess
+import sys
+
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPT = os.path.join(ROOT, "ppo_hetgraph.py")
+TINY = ["--map-side-m", "16", "16", "--res-m", "0.4", "--num-envs", "2", "--num-steps", "16", "--num-minibatches",
+        "2", "--update-epochs", "2", "--no-progress-bar", "--seed", "3"]
+METRICS = [
+    "charts/episodic_return", "charts/SPS", "losses/value_loss", "losses/policy_loss", "losses/entropy",
+    "losses/approx_kl", "losses/clipfrac", "losses/explained_variance", "charts/learning_rate",
+    "charts/exploration_rate", "charts/coverage", "charts/travel_distance", "charts/exploration_time",
+    "charts/curriculum_stage", "charts/decision_hz", "charts/skipped_updates",
+]
+
+
+def run(args, cwd, timeout=120):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("WANDB_API_KEY", None)
+    proc = subprocess.run([sys.executable, SCRIPT, *args], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    return proc
+
+
+def ok(proc):
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc
+
+
+def scalars(run_dir):
+    out = {}
+    for f in sorted(glob.glob(os.path.join(run_dir, "events.out.tfevents.*"))):
+        ea = EventAccumulator(f)
+        ea.Reload()
+        for tag in ea.Tags()["scalars"]:
+            out.setdefault(tag, []).extend(e.value for e in ea.Scalars(tag))
+    return out
+
+
+def only_run_dir(cwd, exp_name):
+    dirs = glob.glob(os.path.join(cwd, "runs", f"*__{exp_name}__*"))
+    assert len(dirs) == 1, dirs
+    return dirs[0]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """A 3-iteration curriculum run with --save-model: the reference for the resume test."""
+    cwd = tmp_path_factory.mktemp("full")
+    ok(run(["--curriculum", "--total-timesteps", "96", "--save-model", "--exp-name", "full", *TINY], cwd))
+    return only_run_dir(cwd, "full")
+
+
+def test_curriculum_run_writes_cleanrl_and_paper_metrics(uninterrupted):
+    tags = scalars(uninterrupted)
+    for name in METRICS:
+        assert name in tags, f"{name} missing from TensorBoard events"
+    assert {1.0, 4.0} <= set(tags["charts/curriculum_stage"])  # the run passed from stage 1 to stage 4
+    assert -1.0 in tags["charts/decision_hz"]  # full-traversal episodes happened
+    assert all(0.0 <= c <= 1.0 for c in tags["charts/coverage"])
+
+
+@pytest.mark.parametrize("encoder", ["gcn", "mha"])
+def test_ablation_encoders_train(encoder, tmp_path):
+    extra = ["--track", "--wandb-mode", "offline"] if encoder == "gcn" else []  # wandb, with no network or key
+    ok(run(["--curriculum", "--total-timesteps", "64", "--encoder", encoder, "--exp-name", encoder, *extra, *TINY],
+           tmp_path))
+    tags = scalars(only_run_dir(tmp_path, encoder))
+    for name in METRICS:
+        assert name in tags, f"{name} missing from TensorBoard events"
+    if extra:
+        assert glob.glob(os.path.join(tmp_path, "wandb", "offline-run-*"))
+
+
+def test_checkpoint_holds_weights_optimiser_counters_args_and_rng_states(uninterrupted):
+    path = os.path.join(uninterrupted, "checkpoint.pt")
+    assert [f for f in os.listdir(uninterrupted) if f.endswith(".tmp")] == []  # atomic write left no temp file
+    ckpt = torch.load(path, weights_only=True)
+    for key in ("model_state_dict", "optimizer_state_dict", "args", "global_step", "iteration", "episodes_started",
+                "episodes_finished", "torch_rng_state", "resume_state"):
+        assert key in ckpt, key
+    assert ckpt["global_step"] == 96 and ckpt["iteration"] == 3 and ckpt["args"]["encoder"] == "hybrid"
+
+
+def test_interrupted_and_resumed_run_ends_with_the_same_weights(uninterrupted, tmp_path):
+    ok(run(["--curriculum", "--total-timesteps", "96", "--save-model", "--exp-name", "full", "--exit-after-iterations",
+            "1", *TINY], tmp_path))
+    part = os.path.join(only_run_dir(tmp_path, "full"), "checkpoint.pt")
+    assert torch.load(part, weights_only=True)["iteration"] == 1
+    ok(run(["--resume", part, "--no-progress-bar"], tmp_path))
+    a = torch.load(os.path.join(uninterrupted, "checkpoint.pt"), weights_only=True)
+    b = torch.load(part, weights_only=True)
+    assert (b["iteration"], b["global_step"], b["episodes_finished"]) == \
+        (a["iteration"], a["global_step"], a["episodes_finished"])
+    for k, v in a["model_state_dict"].items():
+        assert torch.equal(v, b["model_state_dict"][k]), k
+
+
+def test_resume_with_a_contradicting_command_line_fails_clearly(uninterrupted, tmp_path):
+    proc = run(["--resume", os.path.join(uninterrupted, "checkpoint.pt"), "--encoder", "mha"], tmp_path)
+    assert proc.returncode != 0 and "--encoder" in proc.stderr and "does not match" in proc.stderr
+
+
+def test_corrupt_checkpoint_fails_clearly(tmp_path):
+    bad = tmp_path / "checkpoint.pt"
+    bad.write_bytes(b"\x00garbage, not a checkpoint")
+    for flag in ("--resume", "--eval-checkpoint"):
+        proc = run([flag, str(bad)], tmp_path)
+        assert proc.returncode != 0 and "corrupt" in proc.stderr, proc.stderr[-2000:]
+        assert "Traceback" not in proc.stderr
+
+
+def test_eval_checkpoint_prints_the_papers_metrics(uninterrupted, tmp_path):
+    proc = ok(run(["--eval-checkpoint", os.path.join(uninterrupted, "checkpoint.pt"), "--eval-episodes", "1",
+                   "--scenes", "pillars", "maze", "--eval-map-side-m", "16", "--res-m", "0.4", "--eval-decision-hz",
+                   "None"], tmp_path))
+    for word in ("runtime_s", "expl_time_s", "distance_m", "velocity", "pillars", "maze"):
+        assert word in proc.stdout, proc.stdout
+
+
+def test_non_finite_updates_stop_the_run_with_a_clear_message(tmp_path):
+    proc = run(["--total-timesteps", "320", "--learning-rate", "1e30", "--max-skipped-updates", "3", "--exp-name",
+                "nan", *TINY], tmp_path)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "non-finite loss or gradient" in proc.stderr
+    tags = scalars(only_run_dir(tmp_path, "nan"))
+    assert "charts/skipped_updates" not in tags or max(tags["charts/skipped_updates"]) >= 0
