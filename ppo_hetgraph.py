@@ -6,7 +6,6 @@
 #   python ppo_hetgraph.py --encoder gcn|mha             # the global-attention ablation
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt
 #   python ppo_hetgraph.py --eval-checkpoint runs/<run>/checkpoint.pt --eval-episodes 10
-import io
 import math
 import os
 import pickle
@@ -136,8 +135,8 @@ class Args:
     """mha: attend along graph edges (and to self), as DRLE does, or between all real nodes"""
 
     # PPO
-    total_timesteps: int = 150_000
-    """total env decisions of the experiment"""
+    total_timesteps: int = 100_000
+    """total env decisions of the experiment (the default takes roughly 30-60 min on 2 cores)"""
     learning_rate: float = 2.5e-4
     """the learning rate of the optimizer"""
     num_steps: int = 128
@@ -473,6 +472,9 @@ def obs_to_tensors(obs: dict, device="cpu") -> dict:
 
 
 class Agent(nn.Module):
+    """Policy and value over one shared encoder: f_t -> encoder (hybrid: eqs. 2-5) -> decoder (eq. 6) -> eq. (7)
+    logits over the action-masked nodes, and a small MLP value head on h_agg."""
+
     def __init__(self, args: Args):
         super().__init__()
         d = args.embed_dim
@@ -559,6 +561,9 @@ def save_checkpoint(path: str, payload: dict) -> None:
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".ckpt-", suffix=".tmp")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; a checkpoint is an ordinary file
         with os.fdopen(fd, "wb") as f:
             torch.save(payload, f)
             f.flush()
@@ -997,6 +1002,7 @@ if __name__ == "__main__":
                 break
 
         if stopped_early:
+            writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
             print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "
                   f"non-finite loss or gradient and were skipped; the last good checkpoint is "
                   f"{ckpt_path if os.path.exists(ckpt_path) else '(none was written)'}", file=sys.stderr)

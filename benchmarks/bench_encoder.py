@@ -151,6 +151,7 @@ def main():
                                     if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
+    machine["loadavg_at_start"] = os.getloadavg()[0]  # other work on the machine slows every number here
     print(f"# {machine}")
     print(f"{'encoder':<8} {'N':>8} {'edges':>8} {'forward_ms':>11} {'peak_MiB':>9}")
     rows = []
@@ -191,6 +192,7 @@ def main():
         print(f"{enc:<8} growth exponent (N >= {a.fit_from}): time {te}, peak memory {me}")
     if "mha_over_hybrid_at_10000" in summary:
         print(f"mha / hybrid forward time at N = 10,000: {summary['mha_over_hybrid_at_10000']:.1f}x")
+    machine["loadavg_at_end"] = os.getloadavg()[0]
     train = None
     if a.train:
         train = training_throughput(a.train_timesteps)

@@ -40,27 +40,59 @@ def border_cells(belief: np.ndarray) -> np.ndarray:
     return _free_next_to(np.ascontiguousarray(belief), OCCUPIED)
 
 
+@njit(cache=True, nogil=True)
+def _thin(mask, s):
+    H, W = mask.shape
+    bh = (H + s - 1) // s
+    bw = (W + s - 1) // s
+    cnt = np.zeros((bh, bw), np.int64)
+    sr = np.zeros((bh, bw), np.float64)
+    sc = np.zeros((bh, bw), np.float64)
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                cnt[r // s, c // s] += 1
+                sr[r // s, c // s] += r
+                sc[r // s, c // s] += c
+    best = np.full((bh, bw), 1e30)
+    br = np.zeros((bh, bw), np.int64)
+    bc = np.zeros((bh, bw), np.int64)
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                i = r // s
+                j = c // s
+                n = cnt[i, j]
+                d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
+                if d < best[i, j]:  # strict: the first cell (row-major) wins ties
+                    best[i, j] = d
+                    br[i, j] = r
+                    bc[i, j] = c
+    k = 0
+    for i in range(bh):
+        for j in range(bw):
+            if cnt[i, j] > 0:
+                k += 1
+    cells = np.empty((k, 2), np.int64)
+    weight = np.empty(k, np.int64)
+    k = 0
+    for i in range(bh):
+        for j in range(bw):
+            if cnt[i, j] > 0:
+                cells[k, 0] = br[i, j]
+                cells[k, 1] = bc[i, j]
+                weight[k] = cnt[i, j]
+                k += 1
+    return cells, weight
+
+
 def thin_cells(mask: np.ndarray, spacing_cells: int) -> tuple[np.ndarray, np.ndarray]:
     """Thin a cell mask to at most one node per ``spacing_cells``-sized block.
 
-    In each block the chosen cell is the mask cell closest to the block's mask centroid,
-    so the node lies on the boundary it stands for. Returns ``(cells (K, 2) int64,
-    weight (K,) int64)`` where ``weight`` counts the mask cells of the block. Order is by
-    block (row-major), hence deterministic.
+    In each block the chosen cell is the mask cell closest to the block's mask centroid
+    (the first in row-major order on ties), so the node lies on the boundary it stands
+    for. Returns ``(cells (K, 2) int64, weight (K,) int64)`` where ``weight`` counts the
+    mask cells of the block. Order is by block (row-major), hence deterministic.
     """
     s = max(1, int(spacing_cells))
-    r, c = np.nonzero(mask)
-    if r.size == 0:
-        return np.zeros((0, 2), np.int64), np.zeros((0,), np.int64)
-    nbc = mask.shape[1] // s + 1
-    key = (r // s) * nbc + (c // s)
-    uniq, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
-    mr = np.bincount(inv, weights=r) / counts
-    mc = np.bincount(inv, weights=c) / counts
-    d2 = (r - mr[inv]) ** 2 + (c - mc[inv]) ** 2
-    order = np.lexsort((d2, inv))  # by block, then by distance to the centroid
-    first = np.ones(order.size, bool)
-    first[1:] = inv[order][1:] != inv[order][:-1]
-    pick = order[first]
-    cells = np.stack([r[pick], c[pick]], 1).astype(np.int64)
-    return cells, counts.astype(np.int64)
+    return _thin(np.ascontiguousarray(mask, dtype=np.bool_), s)

@@ -12,7 +12,9 @@ ESDF clearance ``d`` (m); viewpoint ``[x, y, epsilon]`` with the gain ``epsilon`
 robot ``[x, y]``. They are packed in one row ``[x, y, d, epsilon]`` with zeros where a type
 has no such attribute.
 
-Edges: ``scipy.spatial.Delaunay`` over all nodes; an edge is kept only when every cell the
+Edges: a Delaunay triangulation over all nodes (``scipy.spatial.Delaunay``, or Shewchuk's
+Triangle when installed: the same triangulation, ~6x faster at 2,700 nodes, see
+``delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every cell the
 straight segment between its two nodes crosses is FREE in the belief (4-connected walk,
 see ``lidar.segment_is_free``). The robot node is additionally offered edges to its
 ``robot_knn`` nearest nodes (kept under the same check), so that a robot standing close to
@@ -61,6 +63,7 @@ class GraphParams:
     vp_rays: int = 60
     vp_coarsen: int = 2
     robot_knn: int = 8
+    delaunay_backend: str = "auto"
 
 
 @dataclass
@@ -117,27 +120,60 @@ def _filter_edges(belief, pc, edges):
     return keep
 
 
-def delaunay_edges(pos: np.ndarray) -> np.ndarray:
-    """Unique undirected Delaunay edges (E, 2) with i < j. Handles < 3 or collinear points
-    and duplicate positions (each duplicate is joined to the vertex it coincides with)."""
+try:  # Shewchuk's Triangle: the same Delaunay triangulation, ~6x faster than Qhull here
+    import triangle as _triangle
+except ImportError:  # pragma: no cover - scipy is the reference backend
+    _triangle = None
+
+
+def _chain(pos: np.ndarray) -> np.ndarray:
+    """Degenerate case (collinear or < 3 points): join the points along their main axis."""
+    axis = int(np.argmax(np.ptp(pos, axis=0))) if len(pos) else 0
+    order = np.argsort(pos[:, axis], kind="stable")
+    return np.stack([order[:-1], order[1:]], 1)
+
+
+def delaunay_edges(pos: np.ndarray, backend: str = "auto") -> np.ndarray:
+    """Unique undirected Delaunay edges (E, 2) with i < j.
+
+    ``backend``: "scipy" (``scipy.spatial.Delaunay``, Qhull), "triangle" (Shewchuk's
+    Triangle, when installed) or "auto" (Triangle if installed, else scipy); both give
+    the Delaunay triangulation (identical for points in general position; co-circular
+    ties may be split differently). Duplicate positions are triangulated once and each
+    duplicate is joined to its twin; < 3 or collinear points are chained along their
+    main axis.
+    """
+    pos = np.asarray(pos, np.float64)
     n = len(pos)
     if n < 2:
         return np.zeros((0, 2), np.int64)
-    try:
-        if n < 3:
-            raise QhullError("too few points")
-        tri = Delaunay(pos)
-    except (QhullError, ValueError):
-        # degenerate (collinear or too few points): chain the points along their main axis
-        axis = np.argmax(np.ptp(pos, axis=0))
-        order = np.argsort(pos[:, axis], kind="stable")
-        e = np.stack([order[:-1], order[1:]], 1)
-        return unique_edges(e, n)
-    s = tri.simplices
-    e = np.concatenate([s[:, [0, 1]], s[:, [1, 2]], s[:, [0, 2]]])
-    if len(tri.coplanar):
-        e = np.concatenate([e, tri.coplanar[:, [0, 2]]])
-    return unique_edges(e, n)
+    uniq, first, inv = np.unique(pos, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    twins = np.stack([first[inv], np.arange(n)], 1)
+    twins = twins[twins[:, 0] != twins[:, 1]]
+    use_triangle = backend == "triangle" or (backend == "auto" and _triangle is not None)
+    if backend == "triangle" and _triangle is None:
+        raise ValueError("delaunay backend 'triangle' is not installed (pip install triangle)")
+    if backend not in ("auto", "scipy", "triangle"):
+        raise ValueError(f"delaunay backend must be 'auto', 'scipy' or 'triangle', got {backend!r}")
+    simplices = None
+    if len(uniq) >= 3:
+        if use_triangle:
+            out = _triangle.triangulate({"vertices": uniq}, "Q")
+            if "triangles" in out and len(out["triangles"]):
+                simplices = out["triangles"]
+        else:
+            try:
+                simplices = Delaunay(uniq).simplices
+            except (QhullError, ValueError):
+                simplices = None
+    if simplices is None:
+        e_u = _chain(uniq)
+    else:
+        s_ = np.asarray(simplices, np.int64)
+        e_u = np.concatenate([s_[:, [0, 1]], s_[:, [1, 2]], s_[:, [0, 2]]])
+    e = first[e_u]  # unique-point index -> first original index
+    return unique_edges(np.concatenate([e, twins]), n)
 
 
 def unique_edges(e: np.ndarray, n: int) -> np.ndarray:
@@ -234,7 +270,7 @@ def build_graph(
         pos, node_type, attr = pos[order], node_type[order], attr[order]
 
     t4 = time.perf_counter()
-    cand = delaunay_edges(pos)
+    cand = delaunay_edges(pos, p.delaunay_backend)
     if len(pos) > 1 and p.robot_knn > 0:
         d2 = np.sum((pos[1:] - pos[0]) ** 2, axis=1)
         k = min(p.robot_knn, len(d2))

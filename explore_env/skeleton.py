@@ -112,35 +112,31 @@ def _edt_1d(f, d, v, z, n):
 
 
 @njit(cache=True, nogil=True)
-def _edt(free):
-    """Exact Euclidean distance (cells) from each free cell to the nearest non-free cell,
-    the map's outside counting as non-free."""
-    H, W = free.shape
-    big = 1e20
-    g = np.empty((H + 2, W + 2), np.float64)
-    for r in range(H + 2):
-        for c in range(W + 2):
-            inside = 1 <= r <= H and 1 <= c <= W
-            g[r, c] = big if (inside and free[r - 1, c - 1]) else 0.0
-    n = max(H, W) + 2
-    f = np.empty(n)
-    d = np.empty(n)
-    v = np.empty(n, np.int64)
-    z = np.empty(n + 1)
-    for c in range(W + 2):
-        for r in range(H + 2):
-            f[r] = g[r, c]
-        _edt_1d(f, d, v, z, H + 2)
-        for r in range(H + 2):
-            g[r, c] = d[r]
-    out = np.empty((H, W), np.float32)
-    for r in range(1, H + 1):
-        for c in range(W + 2):
+def _edt_rows(g):
+    """In place: 1D squared distance transform along every row of ``g``."""
+    H, W = g.shape
+    f = np.empty(W)
+    d = np.empty(W)
+    v = np.empty(W, np.int64)
+    z = np.empty(W + 1)
+    for r in range(H):
+        for c in range(W):
             f[c] = g[r, c]
-        _edt_1d(f, d, v, z, W + 2)
-        for c in range(1, W + 1):
-            out[r - 1, c - 1] = np.sqrt(d[c])
-    return out
+        _edt_1d(f, d, v, z, W)
+        for c in range(W):
+            g[r, c] = d[c]
+
+
+def _edt(free: np.ndarray) -> np.ndarray:
+    """Exact Euclidean distance (cells) from each free cell to the nearest non-free cell,
+    the map's outside counting as non-free. Two separable passes over contiguous rows."""
+    g = np.zeros((free.shape[0] + 2, free.shape[1] + 2))
+    g[1:-1, 1:-1][free] = 1e20
+    gt = np.ascontiguousarray(g.T)
+    _edt_rows(gt)  # along columns of g
+    g = np.ascontiguousarray(gt.T)
+    _edt_rows(g)
+    return np.sqrt(g[1:-1, 1:-1]).astype(np.float32)
 
 
 def esdf(belief: np.ndarray, res_m: float) -> np.ndarray:

@@ -113,3 +113,15 @@ def test_observation_is_padded_and_homogeneous_variant_has_one_type():
     assert (oh["node_type"] == 0).all()
     assert (oh["node_features"][:, 2] == 0).all()
     assert np.allclose(oh["node_features"][: g.n, 3], np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0))
+
+
+def test_triangle_and_scipy_backends_give_the_same_delaunay_edges():
+    pytest = __import__("pytest")
+    pytest.importorskip("triangle")
+    rng = np.random.default_rng(0)
+    pts = rng.random((400, 2)) * 50
+    a = delaunay_edges(pts, "scipy")
+    b = delaunay_edges(pts, "triangle")
+    assert {tuple(e) for e in a} == {tuple(e) for e in b}
+    with pytest.raises(ValueError, match="backend"):
+        delaunay_edges(pts, "cgal")

@@ -130,9 +130,9 @@ def test_eval_checkpoint_prints_the_papers_metrics(uninterrupted, tmp_path):
 
 
 def test_non_finite_updates_stop_the_run_with_a_clear_message(tmp_path):
-    proc = run(["--total-timesteps", "320", "--learning-rate", "1e30", "--max-skipped-updates", "3", "--exp-name",
-                "nan", *TINY], tmp_path)
+    proc = run(["--total-timesteps", "320", "--learning-rate", "1e30", "--max-skipped-updates", "3", "--save-model",
+                "--save-every", "1", "--exp-name", "nan", *TINY], tmp_path)
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert "non-finite loss or gradient" in proc.stderr
-    tags = scalars(only_run_dir(tmp_path, "nan"))
-    assert "charts/skipped_updates" not in tags or max(tags["charts/skipped_updates"]) >= 0
+    assert max(scalars(only_run_dir(tmp_path, "nan"))["charts/skipped_updates"]) >= 3
+    assert not glob.glob(os.path.join(tmp_path, "runs", "*", "checkpoint.pt"))  # nothing saved from a failing run
