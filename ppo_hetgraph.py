@@ -298,12 +298,12 @@ class TypeEncoder(nn.Module):
         return out.view(B, N, self.d)
 
 
-def linear_global_attention(q, k, v, node_mask):
-    """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N], O(N) in time and memory.
+def linear_attention_terms(q, k, v, node_mask):
+    """The two factors of eq. (4)'s D^-1 [V + Q~(K~^T V)/N]: the bracket (B, N, d) and D's diagonal (B, N, 1).
 
     q, k, v: (B, N, d); node_mask: (B, N). N is each graph's real node count; padded rows are zeroed first (when
-    there are any) so they take no part in the Frobenius norms or the sums, and their output is 0. The two
-    norms and 1/N are folded into one scalar c per graph: Q~(K~^T V)/N = Q (c K^T V), c = 1/(||Q||_F ||K||_F N).
+    there are any) so they take no part in the Frobenius norms or the sums. The two norms and 1/N are folded
+    into one scalar c per graph: Q~(K~^T V)/N = Q (c K^T V), c = 1/(||Q||_F ||K||_F N). O(N) time and memory.
     """
     if not bool(node_mask.all()):
         m = node_mask.unsqueeze(-1).to(q.dtype)
@@ -312,11 +312,16 @@ def linear_global_attention(q, k, v, node_mask):
     q_norm = torch.linalg.vector_norm(q, dim=(1, 2)).clamp_min(1e-12)  # eq. (2): ||Q||_F, one per graph
     k_norm = torch.linalg.vector_norm(k, dim=(1, 2)).clamp_min(1e-12)  # eq. (2): ||K||_F
     c = (1.0 / (q_norm * k_norm * n)).view(-1, 1, 1)
-    kv = torch.bmm(k.transpose(1, 2), v) * c  # K~^T V / N, (B, d, d): no N x N matrix anywhere
-    k_sum = k.sum(1, keepdim=True).transpose(1, 2) * c  # K~^T 1 / N, (B, d, 1)
-    diag = 1.0 + torch.bmm(q, k_sum)  # eq. (3): D = diag(1 + Q~(K~^T 1)/N), (B, N, 1)
-    num = torch.baddbmm(v, q, kv)  # V + Q~(K~^T V)/N
-    return num / diag.clamp_min(1e-6)  # eq. (4), the D^-1 [...] term
+    kv = torch.einsum("bnd,bne->bde", k, v) * c  # K~^T V / N, (B, d, d): no N x N matrix anywhere
+    k_sum = k.sum(1).unsqueeze(-1) * c  # K~^T 1 / N, (B, d, 1)
+    diag = (1.0 + torch.bmm(q, k_sum)).clamp_min(1e-6)  # eq. (3): D = diag(1 + Q~(K~^T 1)/N)
+    return torch.baddbmm(v, q, kv), diag  # V + Q~(K~^T V)/N, D
+
+
+def linear_global_attention(q, k, v, node_mask):
+    """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N]; padded rows give 0."""
+    bracket, diag = linear_attention_terms(q, k, v, node_mask)
+    return bracket / diag
 
 
 class GlobalAttention(nn.Module):
@@ -329,8 +334,8 @@ class GlobalAttention(nn.Module):
         self.f_q, self.f_k, self.f_v = (nn.Linear(d, d, bias=False) for _ in range(3))
 
     def forward(self, h0, node_mask):
-        q, k, v = self.f_q(h0), self.f_k(h0), self.f_v(h0)
-        return torch.add(h0 * (1.0 - self.beta), linear_global_attention(q, k, v, node_mask), alpha=self.beta)  # (4)
+        bracket, diag = linear_attention_terms(self.f_q(h0), self.f_k(h0), self.f_v(h0), node_mask)
+        return torch.addcdiv(h0 * (1.0 - self.beta), bracket, diag, value=self.beta)  # eq. (4)
 
 
 def gcn_operator(edge_index, edge_mask, n_nodes: int):
@@ -362,7 +367,7 @@ def gcn_propagate(h, op):
     B, N, d = h.shape
     adj, self_w = op
     hf = h.reshape(B * N, d)
-    return torch.addcmul(adj.to(hf.dtype) @ hf, hf, self_w.to(hf.dtype).unsqueeze(-1)).view(B, N, d)
+    return torch.addmm(hf * self_w.to(hf.dtype).unsqueeze(-1), adj.to(hf.dtype), hf).view(B, N, d)
 
 
 class GCN(nn.Module):

@@ -15,6 +15,7 @@ run of ppo_hetgraph.py with --num-envs 2 and its default world. Writes a table t
 """
 
 import argparse
+import ctypes
 import gc
 import glob
 import json
@@ -72,8 +73,19 @@ def rss_kib(field: str) -> int:
     return 0
 
 
+def mmap_every_large_allocation() -> bool:
+    """glibc keeps freed heap pages, so a warm process's resident set would not rise during a forward. With the
+    mmap threshold at 64 KiB every larger tensor is mapped on allocation and unmapped on free, so the resident
+    set follows the live tensors and its high-water mark is the forward's peak. It only holds while the heap has
+    no large free chunks, so it is called first thing in a separate process (--memory-worker)."""
+    try:
+        return ctypes.CDLL("libc.so.6").mallopt(-3, 64 * 1024) == 1  # M_MMAP_THRESHOLD
+    except OSError:
+        return False
+
+
 def peak_forward_mib(agent, obs) -> float:
-    """Resident-set rise during one forward, MiB."""
+    """Resident-set rise during one forward, MiB (in a process that called mmap_every_large_allocation first)."""
     gc.collect()
     try:
         with open("/proc/self/clear_refs", "w") as f:
@@ -129,11 +141,28 @@ def training_throughput(timesteps: int) -> dict:
                 episodes=episodes, wall_s=wall)
 
 
+def memory_worker(todo):
+    """--memory-worker: peak forward memory of each (encoder, N), in this fresh process."""
+    mapped = mmap_every_large_allocation()
+    out = []
+    for enc, n in todo:
+        obs = graph_obs(n)
+        torch.manual_seed(0)
+        agent = ph.Agent(ph.Args(encoder=enc)).eval()
+        with torch.no_grad():
+            agent.policy(obs)  # warm-up: one-time allocations are not the forward's
+        out.append((enc, n, peak_forward_mib(agent, obs) if mapped else None))
+        del agent, obs
+        gc.collect()
+    print(json.dumps(out))
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000, 30000, 100000])
     p.add_argument("--encoders", nargs="+", default=["hybrid", "gcn", "mha"])
-    p.add_argument("--threads", type=int, default=1, help="torch threads (training uses 1 by default)")
+    p.add_argument("--threads", type=int, nargs="+", default=sorted({1, os.cpu_count() or 1}),
+                   help="torch thread counts to time (1: the training learner's default; all cores)")
     p.add_argument("--mha-max-n", type=int, default=10000, help="largest N run for mha (N x N memory)")
     p.add_argument("--fit-from", type=int, default=1000, help="smallest N in the growth-exponent fit")
     p.add_argument("--min-repeats", type=int, default=5)
@@ -142,10 +171,12 @@ def main():
                    help="also measure training throughput from a real ppo_hetgraph.py run")
     p.add_argument("--train-timesteps", type=int, default=1024)
     p.add_argument("--out", default=os.path.join(ROOT, "results", "bench_encoder.json"))
+    p.add_argument("--memory-worker", metavar="JSON", help=argparse.SUPPRESS)
     a = p.parse_args()
-    torch.set_num_threads(a.threads)
-    machine = dict(platform=platform.platform(), processor=platform.processor() or "", cpus=os.cpu_count(),
-                   torch=torch.__version__, threads=a.threads)
+    if a.memory_worker:
+        torch.set_num_threads(1)
+        return memory_worker(json.loads(a.memory_worker))
+    machine = dict(platform=platform.platform(), cpus=os.cpu_count(), torch=torch.__version__)
     try:
         machine["cpu_model"] = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
                                     if line.startswith("model name"))
@@ -153,45 +184,66 @@ def main():
         pass
     machine["loadavg_at_start"] = os.getloadavg()[0]  # other work on the machine slows every number here
     print(f"# {machine}")
-    print(f"{'encoder':<8} {'N':>8} {'edges':>8} {'forward_ms':>11} {'peak_MiB':>9}")
     rows = []
-    for n in a.sizes:
+    for n in a.sizes:  # timings first, with the allocator as it normally runs
         obs = graph_obs(n)
-        n_edges = int(obs["edge_mask"].sum())
         for enc in a.encoders:
-            if enc == "mha" and n > a.mha_max_n:
-                rows.append(dict(encoder=enc, n=n, edges=n_edges, forward_ms=None, peak_mib=None,
-                                 skipped=f"N > --mha-max-n {a.mha_max_n} (N x N attention)"))
-                print(f"{enc:<8} {n:>8} {n_edges:>8} {'skipped':>11} {'':>9}")
-                continue
-            torch.manual_seed(0)
-            agent = ph.Agent(ph.Args(encoder=enc)).eval()
-            ms = time_forward_ms(agent, obs, a.min_repeats, a.budget_s)
-            mib = peak_forward_mib(agent, obs)
-            rows.append(dict(encoder=enc, n=n, edges=n_edges, forward_ms=ms, peak_mib=mib))
-            print(f"{enc:<8} {n:>8} {n_edges:>8} {ms:11.2f} {mib:9.1f}", flush=True)
-            del agent
+            for threads in a.threads:
+                row = dict(encoder=enc, n=n, edges=int(obs["edge_mask"].sum()), threads=threads, forward_ms=None,
+                           peak_mib=None)
+                if enc == "mha" and n > a.mha_max_n:
+                    row["skipped"] = f"N > --mha-max-n {a.mha_max_n} (N x N attention)"
+                else:
+                    torch.set_num_threads(threads)
+                    torch.manual_seed(0)
+                    row["forward_ms"] = time_forward_ms(ph.Agent(ph.Args(encoder=enc)).eval(), obs,
+                                                        a.min_repeats, a.budget_s)
+                rows.append(row)
+                print(f"  timed {enc} N={n} threads={threads}: {row['forward_ms'] or 'skipped'}", file=sys.stderr,
+                      flush=True)
         del obs
         gc.collect()
+    # peak memory (one thread) in a fresh process whose allocator maps every large tensor from the start
+    todo = sorted({(r["encoder"], r["n"]) for r in rows if r["forward_ms"] is not None})
+    worker = subprocess.run([sys.executable, os.path.abspath(__file__), "--memory-worker", json.dumps(todo)],
+                            capture_output=True, text=True)
+    if worker.returncode != 0:
+        sys.exit(f"memory worker failed: {worker.stderr[-2000:]}")
+    peaks = {(enc, n): mib for enc, n, mib in json.loads(worker.stdout.strip().splitlines()[-1])}
+    for r in rows:
+        r["peak_mib"] = peaks.get((r["encoder"], r["n"]))
+
+    th = a.threads
+    print(f"{'encoder':<8} {'N':>8} {'edges':>8} " + " ".join(f"{f'ms@{t}thr':>10}" for t in th) + f" {'peak_MiB':>9}")
+    at = {(r["encoder"], r["n"], r["threads"]): r for r in rows}
+    for enc in a.encoders:
+        for n in a.sizes:
+            cells = [at[(enc, n, t)]["forward_ms"] for t in th]
+            r0 = at[(enc, n, th[0])]
+            times = " ".join(f"{'skipped':>10}" if c is None else f"{c:10.2f}" for c in cells)
+            mem = "" if r0["peak_mib"] is None else f"{r0['peak_mib']:9.1f}"
+            print(f"{enc:<8} {n:>8} {r0['edges']:>8} {times} {mem:>9}")
 
     summary = {}
     for enc in a.encoders:
-        r = [x for x in rows if x["encoder"] == enc]
-        ns, ts = [x["n"] for x in r], [x["forward_ms"] for x in r]
-        mem = [max(x["peak_mib"], 1e-3) if x["peak_mib"] is not None else None for x in r]
-        summary[enc] = dict(time_exponent=fit_exponent(ns, ts, a.fit_from),
-                            memory_exponent=fit_exponent(ns, mem, a.fit_from))
-    at = {(x["encoder"], x["n"]): x["forward_ms"] for x in rows}
-    if at.get(("hybrid", 10000)) and at.get(("mha", 10000)):
-        summary["mha_over_hybrid_at_10000"] = at[("mha", 10000)] / at[("hybrid", 10000)]
+        for t in th:
+            r = [x for x in rows if x["encoder"] == enc and x["threads"] == t]
+            ns = [x["n"] for x in r]
+            mem = [max(x["peak_mib"], 1e-3) if x["peak_mib"] is not None else None for x in r]
+            summary[f"{enc}@{t}thr"] = dict(time_exponent=fit_exponent(ns, [x["forward_ms"] for x in r], a.fit_from),
+                                            memory_exponent=fit_exponent(ns, mem, a.fit_from))
+        for t in th:
+            h, m = at.get(("hybrid", 10000, t)), at.get(("mha", 10000, t))
+            if enc == "mha" and h and m and h["forward_ms"] and m["forward_ms"]:
+                summary[f"mha_over_hybrid_at_10000@{t}thr"] = m["forward_ms"] / h["forward_ms"]
     print()
-    for enc in a.encoders:
-        s = summary[enc]
-        te = "n/a" if s["time_exponent"] is None else f"{s['time_exponent']:.2f}"
-        me = "n/a" if s["memory_exponent"] is None else f"{s['memory_exponent']:.2f}"
-        print(f"{enc:<8} growth exponent (N >= {a.fit_from}): time {te}, peak memory {me}")
-    if "mha_over_hybrid_at_10000" in summary:
-        print(f"mha / hybrid forward time at N = 10,000: {summary['mha_over_hybrid_at_10000']:.1f}x")
+    for key, s in summary.items():
+        if isinstance(s, dict):
+            te = "n/a" if s["time_exponent"] is None else f"{s['time_exponent']:.2f}"
+            me = "n/a" if s["memory_exponent"] is None else f"{s['memory_exponent']:.2f}"
+            print(f"{key:<12} growth exponent (N >= {a.fit_from}): time {te}, peak memory {me}")
+        else:
+            print(f"{key}: {s:.1f}x")
     machine["loadavg_at_end"] = os.getloadavg()[0]
     train = None
     if a.train:

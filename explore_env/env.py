@@ -68,6 +68,8 @@ class HetGraphExploreEnv(gym.Env):
     drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
     sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
     full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).
+    No viewpoint is placed within ``graph_params.visited_m`` (0.5 m) of a place the LiDAR
+    already scanned from: in a static world it would reveal nothing new.
 
     ## Action Space
     ``Discrete(max_nodes)``: the index of a node of the current graph. With
@@ -260,12 +262,21 @@ class HetGraphExploreEnv(gym.Env):
 
     def _sense(self, xy) -> None:
         scan(self.truth, self.belief, xy, self.sensor_range_m, self.res_m)
+        # remember where the LiDAR scanned from: no viewpoint is placed there again
+        rad = self.graph_params.visited_m / self.res_m
+        r0, c0 = float(xy[1]) / self.res_m, float(xy[0]) / self.res_m
+        H, W = self.scanned_from.shape
+        ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
+        ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
+        rr, cc = np.ogrid[ra:rb, ca:cb]
+        self.scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
 
     def _coverage(self) -> float:
         return float(np.count_nonzero(self.belief[self._reach] != UNKNOWN)) / self._n_reach
 
     def _rebuild(self) -> None:
-        g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params)
+        g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
+                        self.scanned_from)
         self.graph = g
         self._het_graph = g
         mask = np.zeros(g.n, np.int8)
@@ -323,6 +334,7 @@ class HetGraphExploreEnv(gym.Env):
         self._reach = labels == labels[r, c]
         self._n_reach = int(self._reach.sum())
         self.belief = np.zeros(self.truth.shape, np.int8)
+        self.scanned_from = np.zeros(self.truth.shape, bool)
         self.pos = start
         self.speed = 0.0
         self.heading = 0.0
@@ -364,8 +376,9 @@ class HetGraphExploreEnv(gym.Env):
             )
         period = None if self.decision_hz is None else 1.0 / float(self.decision_hz)
         t0 = time.perf_counter()
-        if a == self.graph.robot:
-            # staying put: time passes for one period, nothing is driven
+        if a == self.graph.robot or self.graph.dist[a] < 1e-6:
+            # staying put (or a goal where the robot stands): time passes for one
+            # period, nothing is driven
             cost = 0.0
             self.speed = 0.0
             self.clock_s += period or 0.0

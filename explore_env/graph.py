@@ -63,6 +63,7 @@ class GraphParams:
     vp_rays: int = 60
     vp_coarsen: int = 2
     robot_knn: int = 8
+    visited_m: float = 0.5
     delaunay_backend: str = "auto"
 
 
@@ -214,8 +215,12 @@ def build_graph(
     sensor_range_m: float,
     max_nodes: int = 2048,
     params: GraphParams | None = None,
+    scanned_from: np.ndarray | None = None,
 ) -> HetGraph:
-    """Build the heterogeneous graph of the current belief (see module docstring)."""
+    """Build the heterogeneous graph of the current belief (see module docstring).
+
+    ``scanned_from`` (H, W) bool marks cells near past scan positions, where no viewpoint
+    is placed (see ``explore_env.viewpoints``)."""
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -235,6 +240,7 @@ def build_graph(
     vcells, vgain = extract_viewpoints(
         belief, clearance, fcells, res_m, sensor_range_m,
         p.vp_search_m, p.vp_min_clearance_m, p.vp_min_gain_m2, p.vp_nms_m, p.vp_rays, p.vp_coarsen,
+        scanned_from,
     )
     t3 = time.perf_counter()
     tm["viewpoints"] = t3 - t2

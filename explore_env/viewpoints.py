@@ -12,6 +12,10 @@ estimated with ``n_rays`` rays cast through FREE and UNKNOWN cells up to the sen
 (stopping at OCCUPIED cells), on a belief coarsened ``coarsen`` times (a coarse cell is
 OCCUPIED if any of its cells is, else UNKNOWN if any is); an unknown cell at distance t contributes the area of its
 ray's sector, ``t * dtheta * res^2``. This is the classical optimistic information gain.
+Cells in ``scanned_from`` (within ``visited_m`` of a place the LiDAR already scanned
+from, kept by the env) are not candidates: the world is static, so a scan from there
+would show nothing new, whatever the optimistic gain says (rays count unknown cells that
+lie inside obstacles whose faces were only grazed).
 Selection: candidates with ``epsilon < min_gain_m2`` are dropped; the rest are kept by
 non-maximum suppression, highest gain first, none closer than ``nms_m`` to a kept one.
 """
@@ -27,7 +31,7 @@ from .maps import FREE, OCCUPIED, UNKNOWN
 
 
 @njit(cache=True, nogil=True)
-def _candidates(belief, esdf_m, fcells, search_cells, min_clear_m):
+def _candidates(belief, esdf_m, fcells, search_cells, min_clear_m, blocked):
     H, W = belief.shape
     n = fcells.shape[0]
     out = np.full((n, 2), -1, np.int64)
@@ -49,7 +53,7 @@ def _candidates(belief, esdf_m, fcells, search_cells, min_clear_m):
                 d2 = dr * dr + dc * dc
                 if d2 > s2 or d2 >= best:
                     continue
-                if belief[r, c] == FREE and esdf_m[r, c] >= min_clear_m:
+                if belief[r, c] == FREE and esdf_m[r, c] >= min_clear_m and not blocked[r, c]:
                     best = d2
                     br = r
                     bc = c
@@ -201,16 +205,19 @@ def extract_viewpoints(
     nms_m: float = 2.5,
     n_rays: int = 60,
     coarsen: int = 2,
+    scanned_from: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Viewpoint cells (V, 2) int64 and gains (V,) float64 in m^2 (see module docstring)."""
     if len(frontier_nodes) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
+    blocked = np.zeros(belief.shape, np.bool_) if scanned_from is None else np.ascontiguousarray(scanned_from, np.bool_)
     cand = _candidates(
         belief,
         esdf_m,
         np.ascontiguousarray(frontier_nodes, np.int64),
         max(1, int(round(search_m / res_m))),
         float(min_clearance_m),
+        blocked,
     )
     cand = cand[cand[:, 0] >= 0]
     if len(cand) == 0:
