@@ -714,10 +714,19 @@ if __name__ == "__main__":
             sys.exit(f"ppo_hetgraph: {e}")
         sys.exit(0)
 
-    resume = None
+    resume, state = None, None
     if args.resume:
         try:
             resume = load_checkpoint(args.resume)
+            missing = {"optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates",
+                       "torch_rng_state", "resume_state"} - set(resume)
+            if missing:
+                raise CheckpointError(f"checkpoint {args.resume!r} holds a policy but not a run to resume: "
+                                      f"it lacks {sorted(missing)}")
+            try:
+                state = pickle.loads(resume["resume_state"])
+            except Exception as e:
+                raise CheckpointError(f"checkpoint {args.resume!r} has a corrupt resume state: {e}") from e
             args = resumed_args(args, args_from_dict(resume["args"]))
         except CheckpointError as e:
             sys.exit(f"ppo_hetgraph: {e}")
@@ -761,7 +770,6 @@ if __name__ == "__main__":
     # transition (gymnasium 1.x's NEXT_STEP autoreset step never enters the rollout)
     side = args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m)
     kw = env_kwargs(args, side)
-    state = pickle.loads(resume["resume_state"]) if resume is not None else None
     env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.num_envs
     envs_picklable = False
     if args.save_model:  # probe in this process: a worker asked to pickle an unpicklable env would die

@@ -161,8 +161,9 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000, 30000, 100000])
     p.add_argument("--encoders", nargs="+", default=["hybrid", "gcn", "mha"])
-    p.add_argument("--threads", type=int, nargs="+", default=sorted({1, os.cpu_count() or 1}),
-                   help="torch thread counts to time (1: the training learner's default; all cores)")
+    p.add_argument("--threads", type=int, nargs="+", default=[1],
+                   help="torch thread counts to time (1 is the training learner's default; more threads are only "
+                        "meaningful on an otherwise idle machine: a busy core stalls every parallel region)")
     p.add_argument("--mha-max-n", type=int, default=10000, help="largest N run for mha (N x N memory)")
     p.add_argument("--fit-from", type=int, default=1000, help="smallest N in the growth-exponent fit")
     p.add_argument("--min-repeats", type=int, default=5)

@@ -142,6 +142,7 @@ def run_task(task: dict) -> dict:
         env.close()
     else:
         planner = make_planner(task["method"], checkpoint=task.get("checkpoint"))
+        _init_worker()  # again: the policy has just imported torch
         env = _make_env(task, planner.env_kwargs)
         rec = run_episode(env, planner, task["seed"], keep_trajectory=keep)
         if keep:

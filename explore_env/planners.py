@@ -25,11 +25,9 @@ sensor, motion model and decision frequency); only ``oracle_tour`` sees the true
 - ``policy``: a trained network from a ``ppo_hetgraph.py`` checkpoint (imported lazily).
 
 Replanning: every planner re-plans at every decision from the current belief and graph
-(only TARE's hysteresis remembers the previous goal). Two guards common to all of them (``Planner.candidates``): viewpoints
-closer than ``min_goal_m`` to the robot are not offered (driving there takes no time and
-changes nothing), and a viewpoint the robot already stood on (within ``visited_m``) is
-not offered again, since its gain is an optimistic estimate that staying did not reveal.
-Either guard gives way when it would leave no goal.
+(only TARE's hysteresis remembers the previous goal). Viewpoints closer than
+``min_goal_m`` to the robot are not offered as goals unless nothing else is left
+(``Planner.candidates``).
 
 Tours (``tour_2opt`` and ``route_discounted``) are our own 2-opt + Or-opt local search in
 numba rather than OR-tools: tours have at most a few dozen stops, so a local search
@@ -298,10 +296,11 @@ def _coverage_pairs(belief, vp, fp, range_cells):
 
 
 def greedy_set_cover(cover: np.ndarray, weight: np.ndarray, tie: np.ndarray | None = None,
-                     goal: float = 1.0) -> list[int]:
+                     goal: float = 1.0, min_gain: float = 0.0) -> list[int]:
     """Greedy weighted set cover: rows of ``cover`` (V, F) bool are sets, columns elements
     of ``weight`` (F,). Picks the row covering the most uncovered weight (ties: smallest
-    ``tie``, then lowest index) until ``goal`` of the coverable weight is covered."""
+    ``tie``, then lowest index) until ``goal`` of the coverable weight is covered or no
+    row adds more than ``min_gain``."""
     V = cover.shape[0]
     if V == 0:
         return []
@@ -314,7 +313,7 @@ def greedy_set_cover(cover: np.ndarray, weight: np.ndarray, tie: np.ndarray | No
     while done < goal * coverable - 1e-9:
         gains = cover[:, left] @ w[left]
         gbest = gains.max()
-        if gbest <= 0:
+        if gbest <= max(min_gain, 0.0):
             break
         cands = np.flatnonzero(gains >= gbest - 1e-9)
         k = int(cands[np.lexsort((cands, tie[cands]))[0]])
@@ -330,49 +329,31 @@ class Planner:
     """Base: ``reset(env)`` at an episode's start, ``planner(env, obs) -> node`` each decision.
 
     ``name`` keys results; ``label`` is the table's row name; ``env_kwargs`` are env
-    constructor arguments the planner needs (the learned policy's graph settings)."""
+    constructor arguments the planner needs (the learned policy's graph settings).
+    Subclasses implement ``choose(env, obs, cand)`` over the candidate viewpoints.
+    """
 
     name = "planner"
     label = "Planner"
     env_kwargs: dict = {}
 
-    def __init__(self, min_goal_m: float = 0.5, visited_m: float = 0.75):
+    def __init__(self, min_goal_m: float = 0.5):
         self.min_goal_m = float(min_goal_m)
-        self.visited_m = float(visited_m)
-        self._stood: list[np.ndarray] = []
 
     def reset(self, env) -> None:
-        self._stood = []
+        pass
 
     def candidates(self, env, obs) -> np.ndarray:
-        """Valid viewpoints, less those at the robot and those the robot stood on (each
-        guard dropped if it would leave none). Empty when only staying put is valid."""
+        """Valid viewpoints, less those within ``min_goal_m`` of the robot (unless that
+        leaves none). Empty when only staying put is valid."""
         g = env.graph
         m = np.asarray(obs["action_mask"][: g.n]).astype(bool)
         m[g.robot] = False
         c = np.flatnonzero(m)
-        if len(c) == 0:
-            return c
         far = c[g.dist[c] >= self.min_goal_m]
-        if len(far):
-            c = far
-        if self._stood:
-            s = np.asarray(self._stood)
-            d = np.min(np.linalg.norm(g.pos[c][:, None] - s[None], axis=2), axis=1)
-            fresh = c[d > self.visited_m]
-            if len(fresh):
-                c = fresh
-        return c
-
-    def note_position(self, env) -> None:
-        """Remember where the robot stands if it stopped on a viewpoint (called each decision)."""
-        g = env.graph
-        vp = g.viewpoints
-        if env.speed < 1e-6 and len(vp) and np.min(np.linalg.norm(g.pos[vp] - env.pos, axis=1)) <= self.visited_m:
-            self._stood.append(np.asarray(env.pos, float).copy())
+        return far if len(far) else c
 
     def __call__(self, env, obs) -> int:
-        self.note_position(env)
         c = self.candidates(env, obs)
         if len(c) == 0:
             return int(np.flatnonzero(obs["action_mask"])[0])
@@ -437,6 +418,8 @@ class TARE(Planner):
     frontier_spacing_m: frontier cells are thinned to one point per block of this side.
     cover_range_m: a viewpoint covers frontier points up to this far (in line of sight).
     local_radius_m: the local horizon, as graph path length from the robot.
+    min_new_cells: a viewpoint joins the cover only if it covers at least this many
+        uncovered frontier cells (TARE's minimum of newly covered points per viewpoint).
     subspace_m: side of the global subspaces (squares of the map).
     commit_ratio, commit_m: the previous goal (matched within ``match_m``) is kept while
     a tour through it first is at most this much longer than the best tour (replanning
@@ -447,12 +430,13 @@ class TARE(Planner):
     label = LABELS[name]
 
     def __init__(self, frontier_spacing_m: float = 1.0, cover_range_m: float = 15.0, local_radius_m: float = 20.0,
-                 subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
+                 min_new_cells: float = 0.0, subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
                  **kw):
         super().__init__(**kw)
         self.frontier_spacing_m = float(frontier_spacing_m)
         self.cover_range_m = float(cover_range_m)
         self.local_radius_m = float(local_radius_m)
+        self.min_new_cells = float(min_new_cells)
         self.subspace_m = float(subspace_m)
         self.commit_ratio, self.commit_m, self.match_m = float(commit_ratio), float(commit_m), float(match_m)
         self.last_tour: np.ndarray = np.zeros(0, np.int64)
@@ -474,7 +458,8 @@ class TARE(Planner):
             if len(fc):
                 vc = np.stack([g.pos[local, 1] / res, g.pos[local, 0] / res], 1).astype(np.int64)
                 cover = _coverage_pairs(env.belief, vc, fc, self.cover_range_m / res)
-                out += [int(local[k]) for k in greedy_set_cover(cover, fw, tie=g.dist[local])]
+                out += [int(local[k]) for k in greedy_set_cover(cover, fw, tie=g.dist[local],
+                                                                        min_gain=self.min_new_cells)]
         if len(far):
             key = np.floor(g.pos[far] / self.subspace_m).astype(np.int64)
             order = np.lexsort((far, g.dist[far], key[:, 1], key[:, 0]))

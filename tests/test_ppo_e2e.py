@@ -121,6 +121,14 @@ def test_corrupt_checkpoint_fails_clearly(tmp_path):
         assert "Traceback" not in proc.stderr
 
 
+def test_resuming_a_policy_only_checkpoint_fails_clearly(uninterrupted, tmp_path):
+    ckpt = torch.load(os.path.join(uninterrupted, "checkpoint.pt"), weights_only=True)
+    policy_only = {k: ckpt[k] for k in ("format", "model_state_dict", "args", "global_step", "iteration")}
+    torch.save(policy_only, tmp_path / "policy.pt")
+    proc = run(["--resume", str(tmp_path / "policy.pt")], tmp_path)
+    assert proc.returncode != 0 and "not a run to resume" in proc.stderr and "Traceback" not in proc.stderr
+
+
 def test_eval_checkpoint_prints_the_papers_metrics(uninterrupted, tmp_path):
     proc = ok(run(["--eval-checkpoint", os.path.join(uninterrupted, "checkpoint.pt"), "--eval-episodes", "1",
                    "--scenes", "pillars", "maze", "--eval-map-side-m", "16", "--res-m", "0.4", "--eval-decision-hz",
