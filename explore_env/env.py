@@ -53,9 +53,6 @@ class MaskedDiscrete(spaces.Discrete):
         return super().sample(mask=mask, probability=probability)
 
 
-_WARNED_SCALE = False
-
-
 class HetGraphExploreEnv(gym.Env):
     """Exploration of an unknown 2D map by choosing nodes of a heterogeneous graph.
 
@@ -99,8 +96,11 @@ class HetGraphExploreEnv(gym.Env):
 
     ## Rewards
     Eq. (1): ``-lam * R_c + R_f``: ``R_c`` the metres driven in this decision, ``R_f``
-    (``r_f``) once, when coverage reaches ``coverage_goal``. A warning is given when
-    ``lam * R_c < gamma**T * R_f`` does not hold for the horizon (see ``reward_scale_ok``).
+    (``r_f``) once, when coverage reaches ``coverage_goal``. The paper's condition
+    ``lam * R_c < gamma**T * R_f`` (``R_c`` the largest cost of one decision, ``T`` the
+    horizon) is evaluated at every reset into ``self.reward_scale_ok``; with
+    ``check_reward_scale=True`` a violation raises ``ValueError``. (With gamma = 0.99 it
+    cannot hold at 2 Hz over a 3,000-decision horizon, hence off by default.)
 
     ## Starting State
     A new map each reset (a random scene drawn from ``self.np_random``, or the map file),
@@ -156,6 +156,7 @@ class HetGraphExploreEnv(gym.Env):
         a_max_mps2: float = 2.5,
         sense_every_m: float = 0.5,
         graph_params: GraphParams | None = None,
+        check_reward_scale: bool = False,
         render_mode: str | None = None,
     ):
         scenes = (scene,) if isinstance(scene, str) else tuple(scene)
@@ -204,6 +205,7 @@ class HetGraphExploreEnv(gym.Env):
         self.a_max = float(a_max_mps2)
         self.sense_every_m = float(sense_every_m)
         self.graph_params = graph_params or GraphParams()
+        self.check_reward_scale = bool(check_reward_scale)
         self.render_mode = render_mode
         self._file_map = maps_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 
@@ -348,15 +350,15 @@ class HetGraphExploreEnv(gym.Env):
         self.belief[r, c] = FREE
         self._rebuild()
         compute = time.perf_counter() - t0
-        if not reward_scale_ok(self.lam, self.r_f, self.gamma, self.max_decisions, self._step_cost_bound_m()):
-            global _WARNED_SCALE
-            if not _WARNED_SCALE:
-                gym.logger.warn(
-                    f"reward scale: lam * R_c = {self.lam * self._step_cost_bound_m():.4g} is not below "
-                    f"gamma^T * R_f = {self.gamma ** self.max_decisions * self.r_f:.4g} (T = {self.max_decisions}); "
-                    "completion may not dominate path cost (paper, eq. 1)"
-                )
-                _WARNED_SCALE = True
+        self.reward_scale_ok = reward_scale_ok(self.lam, self.r_f, self.gamma, self.max_decisions,
+                                               self._step_cost_bound_m())
+        if self.check_reward_scale and not self.reward_scale_ok:
+            raise ValueError(
+                f"reward scale: lam * R_c = {self.lam * self._step_cost_bound_m():.4g} is not below "
+                f"gamma^T * R_f = {self.gamma ** self.max_decisions * self.r_f:.4g} (T = {self.max_decisions} "
+                "decisions): completion would not dominate path cost (paper, eq. 1); raise r_f or gamma, "
+                "or lower lam or max_decisions"
+            )
         return self._obs(), self._info(0.0, compute)
 
     def step(self, action):

@@ -137,6 +137,12 @@ def test_full_traversal_reaches_the_chosen_viewpoint():
 def test_reward_scale_condition():
     assert reward_scale_ok(0.01, 10.0, 0.99, 100, 1.0)
     assert not reward_scale_ok(0.01, 10.0, 0.99, 3000, 1.0)
+    env = HetGraphExploreEnv(scene="maze", max_decisions=100, **SMALL)
+    env.reset(seed=0)
+    assert env.reward_scale_ok  # 0.01 * 1 m < 0.99**100 * 10
+    strict = HetGraphExploreEnv(scene="maze", check_reward_scale=True, max_decisions=3000, **SMALL)
+    with pytest.raises(ValueError, match="reward scale"):
+        strict.reset(seed=0)
 
 
 def test_bad_actions_and_arguments_get_clear_errors():
