@@ -6,6 +6,8 @@
 #   python ppo_hetgraph.py --encoder gcn|mha             # the global-attention ablation
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt
 #   python ppo_hetgraph.py --eval-checkpoint runs/<run>/checkpoint.pt --eval-episodes 10
+#   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
+import hashlib
 import math
 import os
 import pickle
@@ -20,6 +22,7 @@ from typing import Literal, Optional
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.distributed as dist
 import torch.nn as nn
 import torch.nn.functional as F
 import tyro
@@ -52,6 +55,10 @@ class Args:
     """wandb mode: offline (default, needs no network or key), online or disabled"""
     progress_bar: bool = True
     """show a progress bar (steps, curriculum stage, last return) on the terminal"""
+    backend: Optional[str] = None
+    """torch.distributed backend under torchrun; None: nccl when CUDA is used, else gloo"""
+    rank_checksum_dir: Optional[str] = None
+    """at the end, each rank writes rank{r}.sha256 here: the SHA-256 of its final weights (ranks must agree)"""
 
     # Checkpoints and evaluation
     save_model: bool = False
@@ -100,7 +107,9 @@ class Args:
     max_decisions: Optional[int] = None
     """truncation horizon in decisions; None is the env's default (400 full traversal, 1500 s of decisions)"""
     num_envs: int = 2
-    """the number of parallel game environments"""
+    """the number of parallel game environments (under torchrun: of all ranks together, split evenly over them)"""
+    local_num_envs: Optional[int] = None
+    """envs of each rank under torchrun; when given, num_envs = local_num_envs * world size (None: num_envs / ranks)"""
     async_envs: bool = True
     """run the envs in worker processes (AsyncVectorEnv); --no-async-envs steps them in this process"""
 
@@ -173,6 +182,12 @@ class Args:
     """the mini-batch size (computed in runtime)"""
     num_iterations: int = 0
     """the number of iterations (computed in runtime)"""
+    world_size: int = 1
+    """the number of ranks (computed in runtime: torchrun's WORLD_SIZE, else 1)"""
+    local_batch_size: int = 0
+    """the batch size of each rank (computed in runtime)"""
+    local_minibatch_size: int = 0
+    """the mini-batch size of each rank (computed in runtime)"""
 
 
 # Curriculum, Algorithm 1: stage k's share of the episodes and its decision frequency (None = full traversal).
@@ -185,12 +200,14 @@ CHECKPOINT_FORMAT = "ppo_hetgraph/1"
 # there (a value other than the default); every other field is the checkpoint's and must not be contradicted.
 INVOCATION_FIELDS = {
     "resume", "exit_after_iterations", "progress_bar", "torch_threads", "async_envs", "cuda",
-    "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz",
+    "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "backend", "rank_checksum_dir",
 }
 RUN_CONTROL_FIELDS = {
     "total_timesteps", "save_model", "save_every", "max_skipped_updates", "track", "wandb_project_name",
-    "wandb_entity", "wandb_mode", "batch_size", "minibatch_size", "num_iterations",
+    "wandb_entity", "wandb_mode", "batch_size", "minibatch_size", "num_iterations", "world_size", "local_batch_size",
+    "local_minibatch_size",
 }
+RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
 
 
 def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
@@ -634,18 +651,70 @@ def resumed_args(cli: Args, saved: Args) -> Args:
     return Args(**merged)
 
 
-def guarded_step(agent: nn.Module, optimizer, loss, max_grad_norm: float) -> bool:
-    """Backward, clip and step, unless the loss or the gradient is not finite (then nothing changes)."""
-    optimizer.zero_grad(set_to_none=True)
-    if not torch.isfinite(loss):
+def all_reduce_gradients(agent: nn.Module, world_size: int, finite: bool) -> bool:
+    """Average the ranks' gradients in one flattened buffer (one all-reduce per step). A parameter whose gradient
+    is None on every rank stays None (as one process would leave it); a rank whose loss was not finite sends NaN,
+    so every rank gets the same non-finite sum and skips the same step. Returns whether the sum is finite."""
+    params = list(agent.parameters())
+    flat = torch.cat([p.grad.reshape(-1) if p.grad is not None else torch.zeros(p.numel(), device=p.device)
+                      for p in params] + [torch.tensor([float(p.grad is not None) for p in params],
+                                                       device=params[0].device)])
+    if not finite:
+        flat.fill_(float("nan"))
+    dist.all_reduce(flat, op=dist.ReduceOp.SUM)
+    if not bool(torch.isfinite(flat).all()):
         return False
-    loss.backward()
+    has_grad = flat[-len(params):]
+    offset = 0
+    for i, p in enumerate(params):
+        g = flat[offset:offset + p.numel()].view_as(p) / world_size
+        p.grad = g.clone() if has_grad[i] > 0 else None
+        offset += p.numel()
+    return True
+
+
+def guarded_step(agent: nn.Module, optimizer, loss, max_grad_norm: float, world_size: int = 1) -> bool:
+    """Backward, clip and step, unless the loss or the gradient is not finite (then nothing changes). With several
+    ranks the gradients are averaged first, and all ranks take (or skip) the step together."""
+    optimizer.zero_grad(set_to_none=True)
+    finite = bool(torch.isfinite(loss))
+    if world_size == 1 and not finite:
+        return False
+    if finite:
+        loss.backward()
+    if world_size > 1:
+        if not all_reduce_gradients(agent, world_size, finite):
+            optimizer.zero_grad(set_to_none=True)
+            return False
     grad_norm = nn.utils.clip_grad_norm_(agent.parameters(), max_grad_norm)
     if not torch.isfinite(grad_norm):
         optimizer.zero_grad(set_to_none=True)
         return False
     optimizer.step()
     return True
+
+
+def weights_checksum(agent: nn.Module) -> str:
+    """SHA-256 of every parameter's bytes, in state-dict order: equal on ranks that hold equal weights."""
+    h = hashlib.sha256()
+    for k, v in agent.state_dict().items():
+        h.update(k.encode())
+        h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def weights_are_finite(agent: nn.Module) -> bool:
+    return all(bool(torch.isfinite(p).all()) for p in agent.parameters())
+
+
+class NullWriter:
+    """The SummaryWriter of the ranks other than 0: only rank 0 logs."""
+
+    def add_scalar(self, *args, **kwargs):
+        pass
+
+    add_text = add_scalar
+    close = add_scalar
 
 
 def exploration_rate(coverage_gain: float, distance_m: float) -> float:
@@ -705,6 +774,13 @@ def evaluate(args: Args) -> dict:
 # env RNGs, and on CPU with the same seed ends with the same weights as a run that was never stopped. Episodes
 # are reset here (autoreset disabled), each with a seed derived from (seed, episode index) only. An env that
 # cannot be pickled only costs exactness: the resumed run then starts fresh episodes.
+#
+# Scaling out. Under torchrun (WORLD_SIZE > 1) each rank steps local_num_envs envs, whose episodes are seeded from
+# seed + rank * RANK_SEED_OFFSET, starts from rank 0's weights, computes its own rollout and GAE, and averages the
+# gradients with one all-reduce of a flattened buffer per minibatch; the target_kl stop uses the ranks' mean KL and
+# a non-finite loss on any rank skips the step on all, so the ranks never disagree (or deadlock). Only rank 0 logs,
+# tracks and saves. --resume is single-process only: a torchrun run's checkpoint resumes in one process, with rank
+# 0's envs (not exactly: the iteration count carries over, at the single process's batch size).
 if __name__ == "__main__":
     args = tyro.cli(Args)
     if args.eval_checkpoint:
@@ -714,6 +790,12 @@ if __name__ == "__main__":
             sys.exit(f"ppo_hetgraph: {e}")
         sys.exit(0)
 
+    # torchrun sets WORLD_SIZE, RANK and LOCAL_RANK; without them this is one process, as before
+    world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
+    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+    if world_size > 1 and args.resume:
+        sys.exit("ppo_hetgraph: --resume is single-process only (a checkpoint holds rank 0's envs alone); "
+                 "run it without torchrun")
     resume, state = None, None
     if args.resume:
         try:
@@ -732,8 +814,38 @@ if __name__ == "__main__":
             sys.exit(f"ppo_hetgraph: {e}")
     if args.stage is not None and args.stage not in (1, 2, 3, 4):
         sys.exit(f"ppo_hetgraph: --stage must be 1, 2, 3 or 4, got {args.stage}")
+    lo, hi = args.map_side_m
+    if not 0 < lo <= hi < math.inf:
+        sys.exit(f"ppo_hetgraph: --map-side-m takes LO HI with 0 < LO <= HI, got {lo} {hi}")
+    for name in ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
+                 "max_skipped_updates"):
+        if getattr(args, name) < 1:
+            sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
+        sys.exit(f"ppo_hetgraph: --gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "
+                 f"{args.gae_lambda}")
+    args.world_size = world_size
+    if args.local_num_envs is not None:
+        args.num_envs = args.local_num_envs * world_size
+    elif args.num_envs % world_size:
+        sys.exit(f"ppo_hetgraph: --num-envs {args.num_envs} does not split over {world_size} ranks; "
+                 f"give --local-num-envs")
+    args.local_num_envs = args.num_envs // world_size
+    if args.local_num_envs < 1:
+        sys.exit(f"ppo_hetgraph: --num-envs / --local-num-envs must be at least 1, got {args.local_num_envs}")
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.local_batch_size = int(args.local_num_envs * args.num_steps)
+    args.local_minibatch_size = int(args.local_batch_size // args.num_minibatches)
+    if args.local_minibatch_size < 1:
+        sys.exit(f"ppo_hetgraph: --num-minibatches {args.num_minibatches} is more than the {args.local_batch_size} "
+                 f"transitions of a rank's rollout")
+    side = args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m)
+    kw = env_kwargs(args, side)
+    try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
+        gym.make(args.env_id, **kw).close()
+    except ValueError as e:
+        sys.exit(f"ppo_hetgraph: bad environment argument: {e}")
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
     if args.resume:
         ckpt_path = args.resume
@@ -743,7 +855,14 @@ if __name__ == "__main__":
         run_name = f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
         run_dir = os.path.join("runs", run_name)
         ckpt_path = os.path.join(run_dir, "checkpoint.pt")
-    is_main_process = True  # rank 0 of a later torchrun extension: only it logs and saves
+    is_main_process = rank == 0  # only rank 0 logs, tracks and saves
+    use_cuda = torch.cuda.is_available() and args.cuda
+    if world_size > 1:
+        dist.init_process_group(backend=args.backend or ("nccl" if use_cuda else "gloo"))
+        if use_cuda:
+            torch.cuda.set_device(local_rank)
+        print(f"ppo_hetgraph: rank {rank} of {world_size}, {args.local_num_envs} envs, backend "
+              f"{dist.get_backend()}", file=sys.stderr)
 
     if args.track and is_main_process:
         import wandb
@@ -752,7 +871,7 @@ if __name__ == "__main__":
             project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
             name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode,
         )
-    writer = SummaryWriter(run_dir)
+    writer = SummaryWriter(run_dir) if is_main_process else NullWriter()
     writer.add_text(
         "hyperparameters",
         "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
@@ -764,13 +883,12 @@ if __name__ == "__main__":
     torch.manual_seed(args.seed)
     torch.backends.cudnn.deterministic = args.torch_deterministic
     torch.set_num_threads(args.torch_threads)
-    device = torch.device("cuda" if torch.cuda.is_available() and args.cuda else "cpu")
+    device = torch.device(f"cuda:{local_rank}" if world_size > 1 and use_cuda else "cuda" if use_cuda else "cpu")
+    env_seed = args.seed + rank * RANK_SEED_OFFSET  # rank r's episodes; rank 0 (and one process): args.seed
 
     # env setup: autoreset is disabled and finished envs are reset below, so every stored step is a real
     # transition (gymnasium 1.x's NEXT_STEP autoreset step never enters the rollout)
-    side = args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m)
-    kw = env_kwargs(args, side)
-    env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.num_envs
+    env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.local_num_envs
     envs_picklable = False
     if args.save_model:  # probe in this process: a worker asked to pickle an unpicklable env would die
         probe = gym.make(args.env_id, **kw)
@@ -782,26 +900,35 @@ if __name__ == "__main__":
             print(f"ppo_hetgraph: the env does not pickle ({e}); a resumed run will start fresh episodes")
         probe.close()
     vector_env = gym.vector.AsyncVectorEnv if args.async_envs else gym.vector.SyncVectorEnv
-    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.num_envs)],
+    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.local_num_envs)],
                       autoreset_mode=gym.vector.AutoresetMode.DISABLED)
     assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
 
     agent = Agent(args).to(device)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    if world_size > 1:
+        # every rank built the same weights from the same seed; broadcast rank 0's anyway, then give each rank
+        # its own action-sampling and minibatch-shuffling streams
+        flat = nn.utils.parameters_to_vector(agent.parameters())
+        dist.broadcast(flat, src=0)
+        nn.utils.vector_to_parameters(flat, agent.parameters())
+        random.seed(env_seed)
+        np.random.seed(env_seed % 2**32)
+        torch.manual_seed(env_seed)
 
     # ALGO Logic: Storage setup (the action masks are part of the stored observations)
     obs_space = envs.single_observation_space
     obs_buf = {
-        k: torch.zeros((args.num_steps, args.num_envs) + obs_space[k].shape,
+        k: torch.zeros((args.num_steps, args.local_num_envs) + obs_space[k].shape,
                        dtype=torch.from_numpy(np.zeros(0, obs_space[k].dtype)).dtype, device=device)
         for k in obs_space.keys()
     }
-    actions = torch.zeros((args.num_steps, args.num_envs), dtype=torch.long, device=device)
-    logprobs = torch.zeros((args.num_steps, args.num_envs), device=device)
-    rewards = torch.zeros((args.num_steps, args.num_envs), device=device)
-    ends = torch.zeros((args.num_steps, args.num_envs), device=device)  # this transition ended its episode
-    bootstrap = torch.zeros((args.num_steps, args.num_envs), device=device)  # V(s') at an end: 0, or V(final obs)
-    values = torch.zeros((args.num_steps, args.num_envs), device=device)
+    actions = torch.zeros((args.num_steps, args.local_num_envs), dtype=torch.long, device=device)
+    logprobs = torch.zeros((args.num_steps, args.local_num_envs), device=device)
+    rewards = torch.zeros((args.num_steps, args.local_num_envs), device=device)
+    ends = torch.zeros((args.num_steps, args.local_num_envs), device=device)  # this transition ended its episode
+    bootstrap = torch.zeros((args.num_steps, args.local_num_envs), device=device)  # V(s') at an end: 0, or V(final obs)
+    values = torch.zeros((args.num_steps, args.local_num_envs), device=device)
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into the next episodes: each gets its index's seed and its curriculum stage's
@@ -809,12 +936,14 @@ if __name__ == "__main__":
         idx = np.flatnonzero(mask)
         for n, i in enumerate(idx):
             ep["index"][i] = episodes_started + n
-            ep["stage"][i] = curriculum_stage(args, episodes_started + n, global_step)
+            # rank r's k-th episode stands for episode k * world_size + r of the whole run
+            ep["stage"][i] = curriculum_stage(args, (episodes_started + n) * world_size + rank, global_step)
         hz_of = {i: STAGE_HZ[ep["stage"][i] - 1] for i in idx}
         for hz in dict.fromkeys(hz_of.values()):  # one masked reset per decision period
-            sub = np.zeros(args.num_envs, dtype=bool)
+            sub = np.zeros(args.local_num_envs, dtype=bool)
             sub[[i for i in idx if hz_of[i] == hz]] = True
-            seeds = [episode_seed(args.seed, int(ep["index"][i])) if sub[i] else None for i in range(args.num_envs)]
+            seeds = [episode_seed(env_seed, int(ep["index"][i])) if sub[i] else None
+                     for i in range(args.local_num_envs)]
             o, info = envs.reset(seed=seeds, options={"reset_mask": sub, "decision_hz": hz})
             obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
                                          for k, v in obs.items()}
@@ -826,7 +955,12 @@ if __name__ == "__main__":
         return obs, episodes_started + len(idx)
 
     def checkpoint(iteration):
-        """Everything a resumed run needs to go on as if it had never stopped (see "Resuming exactly")."""
+        """Everything a resumed run needs to go on as if it had never stopped (see "Resuming exactly"). Weights
+        that are not finite are never written: the last good checkpoint stays."""
+        if not weights_are_finite(agent):
+            print(f"ppo_hetgraph: iteration {iteration}: the weights are not finite; {ckpt_path} is not overwritten",
+                  file=sys.stderr)
+            return
         env_states = [pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL) for e in envs.get_attr("unwrapped")] \
             if envs_picklable else None
         blob = pickle.dumps(dict(env_states=env_states, next_obs=next_obs, episode=ep, python_rng=random.getstate(),
@@ -839,9 +973,9 @@ if __name__ == "__main__":
         ))
 
     # TRY NOT TO MODIFY: start the game
-    ep = dict(ret=np.zeros(args.num_envs), len=np.zeros(args.num_envs, dtype=np.int64),
-              index=np.zeros(args.num_envs, dtype=np.int64), stage=np.ones(args.num_envs, dtype=np.int64),
-              start_coverage=np.zeros(args.num_envs))
+    n_local = args.local_num_envs
+    ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local))
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
     skipped_updates, consecutive_skips, last_return = 0, 0, float("nan")
     if resume is not None:
@@ -863,7 +997,7 @@ if __name__ == "__main__":
     else:
         if resume is not None:
             print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
-        next_obs, episodes_started = start_episodes(np.ones(args.num_envs, bool), None, global_step,
+        next_obs, episodes_started = start_episodes(np.ones(args.local_num_envs, bool), None, global_step,
                                                     episodes_started, ep)
 
     pbar = None
@@ -874,7 +1008,12 @@ if __name__ == "__main__":
     start_time, start_step, first_iteration, saved_iteration = time.time(), global_step, iteration + 1, iteration
     stopped_early = False
     while iteration < args.num_iterations:
-        if args.total_episodes and episodes_finished >= args.total_episodes:
+        finished_all = episodes_finished  # episodes ended on all ranks: they must agree on when to stop
+        if world_size > 1 and args.total_episodes:
+            t = torch.tensor([episodes_finished], dtype=torch.float64, device=device)
+            dist.all_reduce(t, op=dist.ReduceOp.SUM)
+            finished_all = int(t.item())
+        if args.total_episodes and finished_all >= args.total_episodes:
             break
         if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
             break
@@ -883,7 +1022,7 @@ if __name__ == "__main__":
         if args.anneal_lr:
             frac = 1.0 - (iteration - 1.0) / args.num_iterations
             if args.total_episodes:
-                frac = min(frac, 1.0 - episodes_finished / args.total_episodes)
+                frac = min(frac, 1.0 - finished_all / args.total_episodes)
             optimizer.param_groups[0]["lr"] = frac * args.learning_rate
 
         for step in range(0, args.num_steps):
@@ -916,14 +1055,14 @@ if __name__ == "__main__":
                 for i in np.flatnonzero(done):
                     episodes_finished += 1
                     last_return = float(ep["ret"][i])
-                    cov, dist = infos["coverage"][i], infos["distance_m"][i]
+                    cov, dist_m = infos["coverage"][i], infos["distance_m"][i]
                     writer.add_scalar("charts/episodic_return", last_return, global_step)
                     writer.add_scalar("charts/episodic_length", ep["len"][i], global_step)
                     writer.add_scalar("charts/coverage", cov, global_step)
-                    writer.add_scalar("charts/travel_distance", dist, global_step)
+                    writer.add_scalar("charts/travel_distance", dist_m, global_step)
                     writer.add_scalar("charts/exploration_time", infos["exploration_time_s"][i], global_step)
                     writer.add_scalar("charts/exploration_rate",
-                                      exploration_rate(cov - ep["start_coverage"][i], dist), global_step)
+                                      exploration_rate(cov - ep["start_coverage"][i], dist_m), global_step)
                     writer.add_scalar("charts/completed", float(infos["completed"][i]), global_step)
                     writer.add_scalar("charts/decision_hz", infos["decision_hz"][i], global_step)
                 next_obs, episodes_started = start_episodes(done, next_obs, global_step, episodes_started, ep)
@@ -953,12 +1092,12 @@ if __name__ == "__main__":
         b_values = values.reshape(-1)
 
         # Optimizing the policy and value network
-        b_inds = np.arange(args.batch_size)
+        b_inds = np.arange(args.local_batch_size)
         clipfracs = []
         for epoch in range(args.update_epochs):
             np.random.shuffle(b_inds)
-            for start in range(0, args.batch_size, args.minibatch_size):
-                end = start + args.minibatch_size
+            for start in range(0, args.local_batch_size, args.local_minibatch_size):
+                end = start + args.local_minibatch_size
                 mb_inds = torch.as_tensor(b_inds[start:end], device=device)
 
                 _, newlogprob, entropy, newvalue = agent.get_action_and_value(
@@ -1001,7 +1140,7 @@ if __name__ == "__main__":
                 loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
 
                 # a non-finite loss or gradient is counted and skipped, never applied to the weights
-                if guarded_step(agent, optimizer, loss, args.max_grad_norm):
+                if guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size):
                     consecutive_skips = 0
                 else:
                     skipped_updates += 1
@@ -1011,8 +1150,12 @@ if __name__ == "__main__":
                         break
             if stopped_early:
                 break
-            if args.target_kl is not None and approx_kl > args.target_kl:
-                break
+            if args.target_kl is not None:
+                if world_size > 1:  # all ranks stop on the same, averaged KL: never one rank alone
+                    dist.all_reduce(approx_kl, op=dist.ReduceOp.SUM)
+                    approx_kl /= world_size
+                if approx_kl > args.target_kl:
+                    break
 
         if stopped_early:
             writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
@@ -1049,7 +1192,13 @@ if __name__ == "__main__":
         print(f"model saved to {ckpt_path}")
     if pbar is not None:
         pbar.close()
+    if args.rank_checksum_dir:
+        os.makedirs(args.rank_checksum_dir, exist_ok=True)
+        with open(os.path.join(args.rank_checksum_dir, f"rank{rank}.sha256"), "w") as f:
+            f.write(weights_checksum(agent) + "\n")
     envs.close()
     writer.close()
+    if world_size > 1:
+        dist.destroy_process_group()
     if stopped_early:
         sys.exit(1)

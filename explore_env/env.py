@@ -180,6 +180,14 @@ class HetGraphExploreEnv(gym.Env):
             raise ValueError(f"coverage_goal must be in (0, 1], got {coverage_goal!r}")
         if int(max_nodes) < 2:
             raise ValueError(f"max_nodes must be at least 2, got {max_nodes!r}")
+        if not (isinstance(gamma, (int, float)) and 0.0 <= gamma <= 1.0):
+            raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam >= 0):
+            raise ValueError(f"lam (path cost per metre) must be a non-negative number, got {lam!r}")
+        if not (isinstance(r_f, (int, float)) and math.isfinite(r_f)):
+            raise ValueError(f"r_f (completion reward) must be a finite number, got {r_f!r}")
+        if max_decisions is not None and not (isinstance(max_decisions, (int, np.integer)) and max_decisions >= 1):
+            raise ValueError(f"max_decisions must be None or a positive integer, got {max_decisions!r}")
         self._check_hz(decision_hz)
         if map_side_m is not None:
             lo, hi = (map_side_m, map_side_m) if np.isscalar(map_side_m) else tuple(map_side_m)

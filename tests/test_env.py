@@ -167,5 +167,11 @@ def test_bad_actions_and_arguments_get_clear_errors():
         HetGraphExploreEnv(res_m=0)
     with pytest.raises(ValueError, match="coverage_goal"):
         HetGraphExploreEnv(coverage_goal=1.5)
+    with pytest.raises(ValueError, match="gamma"):
+        HetGraphExploreEnv(gamma=1.5)
+    with pytest.raises(ValueError, match="lam"):
+        HetGraphExploreEnv(lam=-0.1)
+    with pytest.raises(ValueError, match="max_decisions"):
+        HetGraphExploreEnv(max_decisions=0)
     with pytest.raises(RuntimeError, match="reset"):
         HetGraphExploreEnv().step(0)
