@@ -144,3 +144,33 @@ def test_non_finite_updates_stop_the_run_with_a_clear_message(tmp_path):
     assert "non-finite loss or gradient" in proc.stderr
     assert max(scalars(only_run_dir(tmp_path, "nan"))["charts/skipped_updates"]) >= 3
     assert not glob.glob(os.path.join(tmp_path, "runs", "*", "checkpoint.pt"))  # nothing saved from a failing run
+
+
+def test_sigkill_at_a_random_moment_then_resume_ends_with_the_same_weights(uninterrupted, tmp_path):
+    """Kill -9 the trainer at a random moment after its first periodic checkpoint, resume, and
+    compare with the uninterrupted run: checkpoints are atomic and hold everything."""
+    import random
+    import signal
+    import time
+
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, SCRIPT, "--curriculum", "--total-timesteps", "96", "--save-model",
+                             "--save-every", "1", "--exp-name", "full", *TINY], cwd=tmp_path, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not glob.glob(os.path.join(tmp_path, "runs", "*", "checkpoint.pt")) and time.time() < deadline:
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    time.sleep(random.Random(os.getpid()).uniform(0.0, 1.5))
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    part = os.path.join(only_run_dir(tmp_path, "full"), "checkpoint.pt")
+    assert [f for f in os.listdir(os.path.dirname(part)) if f.endswith(".pt") and f != "checkpoint.pt"] == []
+    ok(run(["--resume", part, "--no-progress-bar"], tmp_path))
+    a = torch.load(os.path.join(uninterrupted, "checkpoint.pt"), weights_only=True)
+    b = torch.load(part, weights_only=True)
+    assert (b["iteration"], b["global_step"]) == (a["iteration"], a["global_step"])
+    for k, v in a["model_state_dict"].items():
+        assert torch.equal(v, b["model_state_dict"][k]), k
