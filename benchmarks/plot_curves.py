@@ -1,0 +1,108 @@
+"""Training curves of a ppo_hetgraph.py run, drawn from its TensorBoard events.
+
+    python benchmarks/plot_curves.py runs/<run> --out docs/training/curves.png
+
+Three panels against environment steps: episodic return, exploration rate (percent of
+the map per metre) and travel distance per episode; raw values faint, a moving average
+bold, curriculum stages shaded.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+
+@dataclass
+class Args:
+    run_dir: tyro.conf.Positional[str]
+    """the run's folder (holds events.out.tfevents.*)"""
+    out: str = "docs/training/curves.png"
+    """the PNG to write (a JSON of the binned curves is written beside it)"""
+    window: int = 50
+    """moving-average window, in episodes"""
+    title: str = ""
+    """figure title (default: the run folder's name)"""
+
+
+def read(run_dir: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    files = sorted(glob.glob(os.path.join(run_dir, "events.out.tfevents.*")))
+    if not files:
+        raise SystemExit(f"error: no TensorBoard events in {run_dir}")
+    out: dict[str, list] = {}
+    for f in files:
+        ea = EventAccumulator(f, size_guidance={"scalars": 0})
+        ea.Reload()
+        for tag in ea.Tags()["scalars"]:
+            out.setdefault(tag, []).extend((e.step, e.value) for e in ea.Scalars(tag))
+    res = {}
+    for tag, pairs in out.items():
+        pairs.sort()
+        a = np.asarray(pairs, float)
+        res[tag] = (a[:, 0], a[:, 1])
+    return res
+
+
+def smooth(y: np.ndarray, w: int) -> np.ndarray:
+    if len(y) < 2:
+        return y
+    w = max(1, min(w, len(y)))
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    head = c[1:w] / np.arange(1, w)
+    return np.concatenate([head, (c[w:] - c[:-w]) / w])
+
+
+def main(args: Args) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = read(args.run_dir)
+    panels = [("charts/episodic_return", "episodic return"), ("charts/exploration_rate", "exploration rate (%/m)"),
+              ("charts/travel_distance", "travel distance (m)")]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6))
+    stage = s.get("charts/curriculum_stage")
+    summary = {}
+    for ax, (tag, label) in zip(axes, panels):
+        if tag not in s:
+            ax.set_title(f"{label}: not logged")
+            continue
+        x, y = s[tag]
+        ax.plot(x, y, color="tab:blue", alpha=0.15, lw=0.8)
+        ys = smooth(y, args.window)
+        ax.plot(x, ys, color="tab:blue", lw=2)
+        if stage is not None:
+            sx, sy = stage
+            colours = {1: "#f0f0f0", 2: "#e0ecf8", 3: "#d0e0f0", 4: "#c0d4ec"}
+            for k in range(len(sx)):
+                x0 = sx[k]
+                x1 = sx[k + 1] if k + 1 < len(sx) else x[-1]
+                ax.axvspan(x0, x1, color=colours.get(int(sy[k]), "white"), lw=0, zorder=0)
+        ax.set_xlabel("environment steps (decisions)")
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+        summary[tag] = {"episodes": int(len(y)), "first_mean": float(np.mean(y[: args.window])),
+                        "last_mean": float(np.mean(y[-args.window:]))}
+    fig.suptitle(args.title or os.path.basename(os.path.normpath(args.run_dir)) +
+                 "  (shading: curriculum stage 1 full traversal -> 4: 2 Hz)", fontsize=10)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"wrote {args.out}")
+    for tag, v in summary.items():
+        print(f"{tag}: {v['episodes']} episodes, mean of first {args.window} {v['first_mean']:.3f}, "
+              f"last {args.window} {v['last_mean']:.3f}")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
