@@ -430,14 +430,13 @@ class TARE(Planner):
     label = LABELS[name]
 
     def __init__(self, frontier_spacing_m: float = 1.0, cover_range_m: float = 15.0, local_radius_m: float = 20.0,
-                 min_new_cells: float = 0.0, unknown_box_m: float = 0.0, subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
+                 min_new_cells: float = 5.0, subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
                  **kw):
         super().__init__(**kw)
         self.frontier_spacing_m = float(frontier_spacing_m)
         self.cover_range_m = float(cover_range_m)
         self.local_radius_m = float(local_radius_m)
         self.min_new_cells = float(min_new_cells)
-        self.unknown_box_m = float(unknown_box_m)
         self.subspace_m = float(subspace_m)
         self.commit_ratio, self.commit_m, self.match_m = float(commit_ratio), float(commit_m), float(match_m)
         self.last_tour: np.ndarray = np.zeros(0, np.int64)
@@ -456,10 +455,6 @@ class TARE(Planner):
         out = []
         if len(local):
             fc, fw = thin_cells(frontier_cells(env.belief), max(1, int(round(self.frontier_spacing_m / res))))
-            if len(fc) and self.unknown_box_m > 0:  # weight: unknown area (m^2) in a box around each point
-                k = 2 * int(round(self.unknown_box_m / res)) + 1
-                unk = ndi.uniform_filter((env.belief == UNKNOWN).astype(np.float32), k, mode="constant")
-                fw = unk[fc[:, 0], fc[:, 1]] * (k * res) ** 2
             if len(fc):
                 vc = np.stack([g.pos[local, 1] / res, g.pos[local, 0] / res], 1).astype(np.int64)
                 cover = _coverage_pairs(env.belief, vc, fc, self.cover_range_m / res)
