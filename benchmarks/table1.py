@@ -78,7 +78,6 @@ class Args:
     """small maps (24 m side) and 1 trial: a couple of minutes"""
 
 
-LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
 LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
 
 
@@ -183,8 +182,8 @@ def summarise(episodes: list[dict], maps: list[dict], order: list[str]) -> dict:
         if all("oracle_length_m" in m for m in ms.values()):
             d_avg, d_std = _stats([m["oracle_length_m"] for m in ms.values()])
             t_avg, t_std = _stats([m["oracle_lower_time_s"] for m in ms.values()])
-            rows["Oracle"] = dict(runtime_s=float("nan"), time_avg=t_avg, time_std=t_std, dist_avg=d_avg, dist_std=d_std,
-                                  velocity=d_avg / t_avg if t_avg > 0 else float("nan"), ratio=1.0,
+            rows["Oracle"] = dict(runtime_s=float("nan"), time_avg=t_avg, time_std=t_std, dist_avg=d_avg,
+                                  dist_std=d_std, velocity=d_avg / t_avg if t_avg > 0 else float("nan"), ratio=1.0,
                                   completed=len(ms), n=len(ms),
                                   coverage=float(np.mean([m["oracle_coverage"] for m in ms.values()])))
         out[scene] = dict(area_m2=float(np.mean([m["area_m2"] for m in ms.values()])),
@@ -241,7 +240,8 @@ def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], 
             if label == "Oracle":
                 path, title = m.get("path"), f"Oracle\n{m.get('oracle_length_m', 0):.0f} m"
             else:
-                e = next((e for e in episodes if e["scene"] == scene and e["trial"] == trial and e["label"] == label), None)
+                e = next((e for e in episodes
+                          if e["scene"] == scene and e["trial"] == trial and e["label"] == label), None)
                 path = None if e is None else e.get("path")
                 title = label if e is None else f"{label}\n{e['distance_m']:.0f} m, {e['exploration_time_s']:.0f} s"
             plot_trajectory(ax, m["truth"], np.zeros((0, 2)) if path is None else path, m["res_m"],
@@ -279,7 +279,8 @@ def main(args: Args) -> dict:
         args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
     for m in args.methods:
         if m not in ("nearest_frontier", "fael", "tare"):
-            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; the policy comes with --checkpoint)")
+            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; "
+                             "the policy comes with --checkpoint)")
     for c in args.checkpoint:
         if not os.path.isfile(c):
             raise SystemExit(f"table1: checkpoint {c!r} does not exist")
@@ -331,6 +332,8 @@ def main(args: Args) -> dict:
     maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
     episodes = sorted((r for r in results if r["method"] != "map"),
                       key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
+    from explore_env.planners import LABELS
+
     order = list(dict.fromkeys([LABELS[m] for m in args.methods] + [e["label"] for e in episodes]))
     # identical starts across methods, per trial
     start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}
@@ -356,7 +359,8 @@ def main(args: Args) -> dict:
     size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
     table = markdown(summary)
     note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}, stop at {args.coverage_goal:.0%} coverage, "
-            f"seeds {args.seed}..{args.seed + args.trials - 1}. Wall time {wall:.0f} s with {args.workers} worker(s) on "
+            f"seeds {args.seed}..{args.seed + args.trials - 1}. Wall time {wall:.0f} s with {args.workers} "
+            "worker(s) on "
             f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
             f"Command: `python benchmarks/{meta['command']}`\n\n"
             "Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "

@@ -266,8 +266,8 @@ def graph_csr(g) -> csr_matrix:
     if len(e) == 0:
         return csr_matrix((n, n))
     w = np.maximum(np.linalg.norm(g.pos[e[:, 0]] - g.pos[e[:, 1]], axis=1), 1e-9)
-    return csr_matrix((np.concatenate([w, w]), (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]]))),
-                      shape=(n, n))
+    rows, cols = np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])
+    return csr_matrix((np.concatenate([w, w]), (rows, cols)), shape=(n, n))
 
 
 def pairwise_path_lengths(g, nodes: np.ndarray) -> np.ndarray:
@@ -430,8 +430,8 @@ class TARE(Planner):
     label = LABELS[name]
 
     def __init__(self, frontier_spacing_m: float = 1.0, cover_range_m: float = 15.0, local_radius_m: float = 20.0,
-                 min_new_cells: float = 5.0, subspace_m: float = 15.0, commit_ratio: float = 0.1, commit_m: float = 2.0, match_m: float = 1.0,
-                 **kw):
+                 min_new_cells: float = 5.0, subspace_m: float = 15.0, commit_ratio: float = 0.1,
+                 commit_m: float = 2.0, match_m: float = 1.0, **kw):
         super().__init__(**kw)
         self.frontier_spacing_m = float(frontier_spacing_m)
         self.cover_range_m = float(cover_range_m)
@@ -664,7 +664,8 @@ class _TrueMap:
             cols.append(self.index[r + dr, c + dc])
             wts.append(np.full(len(r), cost * res_m))
         n = len(self.cells)
-        self.grid = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+        ij = (np.concatenate(rows), np.concatenate(cols))
+        self.grid = coo_matrix((np.concatenate(wts), ij), shape=(n, n)).tocsr()
 
     def xy(self, rc) -> np.ndarray:
         rc = np.asarray(rc, np.float64)
