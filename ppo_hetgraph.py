@@ -7,6 +7,7 @@
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt
 #   python ppo_hetgraph.py --eval-checkpoint runs/<run>/checkpoint.pt --eval-episodes 10
 #   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
+import ctypes
 import hashlib
 import math
 import os
@@ -622,8 +623,31 @@ def args_from_dict(d: dict) -> Args:
     return Args(**d)
 
 
+def keep_freed_memory() -> bool:
+    """Ask glibc to keep freed large blocks for reuse instead of unmapping them.
+
+    A forward over a large graph allocates many (N, 64) float tensors (25 MB each at N = 100,000); by default
+    glibc maps every block over 128 KiB fresh and unmaps it on free, so each forward page-faults all of them
+    again. Raising the mmap threshold to its maximum (32 MiB) and the trim threshold to 1 GiB lets freed blocks
+    be reused: 262 -> 188 ms for the hybrid encoder at 100,000 nodes here (benchmarks/bench_encoder.py), at the
+    cost of a resident set that does not shrink between forwards. No-op (False) off glibc.
+    """
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3
+    ok = libc.mallopt(m_mmap_threshold, 32 * 1024 * 1024) == 1
+    ok = (libc.mallopt(m_trim_threshold, 1 << 30) == 1) and ok
+    ok = (libc.mallopt(m_top_pad, 64 << 20) == 1) and ok
+    return bool(ok)
+
+
 def load_policy(path: str, device="cpu"):
-    """(agent, args) from a checkpoint, agent in eval mode; CheckpointError on a corrupt or mismatched file."""
+    """(agent, args) from a checkpoint, agent in eval mode; CheckpointError on a corrupt or mismatched file.
+
+    Also calls ``keep_freed_memory()`` (a process-wide allocator setting) so repeated forwards stay fast."""
+    keep_freed_memory()
     ckpt = load_checkpoint(path, device)
     args = args_from_dict(ckpt["args"])
     agent = Agent(args).to(device)
@@ -783,6 +807,7 @@ def evaluate(args: Args) -> dict:
 # 0's envs (not exactly: the iteration count carries over, at the single process's batch size).
 if __name__ == "__main__":
     args = tyro.cli(Args)
+    keep_freed_memory()
     if args.eval_checkpoint:
         try:
             evaluate(args)

@@ -177,6 +177,7 @@ def main():
     if a.memory_worker:
         torch.set_num_threads(1)
         return memory_worker(json.loads(a.memory_worker))
+    ph.keep_freed_memory()  # as the training script and load_policy do (see its docstring)
     machine = dict(platform=platform.platform(), cpus=os.cpu_count(), torch=torch.__version__)
     try:
         machine["cpu_model"] = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
