@@ -74,6 +74,9 @@ class Args:
     """worker processes (one episode each at a time); 1 runs everything in this process"""
     fig_trial: int = 0
     """the trial drawn in trajectories.png"""
+    policy_max_nodes: Optional[int] = None
+    """graph nodes kept for the learned policy; None is its checkpoint's max_nodes (the classical planners
+    use the env's default, 2048)"""
     quick: bool = False
     """small maps (24 m side) and 1 trial: a couple of minutes"""
 
@@ -142,7 +145,10 @@ def run_task(task: dict) -> dict:
     else:
         planner = make_planner(task["method"], checkpoint=task.get("checkpoint"))
         _init_worker()  # again: the policy has just imported torch
-        env = _make_env(task, planner.env_kwargs)
+        extra = dict(planner.env_kwargs)
+        if task["method"] == "policy" and task.get("policy_max_nodes") is not None:
+            extra["max_nodes"] = task["policy_max_nodes"]  # e.g. the classical planners' graph size
+        env = _make_env(task, extra)
         rec = run_episode(env, planner, task["seed"], keep_trajectory=keep)
         if keep:
             rec["path"] = rec.pop("trajectory")
@@ -303,7 +309,8 @@ def main(args: Args) -> dict:
 
     runs = [(m, None) for m in args.methods] + [("policy", c) for c in args.checkpoint]
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
-                  max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle)
+                  max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
+                  policy_max_nodes=args.policy_max_nodes)
     tasks = []
     for t in range(args.trials):
         for scene, path in sources:

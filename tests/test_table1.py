@@ -103,3 +103,14 @@ def test_map_dir_runs_on_every_map_file(tmp_path):
     js = json.loads((out / "results.json").read_text())
     assert sorted(e["scene"] for e in js["episodes"]) == ["a", "b"]  # b.pgm is b.yaml's image, not a map of its own
     assert {s for s, _, _ in table_rows((out / "table1.md").read_text())} == {"a", "b"}
+
+
+def test_shipped_policy_row_with_the_planners_graph_size(tmp_path):
+    """--checkpoint adds the "Proposed" row; --policy-max-nodes gives it a chosen graph size."""
+    run("--quick", "--methods", "--scenes", "maze", "--no-oracle", "--checkpoint",
+        str(ROOT / "checkpoints" / "proposed.pt"), "--policy-max-nodes", "300", "--out", str(tmp_path),
+        "--workers", "1")
+    js = json.loads((tmp_path / "results.json").read_text())
+    eps = [e for e in js["episodes"] if e["method"] == "policy"]
+    assert len(eps) == 1 and eps[0]["label"] == "Proposed" and eps[0]["max_nodes"] == 300
+    assert "Proposed" in (tmp_path / "table1.md").read_text()
