@@ -288,7 +288,6 @@ class HetGraphExploreEnv(gym.Env):
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
                         self.scanned_from)
         self.graph = g
-        self._het_graph = g
         mask = np.zeros(g.n, np.int8)
         if self.mask_kind == "viewpoint":
             mask[g.reachable_viewpoints] = 1
@@ -307,14 +306,14 @@ class HetGraphExploreEnv(gym.Env):
         g = homogeneous(self.graph) if self.graph_kind == "homo" else self.graph
         return observation(g, self.max_nodes, self._mask, homo=self.graph_kind == "homo")
 
-    def _info(self, path_cost: float, compute_s: float) -> dict:
+    def _info(self, coverage: float, path_cost: float, compute_s: float) -> dict:
         g = self.graph
         info = {
-            "coverage": self._coverage(),
+            "coverage": coverage,
             "exploration_time_s": self.clock_s,
             "distance_m": self.odometer_m,
             "decisions": self.decisions,
-            "completed": self._coverage() >= self.coverage_goal,
+            "completed": coverage >= self.coverage_goal,
             "no_viewpoints": bool(self._no_viewpoints),
             "path_cost_m": float(path_cost),
             "decision_hz": -1.0 if self.decision_hz is None else float(self.decision_hz),
@@ -367,7 +366,7 @@ class HetGraphExploreEnv(gym.Env):
                 "decisions): completion would not dominate path cost (paper, eq. 1); raise r_f or gamma, "
                 "or lower lam or max_decisions"
             )
-        return self._obs(), self._info(0.0, compute)
+        return self._obs(), self._info(self._coverage(), 0.0, compute)
 
     def step(self, action):
         if self.graph is None:
@@ -385,7 +384,6 @@ class HetGraphExploreEnv(gym.Env):
                 f"(valid: {valid[:20]}{' ...' if len(valid) > 20 else ''})"
             )
         period = None if self.decision_hz is None else 1.0 / float(self.decision_hz)
-        t0 = time.perf_counter()
         if a == self.graph.robot or self.graph.dist[a] < 1e-6:
             # staying put (or a goal where the robot stands): time passes for one
             # period, nothing is driven
@@ -418,8 +416,7 @@ class HetGraphExploreEnv(gym.Env):
         if completed and not self._done_reward_given:
             reward += self.r_f
             self._done_reward_given = True
-        _ = t0
-        return self._obs(), float(reward), terminated, truncated, self._info(cost, compute)
+        return self._obs(), float(reward), terminated, truncated, self._info(coverage, cost, compute)
 
     def render(self):
         if self.render_mode != "rgb_array":
