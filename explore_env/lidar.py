@@ -27,6 +27,20 @@ def num_rays(range_cells: float) -> int:
     return max(64, int(math.ceil(2.0 * math.pi * range_cells / 0.7)))
 
 
+@njit(cache=True, nogil=True, inline="always")
+def axis_step(p0, cell, d):
+    """One axis of the 4-connected grid walk (Amanatides & Woo) from coordinate ``p0`` in
+    cell ``cell`` along direction component ``d``: (step, parameter per cell, parameter to
+    the first cell boundary); (0, 1e30, 1e30) when the ray is parallel to the axis."""
+    if d > 0:
+        td = 1.0 / d
+        return 1, td, (cell + 1.0 - p0) * td
+    if d < 0:
+        td = -1.0 / d
+        return -1, td, (p0 - cell) * td
+    return 0, 1e30, 1e30
+
+
 @njit(cache=True, nogil=True)
 def _scan(truth, belief, x0, y0, range_cells, n_rays):
     H, W = truth.shape
@@ -41,30 +55,8 @@ def _scan(truth, belief, x0, y0, range_cells, n_rays):
         dy = math.sin(ang)
         cx = ci0
         cy = ri0
-        if dx > 0:
-            sx = 1
-            tdx = 1.0 / dx
-            tmx = (cx + 1.0 - x0) * tdx
-        elif dx < 0:
-            sx = -1
-            tdx = -1.0 / dx
-            tmx = (x0 - cx) * tdx
-        else:
-            sx = 0
-            tdx = 1e30
-            tmx = 1e30
-        if dy > 0:
-            sy = 1
-            tdy = 1.0 / dy
-            tmy = (cy + 1.0 - y0) * tdy
-        elif dy < 0:
-            sy = -1
-            tdy = -1.0 / dy
-            tmy = (y0 - cy) * tdy
-        else:
-            sy = 0
-            tdy = 1e30
-            tmy = 1e30
+        sx, tdx, tmx = axis_step(x0, cx, dx)
+        sy, tdy, tmy = axis_step(y0, cy, dy)
         t = 0.0
         while True:
             if truth[cy, cx]:
@@ -119,30 +111,8 @@ def segment_is_free(belief, x0, y0, x1, y1):
         return False
     dx = x1 - x0
     dy = y1 - y0
-    if dx > 0:
-        sx = 1
-        tdx = 1.0 / dx
-        tmx = (cx + 1.0 - x0) * tdx
-    elif dx < 0:
-        sx = -1
-        tdx = -1.0 / dx
-        tmx = (x0 - cx) * tdx
-    else:
-        sx = 0
-        tdx = 1e30
-        tmx = 1e30
-    if dy > 0:
-        sy = 1
-        tdy = 1.0 / dy
-        tmy = (cy + 1.0 - y0) * tdy
-    elif dy < 0:
-        sy = -1
-        tdy = -1.0 / dy
-        tmy = (y0 - cy) * tdy
-    else:
-        sy = 0
-        tdy = 1e30
-        tmy = 1e30
+    sx, tdx, tmx = axis_step(x0, cx, dx)
+    sy, tdy, tmy = axis_step(y0, cy, dy)
     n = abs(ex - cx) + abs(ey - cy)
     for _ in range(n + 1):
         if belief[cy, cx] != FREE:

@@ -26,6 +26,7 @@ from scipy import ndimage as ndi
 
 from .boundaries import thin_cells
 from .maps import FREE
+from .viewpoints import coarse_belief
 
 try:  # scikit-image internals used by medial_axis itself
     from skimage.morphology._skeletonize import _table_lookup
@@ -160,8 +161,6 @@ def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | Non
     k = max(1, int(coarsen))
     if k == 1:
         return medial_axis(free)
-    from .viewpoints import coarse_belief
-
     coarse_free = coarse_belief(belief, k) == FREE  # a coarse cell is free if all its cells are
     Hc, Wc = coarse_free.shape
     dist = None

@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .lidar import axis_step
 from .maps import FREE, OCCUPIED, UNKNOWN
 
 
@@ -79,30 +80,8 @@ def _gain(belief, cells, range_cells, n_rays):
             dy = math.sin(ang)
             cx = cells[k, 1]
             cy = cells[k, 0]
-            if dx > 0:
-                sx = 1
-                tdx = 1.0 / dx
-                tmx = (cx + 1.0 - x0) * tdx
-            elif dx < 0:
-                sx = -1
-                tdx = -1.0 / dx
-                tmx = (x0 - cx) * tdx
-            else:
-                sx = 0
-                tdx = 1e30
-                tmx = 1e30
-            if dy > 0:
-                sy = 1
-                tdy = 1.0 / dy
-                tmy = (cy + 1.0 - y0) * tdy
-            elif dy < 0:
-                sy = -1
-                tdy = -1.0 / dy
-                tmy = (y0 - cy) * tdy
-            else:
-                sy = 0
-                tdy = 1e30
-                tmy = 1e30
+            sx, tdx, tmx = axis_step(x0, cx, dx)
+            sy, tdy, tmy = axis_step(y0, cy, dy)
             t = 0.0
             while True:
                 v = belief[cy, cx]
