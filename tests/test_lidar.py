@@ -8,6 +8,16 @@ from explore_env.lidar import num_rays, scan, segment_is_free
 from explore_env.maps import FREE, OCCUPIED, UNKNOWN
 
 
+def clear_line(truth, x0, y0, px, py, target, samples_per_cell):
+    """True when the segment (x0, y0) -> (px, py), sampled finely, crosses no occupied cell
+    other than the ``target`` cell (row, col) it ends in."""
+    d = np.hypot(px - x0, py - y0)
+    ts = np.linspace(0, 1, max(2, int(d * samples_per_cell)), endpoint=False)
+    xs, ys = x0 + ts * (px - x0), y0 + ts * (py - y0)
+    cells = set(zip(ys.astype(int), xs.astype(int))) - {target}
+    return not any(truth[a, b] for a, b in cells)
+
+
 def brute_visible(truth, x0, y0, range_cells, sub=5):
     """(H, W) bool: some sample point of the cell is seen from (x0, y0) along a straight
     segment (sampled finely) that crosses no occupied cell before reaching it."""
@@ -16,21 +26,9 @@ def brute_visible(truth, x0, y0, range_cells, sub=5):
     offs = (np.arange(sub) + 0.5) / sub
     for r in range(H):
         for c in range(W):
-            for oy in offs:
-                for ox in offs:
-                    px, py = c + ox, r + oy
-                    d = np.hypot(px - x0, py - y0)
-                    if d > range_cells:
-                        continue
-                    n = max(2, int(d * 20))
-                    ts = np.linspace(0, 1, n, endpoint=False)
-                    xs, ys = x0 + ts * (px - x0), y0 + ts * (py - y0)
-                    cells = set(zip(ys.astype(int), xs.astype(int))) - {(r, c)}
-                    if not any(truth[a, b] for a, b in cells):
-                        vis[r, c] = True
-                        break
-                if vis[r, c]:
-                    break
+            pts = [(c + ox, r + oy) for oy in offs for ox in offs]
+            vis[r, c] = any(np.hypot(px - x0, py - y0) <= range_cells and clear_line(truth, x0, y0, px, py, (r, c), 20)
+                            for px, py in pts)
     return vis
 
 
@@ -41,14 +39,7 @@ def centre_visible(truth, x0, y0, range_cells):
     for r in range(H):
         for c in range(W):
             px, py = c + 0.5, r + 0.5
-            d = np.hypot(px - x0, py - y0)
-            if d > range_cells:
-                continue
-            n = max(2, int(d * 50))
-            ts = np.linspace(0, 1, n, endpoint=False)
-            xs, ys = x0 + ts * (px - x0), y0 + ts * (py - y0)
-            cells = set(zip(ys.astype(int), xs.astype(int))) - {(r, c)}
-            vis[r, c] = not any(truth[a, b] for a, b in cells)
+            vis[r, c] = np.hypot(px - x0, py - y0) <= range_cells and clear_line(truth, x0, y0, px, py, (r, c), 50)
     return vis
 
 
