@@ -68,6 +68,9 @@ class Args:
     """iterations between periodic checkpoints (with --save-model)"""
     resume: Optional[str] = None
     """continue the run stored in this checkpoint (weights, optimiser, curriculum position, RNGs, envs)"""
+    init_from: Optional[str] = None
+    """start a new run from this checkpoint's network weights (fine-tuning: fresh optimiser, curriculum, episodes
+    and env settings from this command line); the network options (--encoder, --embed-dim, ...) must match it"""
     exit_after_iterations: Optional[int] = None
     """stop after this many iterations of this invocation, as a preemption would (checkpointing first)"""
     max_skipped_updates: int = 10
@@ -208,6 +211,8 @@ RUN_CONTROL_FIELDS = {
     "wandb_entity", "wandb_mode", "batch_size", "minibatch_size", "num_iterations", "world_size", "local_batch_size",
     "local_minibatch_size",
 }
+# the fields that shape the network: --init-from must agree with its checkpoint on all of them
+NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
 RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
 
 
@@ -822,6 +827,20 @@ if __name__ == "__main__":
         sys.exit("ppo_hetgraph: --resume is single-process only (a checkpoint holds rank 0's envs alone); "
                  "run it without torchrun")
     resume, state = None, None
+    if args.resume and args.init_from:
+        sys.exit("ppo_hetgraph: give --resume (continue a run) or --init-from (a new run from its weights), not both")
+    init_weights = None
+    if args.init_from:
+        try:
+            init_ckpt = load_checkpoint(args.init_from)
+            saved = args_from_dict(init_ckpt["args"])
+        except CheckpointError as e:
+            sys.exit(f"ppo_hetgraph: {e}")
+        clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
+                 for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
+        if clash:
+            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
+        init_weights = init_ckpt["model_state_dict"]
     if args.resume:
         try:
             resume = load_checkpoint(args.resume)
@@ -930,6 +949,12 @@ if __name__ == "__main__":
     assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
 
     agent = Agent(args).to(device)
+    if init_weights is not None:
+        try:
+            agent.load_state_dict(init_weights)
+        except RuntimeError as e:
+            envs.close()
+            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r} does not fit this network: {e}")
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:
         # every rank built the same weights from the same seed; broadcast rank 0's anyway, then give each rank

@@ -75,8 +75,8 @@ class Args:
     fig_trial: int = 0
     """the trial drawn in trajectories.png"""
     policy_max_nodes: Optional[int] = None
-    """graph nodes kept for the learned policy; None is its checkpoint's max_nodes (the classical planners
-    use the env's default, 2048)"""
+    """graph nodes kept for the learned policy; None is the env's default (2048), the classical planners' size
+    (the network is size-agnostic; a smaller cap than the other methods' would handicap it)"""
     quick: bool = False
     """small maps (24 m side) and 1 trial: a couple of minutes"""
 
@@ -147,7 +147,7 @@ def run_task(task: dict) -> dict:
         _init_worker()  # again: the policy has just imported torch
         extra = dict(planner.env_kwargs)
         if task["method"] == "policy" and task.get("policy_max_nodes") is not None:
-            extra["max_nodes"] = task["policy_max_nodes"]  # e.g. the classical planners' graph size
+            extra["max_nodes"] = task["policy_max_nodes"]  # e.g. its training graph size, as an ablation
         env = _make_env(task, extra)
         rec = run_episode(env, planner, task["seed"], keep_trajectory=keep)
         if keep:

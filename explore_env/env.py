@@ -16,7 +16,8 @@ from gymnasium import spaces
 from scipy import ndimage as ndi
 
 from . import maps as maps_mod
-from .graph import NUM_FEATURES, GraphParams, HetGraph, build_graph, homogeneous, observation
+from .graph import (NUM_FEATURES, GraphParams, HetGraph, build_graph, dropped_edges, homogeneous, max_edges,
+                    observation)
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive
@@ -115,7 +116,8 @@ class HetGraphExploreEnv(gym.Env):
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
     decision), ``decision_hz`` (-1 for full traversal), ``compute_time_s`` (wall-clock of
-    this decision's sensing and graph update) and ``dropped_nodes``.
+    this decision's sensing and graph update), ``dropped_nodes`` and ``dropped_edges``
+    (edges beyond ``max_edges``, left out of the observation; in practice 0).
 
     ## Arguments
     - ``scene``: "pillars", "partitions", "maze", or a sequence of them to draw from.
@@ -201,7 +203,7 @@ class HetGraphExploreEnv(gym.Env):
         self.decision_hz = decision_hz
         self.pending_decision_hz = "keep"
         self.max_nodes = int(max_nodes)
-        self.max_edges = 3 * self.max_nodes
+        self.max_edges = max_edges(self.max_nodes)
         self.graph_kind = graph
         self.mask_kind = action_mask
         self.coverage_goal = float(coverage_goal)
@@ -319,6 +321,7 @@ class HetGraphExploreEnv(gym.Env):
             "decision_hz": -1.0 if self.decision_hz is None else float(self.decision_hz),
             "compute_time_s": float(compute_s),
             "dropped_nodes": int(g.dropped),
+            "dropped_edges": dropped_edges(g, self.max_nodes),
         }
         info.update(g.counts())
         return info

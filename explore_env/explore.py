@@ -82,7 +82,7 @@ def main(args: Args) -> dict:
                       coverage_goal=args.coverage_goal, max_decisions=args.max_decisions)
         if args.res_m is None and args.map.lower().endswith((".yaml", ".yml")):
             env_kw["res_m"] = None
-        env_kw.update({k: v for k, v in getattr(planner, "env_kwargs", {}).items() if k != "max_nodes"})
+        env_kw.update(getattr(planner, "env_kwargs", {}))
         if env_kw.get("res_m") is None:
             from explore_env.maps import load_map
 

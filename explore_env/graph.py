@@ -300,12 +300,23 @@ def homogeneous(g: HetGraph) -> HetGraph:
     return HetGraph(g.pos, np.zeros_like(g.node_type), attr, g.edges, g.robot, g.dist, g.pred, g.timings, g.dropped)
 
 
+def max_edges(max_nodes: int) -> int:
+    """Edge slots of an observation: 3 * max_nodes (a planar graph on N nodes has at most 3N - 6 edges)."""
+    return 3 * max_nodes
+
+
+def dropped_edges(g: HetGraph, max_nodes: int) -> int:
+    """Edges of ``g`` beyond the observation's ``max_edges(max_nodes)`` slots (the last ones are left out)."""
+    return max(0, len(g.edges) - max_edges(max_nodes))
+
+
 def observation(g: HetGraph, max_nodes: int, action_mask: np.ndarray, homo: bool = False) -> dict:
-    """Pack a graph into the fixed-shape observation dict (see env docstring)."""
+    """Pack a graph into the fixed-shape observation dict (see env docstring); edges beyond
+    ``max_edges(max_nodes)`` are left out (counted by ``dropped_edges``)."""
     n = g.n
     if n > max_nodes:
         raise ValueError(f"graph has {n} nodes but max_nodes is {max_nodes}")
-    max_edges = 3 * max_nodes
+    n_edges = max_edges(max_nodes)
     feat = np.zeros((max_nodes, NUM_FEATURES), np.float32)
     feat[:n, 0:2] = g.pos
     if homo:  # [x, y, epsilon] only (epsilon is non-zero for viewpoints alone)
@@ -318,10 +329,10 @@ def observation(g: HetGraph, max_nodes: int, action_mask: np.ndarray, homo: bool
     nmask[:n] = 1
     ndist = np.full(max_nodes, -1.0, np.float32)
     ndist[:n] = np.where(np.isfinite(g.dist), g.dist, -1.0)
-    e = g.edges[:max_edges]
-    eidx = np.zeros((2, max_edges), np.int64)
+    e = g.edges[:n_edges]
+    eidx = np.zeros((2, n_edges), np.int64)
     eidx[:, : len(e)] = e.T
-    emask = np.zeros(max_edges, np.int8)
+    emask = np.zeros(n_edges, np.int8)
     emask[: len(e)] = 1
     amask = np.zeros(max_nodes, np.int8)
     amask[:n] = action_mask[:n]

@@ -503,7 +503,10 @@ class TARE(Planner):
 class Policy(Planner):
     """A trained policy from a ``ppo_hetgraph.py`` checkpoint (greedy actions).
 
-    The env must be built with the checkpoint's graph settings: see ``env_kwargs``. The
+    The env must be built with the checkpoint's graph settings: see ``env_kwargs`` (graph
+    kind and action mask; not ``max_nodes``: the network is size-agnostic, so the policy
+    runs on the same graph size as every other planner; ``trained_max_nodes`` is the
+    checkpoint's). The
     label is "Proposed" for the hybrid encoder, "DRLE-like" for MHA-only, "GCN-only" else.
     """
 
@@ -522,8 +525,8 @@ class Policy(Planner):
         self.agent, self.args = ppo_hetgraph.load_policy(checkpoint, device=device)
         enc = getattr(self.args, "encoder", "hybrid")
         self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}.get(enc, f"policy ({enc})")
-        self.env_kwargs = {k: getattr(self.args, k) for k in ("max_nodes", "graph", "action_mask")
-                           if hasattr(self.args, k)}
+        self.env_kwargs = {k: getattr(self.args, k) for k in ("graph", "action_mask") if hasattr(self.args, k)}
+        self.trained_max_nodes = int(self.args.max_nodes)
         self.checkpoint = checkpoint
 
     def __call__(self, env, obs) -> int:

@@ -175,6 +175,12 @@ CKPT_CASES = [
     ("ckpt-contradicted", "--resume with a contradicting command line (--encoder mha)", "--resume --encoder mha",
      "as-is", r"the command line does not match the checkpoint it resumes:\n  --encoder: checkpoint 'hybrid', "
      r"command line 'mha'", "test_ppo_e2e.py::test_resume_with_a_contradicting_command_line_fails_clearly"),
+    ("ckpt-init-other-network", "--init-from a checkpoint of another network (--encoder mha)",
+     "--init-from --encoder mha", "as-is", r"holds another network:\n  --encoder: checkpoint 'hybrid', command line "
+     r"'mha'", "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
+    ("ckpt-init-and-resume", "--init-from together with --resume", "--init-from --resume x.pt", "as-is",
+     r"give --resume \(continue a run\) or --init-from \(a new run from its weights\), not both",
+     "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
 ]
 
 

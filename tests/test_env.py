@@ -74,6 +74,7 @@ def test_random_masked_policy_always_finishes_an_episode(scene):
     assert term and not trunc
     assert info["completed"] or info["no_viewpoints"]
     assert info["coverage"] >= 0.8
+    assert info["dropped_edges"] == 0 and info["dropped_nodes"] >= 0
 
 
 def test_same_seed_same_episode():

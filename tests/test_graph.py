@@ -1,5 +1,7 @@
 """Graph construction: collision-free Delaunay edges, reachable actions, observation packing."""
 
+import dataclasses
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -9,7 +11,9 @@ from explore_env.graph import (
     VIEWPOINT,
     build_graph,
     delaunay_edges,
+    dropped_edges,
     homogeneous,
+    max_edges,
     observation,
 )
 from explore_env.lidar import scan
@@ -113,6 +117,18 @@ def test_observation_is_padded_and_homogeneous_variant_has_one_type():
     assert (oh["node_type"] == 0).all()
     assert (oh["node_features"][:, 2] == 0).all()
     assert np.allclose(oh["node_features"][: g.n, 3], np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0))
+    assert dropped_edges(g, 600) == 0
+
+
+def test_edges_beyond_the_observation_slots_are_counted_as_dropped():
+    _, belief, xy = explored_belief(7)
+    g = build_graph(belief, xy, 0.2, 6.0)
+    # the same graph with every edge listed twice: more edges than the 3 * n slots
+    doubled = dataclasses.replace(g, edges=np.concatenate([g.edges, g.edges]))
+    assert 2 * len(g.edges) > max_edges(g.n)
+    assert dropped_edges(doubled, g.n) == 2 * len(g.edges) - 3 * g.n
+    o = observation(doubled, g.n, np.ones(g.n, np.int8))
+    assert o["edge_mask"].sum() == 3 * g.n and (o["edge_index"][:, : len(g.edges)] == g.edges.T).all()
 
 
 def test_triangle_and_scipy_backends_give_the_same_delaunay_edges():

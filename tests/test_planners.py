@@ -193,7 +193,7 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
         ppo.save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
                                         "args": asdict(args), "global_step": 0, "iteration": 0})
         planner = make_planner("policy", checkpoint=str(path))
-        assert planner.label == label and planner.env_kwargs["max_nodes"] == 256
+        assert planner.label == label and planner.trained_max_nodes == 256 and "max_nodes" not in planner.env_kwargs
         env = make_env("maze", max_decisions=8, **planner.env_kwargs)
         rec = run_episode(env, planner, SEED)
         assert rec["decisions"] >= 1

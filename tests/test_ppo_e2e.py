@@ -112,10 +112,32 @@ def test_resume_with_a_contradicting_command_line_fails_clearly(uninterrupted, t
     assert proc.returncode != 0 and "--encoder" in proc.stderr and "does not match" in proc.stderr
 
 
+def test_init_from_starts_a_new_run_from_the_checkpoints_weights(uninterrupted, tmp_path):
+    src = os.path.join(uninterrupted, "checkpoint.pt")
+    # learning rate 0: the new run's final weights are its initial weights, so they must be the checkpoint's
+    ok(run(["--init-from", src, "--no-curriculum", "--learning-rate", "0", "--total-timesteps", "32",
+            "--save-model", "--exp-name", "ft", *TINY], tmp_path))
+    a = torch.load(src, weights_only=True)
+    b = torch.load(os.path.join(only_run_dir(tmp_path, "ft"), "checkpoint.pt"), weights_only=True)
+    assert b["global_step"] == 32 and b["iteration"] == 1 and b["args"]["init_from"] == src  # a fresh run
+    assert a["global_step"] != b["global_step"]
+    for k, v in a["model_state_dict"].items():
+        assert torch.equal(v, b["model_state_dict"][k]), k
+
+
+def test_init_from_another_network_or_with_resume_fails_clearly(uninterrupted, tmp_path):
+    src = os.path.join(uninterrupted, "checkpoint.pt")
+    proc = run(["--init-from", src, "--encoder", "mha", *TINY], tmp_path)
+    assert proc.returncode != 0 and "holds another network" in proc.stderr and "--encoder" in proc.stderr
+    proc = run(["--init-from", src, "--resume", src], tmp_path)
+    assert proc.returncode != 0 and "not both" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
 def test_corrupt_checkpoint_fails_clearly(tmp_path):
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"\x00garbage, not a checkpoint")
-    for flag in ("--resume", "--eval-checkpoint"):
+    for flag in ("--resume", "--eval-checkpoint", "--init-from"):
         proc = run([flag, str(bad)], tmp_path)
         assert proc.returncode != 0 and "corrupt" in proc.stderr, proc.stderr[-2000:]
         assert "Traceback" not in proc.stderr

@@ -17,6 +17,6 @@ def test_shipped_policy_completes_an_episode(scene):
     planner = make_planner("policy", checkpoint=SHIPPED)
     assert planner.label == "Proposed"
     env = gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=20.0, sensor_range_m=10.0,
-                   **{k: v for k, v in planner.env_kwargs.items() if k != "max_nodes"})
+                   **planner.env_kwargs)
     rec = run_episode(env, planner, seed=7)  # raises if a masked action is ever chosen
     assert rec["completed"] and rec["coverage"] >= 0.95 and not rec["truncated"]
