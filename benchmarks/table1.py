@@ -166,6 +166,21 @@ def _stats(xs) -> tuple[float, float]:
     return float(xs.mean()), float(xs.std(ddof=1)) if len(xs) > 1 else 0.0
 
 
+def relabel_shared_labels(records: list[dict]) -> None:
+    """Two checkpoints with the same row label (e.g. two hybrid-encoder runs, both "Proposed") get their file
+    names appended, "Proposed (a.pt)" and "Proposed (b.pt)", so their episodes stay in separate rows."""
+    by_label: dict[str, set] = {}
+    for r in records:
+        if r.get("checkpoint"):
+            by_label.setdefault(r["label"], set()).add(r["checkpoint"])
+    for r in records:
+        if r.get("checkpoint") and len(by_label[r["label"]]) > 1:
+            names = {c: os.path.basename(c) for c in by_label[r["label"]]}
+            if len(set(names.values())) < len(names):  # same file name in two folders: use the paths
+                names = {c: c for c in names}
+            r["label"] = f"{r['label']} ({names[r['checkpoint']]})"
+
+
 def summarise(episodes: list[dict], maps: list[dict], order: list[str]) -> dict:
     """Per scene and row label: the Table I numbers (and the oracle row)."""
     out: dict = {}
@@ -335,6 +350,7 @@ def main(args: Args) -> dict:
     bar.close()
     wall = time.perf_counter() - t_start
 
+    relabel_shared_labels(results)
     rank = {scene: q for q, (scene, _) in enumerate(sources)}
     maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
     episodes = sorted((r for r in results if r["method"] != "map"),

@@ -114,3 +114,20 @@ def test_shipped_policy_row_with_the_planners_graph_size(tmp_path):
     eps = [e for e in js["episodes"] if e["method"] == "policy"]
     assert len(eps) == 1 and eps[0]["label"] == "Proposed" and eps[0]["max_nodes"] == 300
     assert "Proposed" in (tmp_path / "table1.md").read_text()
+
+
+def test_two_checkpoints_of_one_encoder_get_their_own_rows_on_the_env_graph_size(tmp_path):
+    """Two hybrid checkpoints would both be "Proposed": their file names tell the rows apart; without
+    --policy-max-nodes the policy runs on the env's default graph size, like the classical planners."""
+    import shutil
+
+    for name in ("a.pt", "b.pt"):
+        shutil.copy(ROOT / "checkpoints" / "proposed.pt", tmp_path / name)
+    out = tmp_path / "out"
+    run("--quick", "--methods", "--scenes", "maze", "--no-oracle", "--checkpoint", str(tmp_path / "a.pt"),
+        str(tmp_path / "b.pt"), "--out", str(out), "--workers", "1")
+    eps = json.loads((out / "results.json").read_text())["episodes"]
+    assert sorted(e["label"] for e in eps) == ["Proposed (a.pt)", "Proposed (b.pt)"]
+    assert {e["max_nodes"] for e in eps} == {2048}
+    md_labels = {label for _, label, _ in table_rows((out / "table1.md").read_text())}
+    assert {"Proposed (a.pt)", "Proposed (b.pt)"} <= md_labels
