@@ -14,8 +14,10 @@ the reference row; each method's distance is also given as a ratio to it.
     python benchmarks/table1.py --checkpoint runs/x/checkpoint.pt  # adds the learned policy ("Proposed")
 
 Writes to ``--out``: ``results.json`` (settings, machine, one record per episode),
-``table1.md`` (the paper's layout) and ``trajectories.png`` (the paper's Fig. 2 idea: one
-panel per method for trial ``--fig-trial``, the path blue to red by time).
+``table1.md`` (the paper's layout, then a diagnostics table: median distance to 25-95 %
+coverage and goal switches per 100 decisions), ``trajectories.png`` (the paper's Fig. 2
+idea: one panel per method for trial ``--fig-trial``, the path blue to red by time) and
+``coverage.png`` (coverage against distance driven, median over trials, per scene).
 
 Runtime is the mean wall-clock time per decision of the env's sensing and graph update
 (``info["compute_time_s"]``) plus the planner's own planning time, measured inside the
@@ -53,7 +55,7 @@ class Args:
     trials: int = 10
     """trials per scene; trial t resets every method with the seed `seed + t`"""
     out: str = "results/table1"
-    """output folder for results.json, table1.md and trajectories.png"""
+    """output folder for results.json, table1.md, trajectories.png and coverage.png"""
     map_dir: Optional[str] = None
     """run on every map file (PNG or ROS YAML) in this folder instead of the generated scenes"""
     checkpoint: list[str] = field(default_factory=list)
@@ -181,6 +183,18 @@ def relabel_shared_labels(records: list[dict]) -> None:
             r["label"] = f"{r['label']} ({names[r['checkpoint']]})"
 
 
+def _progress(eps: list[dict]) -> dict:
+    """Where a method spends its distance: the median over trials of the distance at which coverage first reached
+    5 %, 10 %, ... 95 % (None where a trial never did), and goal switches (changes of mind) per 100 decisions."""
+    levels = [e["distance_at_coverage"] for e in eps if e.get("distance_at_coverage")]
+    if not levels:
+        return {}
+    med = [None if any(d[q] is None for d in levels) else float(np.median([d[q] for d in levels]))
+           for q in range(len(levels[0]))]
+    rate = float(np.mean([100.0 * e["goal_switches"] / max(e["decisions"], 1) for e in eps]))
+    return dict(distance_at_coverage=med, switches_per_100=rate)
+
+
 def summarise(episodes: list[dict], maps: list[dict], order: list[str]) -> dict:
     """Per scene and row label: the Table I numbers (and the oracle row)."""
     out: dict = {}
@@ -199,7 +213,7 @@ def summarise(episodes: list[dict], maps: list[dict], order: list[str]) -> dict:
                                dist_avg=d_avg, dist_std=d_std, velocity=d_avg / t_avg if t_avg > 0 else float("nan"),
                                ratio=float(np.mean(ratios)) if ratios else float("nan"),
                                completed=sum(e["completed"] for e in eps), n=len(eps),
-                               coverage=float(np.mean([e["coverage"] for e in eps])))
+                               coverage=float(np.mean([e["coverage"] for e in eps])), **_progress(eps))
         if all("oracle_length_m" in m for m in ms.values()):
             d_avg, d_std = _stats([m["oracle_length_m"] for m in ms.values()])
             t_avg, t_std = _stats([m["oracle_lower_time_s"] for m in ms.values()])
@@ -241,6 +255,56 @@ def markdown(summary: dict) -> str:
                 cells.append(txt)
             lines.append(f"| {head} | {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def markdown_progress(summary: dict) -> str:
+    """The diagnostics table: median distance to 25/50/75/90/95 % coverage and goal switches per 100 decisions."""
+    from explore_env.planners import COVERAGE_LEVELS
+
+    show = (0.25, 0.5, 0.75, 0.9, 0.95)
+    idx = [COVERAGE_LEVELS.index(v) for v in show]
+    lines = ["| Scene | Method | " + " | ".join(f"Distance to {v:.0%} (m)" for v in show) + " | Goal switches / 100 |",
+             "|---|---|" + "---|" * (len(show) + 1)]
+    for scene, s in summary.items():
+        for q, (label, r) in enumerate((k, v) for k, v in s["rows"].items() if "distance_at_coverage" in v):
+            d = r["distance_at_coverage"]
+            cells = ["–" if d[i] is None else f"{d[i]:.0f}" for i in idx]
+            lines.append(f"| {scene.capitalize() if q == 0 else ''} | {label} | " + " | ".join(cells) +
+                         f" | {r['switches_per_100']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def coverage_figure(png: Path, summary: dict) -> None:
+    """Coverage against distance driven, per scene: the median over trials of each method (a lower-right curve
+    explores faster); the oracle's tour length as a dashed line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from explore_env.planners import COVERAGE_LEVELS
+
+    scenes = list(summary)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.4), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        for label, r in summary[scene]["rows"].items():
+            if label == "Oracle":
+                ax.axvline(r["dist_avg"], color="k", ls="--", lw=1, label=f"Oracle ({r['dist_avg']:.0f} m)")
+                continue
+            d = r.get("distance_at_coverage")
+            if not d:
+                continue
+            pts = [(x, c) for x, c in zip(d, COVERAGE_LEVELS) if x is not None]
+            ax.plot([0.0] + [p[0] for p in pts], [0.0] + [100 * p[1] for p in pts], marker=".", label=label)
+        ax.set_title(scene)
+        ax.set_xlabel("distance driven (m)")
+        ax.set_ylabel("coverage (%), median over trials")
+        ax.set_ylim(0, 100)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
 
 
 def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], trial: int) -> None:
@@ -390,10 +454,16 @@ def main(args: Args) -> dict:
             "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
             "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "
             "2 m/s (a lower bound). Best (lowest) value among the methods in bold.\n\n")
-    (out / "table1.md").write_text(note + table)
+    progress = markdown_progress(summary)
+    (out / "table1.md").write_text(
+        note + table + "\nWhere the distance goes (median over trials; a change of mind is a decision whose goal is "
+        "more than 1 m from the previous goal while that goal was still more than 1 m away):\n\n" + progress)
     figure(out / "trajectories.png", episodes, maps, order, args.fig_trial)
+    coverage_figure(out / "coverage.png", summary)
     print(table)
-    print(f"wall time {wall:.1f} s; wrote {out / 'results.json'}, {out / 'table1.md'}, {out / 'trajectories.png'}")
+    print(progress)
+    print(f"wall time {wall:.1f} s; wrote {out / 'results.json'}, {out / 'table1.md'}, {out / 'trajectories.png'}, "
+          f"{out / 'coverage.png'}")
     return js
 
 

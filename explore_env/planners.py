@@ -548,19 +548,28 @@ def make_planner(name: str, checkpoint: str | None = None, **kw) -> Planner:
     raise ValueError(f"unknown planner {name!r}; choose from {', '.join(METHODS)}")
 
 
+COVERAGE_LEVELS = tuple(round(0.05 * k, 2) for k in range(1, 20))  # 5 %, 10 %, ... 95 %
+
+
 def run_episode(env, planner: Planner, seed: int, keep_trajectory: bool = False) -> dict:
     """One episode from ``env.reset(seed=seed)`` to its end. Returns the Table I record:
     ``completed``, ``coverage``, ``exploration_time_s``, ``distance_m``, ``decisions``,
     ``runtime_s`` (mean wall-clock seconds per decision: the env's sensing and graph
     update, ``info["compute_time_s"]``, plus the planner's own time), ``plan_time_s``
-    and ``graph_time_s`` (its two parts), ``start_xy``, ``map``; and ``trajectory``
-    (M, 2) when asked. Raises ``ValueError`` if the planner picks a masked action."""
+    and ``graph_time_s`` (its two parts), ``start_xy``, ``map``; ``distance_at_coverage``
+    (the distance driven when coverage first reached 5 %, 10 %, ... 95 %; None for a level
+    never reached), ``goal_switches`` (decisions whose goal lies more than 1 m from the
+    previous decision's goal while that goal was still more than 1 m away: a change of
+    mind, not an arrival); and ``trajectory`` (M, 2) when asked. Raises ``ValueError`` if
+    the planner picks a masked action."""
     obs, info = env.reset(seed=seed)
     u = env.unwrapped
     start = [float(v) for v in u.pos]
     planner.reset(u)
     plan_s = graph_s = 0.0
-    n = 0
+    n = switches = 0
+    reached = [0.0 if info["coverage"] >= level - 1e-9 else None for level in COVERAGE_LEVELS]  # seen at the start
+    goal = None
     done = False
     while not done:
         t0 = time.perf_counter()
@@ -568,8 +577,15 @@ def run_episode(env, planner: Planner, seed: int, keep_trajectory: bool = False)
         plan_s += time.perf_counter() - t0
         if not (0 <= a < len(obs["action_mask"]) and obs["action_mask"][a]):
             raise ValueError(f"{planner.name} picked the masked action {a} at decision {n}")
+        new_goal = np.array(u.graph.pos[a], np.float64)
+        if goal is not None and np.hypot(*(new_goal - goal)) > 1.0 and np.hypot(*(np.asarray(u.pos) - goal)) > 1.0:
+            switches += 1
+        goal = new_goal
         obs, _, term, trunc, info = env.step(a)
         graph_s += info["compute_time_s"]
+        for q, level in enumerate(COVERAGE_LEVELS):
+            if reached[q] is None and info["coverage"] >= level - 1e-9:
+                reached[q] = float(info["distance_m"])
         n += 1
         done = term or trunc
     rec = {
@@ -584,6 +600,8 @@ def run_episode(env, planner: Planner, seed: int, keep_trajectory: bool = False)
         "graph_time_s": graph_s / max(n, 1),
         "start_xy": start,
         "map": u.gm.name,
+        "distance_at_coverage": reached,
+        "goal_switches": switches,
     }
     if keep_trajectory:
         rec["trajectory"] = np.asarray(u.trajectory, np.float64)

@@ -34,7 +34,7 @@ SEED = 1
 def make_env(scene, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=SIDE_M, decision_hz=2.0, **kw)
+        return gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=SIDE_M, **{"decision_hz": 2.0, **kw})
 
 
 # --------------------------------------------------------------------------- tours
@@ -147,6 +147,28 @@ def test_run_episode_reports_the_table_fields():
         assert key in rec
     assert rec["runtime_s"] == pytest.approx(rec["plan_time_s"] + rec["graph_time_s"])
     assert rec["decisions"] > 0 and rec["distance_m"] > 0
+    d = rec["distance_at_coverage"]
+    assert len(d) == 19 and rec["completed"] and None not in d  # a completed episode reached every level to 95 %
+    assert all(0 <= a <= b for a, b in zip(d, d[1:])) and d[-1] <= rec["distance_m"]  # in order, within the drive
+    assert 0 <= rec["goal_switches"] < rec["decisions"]
+
+
+def test_goal_switches_count_changes_of_mind_not_arrivals():
+    class Alternate(NearestFrontier):
+        """Flips between the two reachable viewpoints farthest apart at every decision."""
+
+        def __call__(self, u, obs):
+            vp = np.flatnonzero(obs["action_mask"])
+            pos = u.graph.pos[vp]
+            far = np.argmax(np.hypot(*(pos - pos[0]).T))
+            self.flip = not getattr(self, "flip", False)
+            return int(vp[0] if self.flip or far == 0 else vp[far])
+
+    env = make_env("maze", max_decisions=10)
+    flipping = run_episode(env, Alternate(), SEED)
+    steady = run_episode(make_env("maze", max_decisions=10, decision_hz=None), NearestFrontier(), SEED)
+    assert flipping["goal_switches"] >= 3  # goals metres apart, never reached in 0.5 s
+    assert steady["goal_switches"] == 0  # full traversal: every goal is reached before the next is picked
 
 
 def test_planners_are_deterministic_objects_with_names():

@@ -1,4 +1,4 @@
-"""The shipped checkpoint loads and completes an episode on each scene (small size)."""
+"""The shipped checkpoints load and complete an episode on each scene (small size)."""
 
 import os
 
@@ -9,13 +9,17 @@ import explore_env  # noqa: F401
 from explore_env.planners import make_planner, run_episode
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHIPPED = os.path.join(ROOT, "checkpoints", "proposed.pt")
+SHIPPED = {  # file under checkpoints/ -> its Table I row label
+    "proposed.pt": "Proposed",
+    "drle_like.pt": "DRLE-like",
+}
 
 
 @pytest.mark.parametrize("scene", ["pillars", "partitions", "maze"])
-def test_shipped_policy_completes_an_episode(scene):
-    planner = make_planner("policy", checkpoint=SHIPPED)
-    assert planner.label == "Proposed"
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_completes_an_episode(name, scene):
+    planner = make_planner("policy", checkpoint=os.path.join(ROOT, "checkpoints", name))
+    assert planner.label == SHIPPED[name]
     env = gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=20.0, sensor_range_m=10.0,
                    **planner.env_kwargs)
     rec = run_episode(env, planner, seed=7)  # raises if a masked action is ever chosen

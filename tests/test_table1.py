@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -33,10 +34,12 @@ def quick(tmp_path_factory):
     return out
 
 
-def table_rows(md: str):
-    """(scene, method) of every data row of the markdown table (the scene cell is filled on a group's first row)."""
+def table_rows(md: str, table: int = 0):
+    """(scene, method, cells) of every data row of the file's `table`-th markdown table (0: Table I, 1: the
+    diagnostics); the scene cell is filled on a group's first row."""
     rows, scene = [], None
-    for line in md.splitlines():
+    tables = [t for t in re.split(r"\n\s*\n", md) if t.lstrip().startswith("| Scene")]
+    for line in tables[table].splitlines():
         if not line.startswith("| ") or line.startswith("| Scene") or line.startswith("|---"):
             continue
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -45,10 +48,22 @@ def table_rows(md: str):
     return rows
 
 
-def test_quick_writes_the_three_files(quick):
-    for name in ("results.json", "table1.md", "trajectories.png"):
+def test_quick_writes_its_four_files(quick):
+    for name in ("results.json", "table1.md", "trajectories.png", "coverage.png"):
         assert (quick / name).stat().st_size > 0, name
-    assert (quick / "trajectories.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("trajectories.png", "coverage.png"):
+        assert (quick / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_diagnostics_table_matches_the_episode_records(quick):
+    js = json.loads((quick / "results.json").read_text())
+    rows = {(s, m): c for s, m, c in table_rows((quick / "table1.md").read_text(), table=1)}
+    for e in js["episodes"]:  # one trial: the median is the episode's own value
+        label = js["summary"][e["scene"]]["rows"]
+        cells = rows[(e["scene"], e["label"])]
+        assert cells[3] == f"{e['distance_at_coverage'][9]:.0f}"  # distance to 50 %
+        assert cells[-1] == f"{100 * e['goal_switches'] / e['decisions']:.1f}"
+        assert label[e["label"]]["distance_at_coverage"][18] <= e["distance_m"]
 
 
 def test_results_json_has_one_record_per_episode_with_the_fields(quick):
