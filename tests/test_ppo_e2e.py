@@ -123,6 +123,11 @@ def test_init_from_starts_a_new_run_from_the_checkpoints_weights(uninterrupted, 
     assert a["global_step"] != b["global_step"]
     for k, v in a["model_state_dict"].items():
         assert torch.equal(v, b["model_state_dict"][k]), k
+    # the fine-tune resumes like any run: from its own checkpoint, not from the one it was started from
+    ft_ckpt = os.path.join(only_run_dir(tmp_path, "ft"), "checkpoint.pt")
+    ok(run(["--resume", ft_ckpt, "--total-timesteps", "64", "--no-progress-bar"], tmp_path))
+    c = torch.load(ft_ckpt, weights_only=True)
+    assert c["global_step"] == 64 and c["iteration"] == 2 and c["args"]["init_from"] == src
 
 
 def test_init_from_another_network_or_with_resume_fails_clearly(uninterrupted, tmp_path):
