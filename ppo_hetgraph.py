@@ -832,15 +832,14 @@ if __name__ == "__main__":
     init_weights = None
     if args.init_from:
         try:
-            init_ckpt = load_checkpoint(args.init_from)
-            saved = args_from_dict(init_ckpt["args"])
+            init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
         except CheckpointError as e:
             sys.exit(f"ppo_hetgraph: {e}")
         clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
                  for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
         if clash:
             sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
-        init_weights = init_ckpt["model_state_dict"]
+        init_weights = init_agent.state_dict()
     if args.resume:
         try:
             resume = load_checkpoint(args.resume)
@@ -950,11 +949,7 @@ if __name__ == "__main__":
 
     agent = Agent(args).to(device)
     if init_weights is not None:
-        try:
-            agent.load_state_dict(init_weights)
-        except RuntimeError as e:
-            envs.close()
-            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r} does not fit this network: {e}")
+        agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:
         # every rank built the same weights from the same seed; broadcast rank 0's anyway, then give each rank

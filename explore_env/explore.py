@@ -77,16 +77,15 @@ def main(args: Args) -> dict:
         planner_kw["checkpoint"] = ckpt
     try:
         planner = make_planner(args.planner, **planner_kw)
-        env_kw = dict(map_path=args.map, res_m=args.res_m if args.res_m is not None else 0.2,
-                      sensor_range_m=args.sensor_range_m, decision_hz=args.decision_hz,
-                      coverage_goal=args.coverage_goal, max_decisions=args.max_decisions)
-        if args.res_m is None and args.map.lower().endswith((".yaml", ".yml")):
-            env_kw["res_m"] = None
-        env_kw.update(getattr(planner, "env_kwargs", {}))
-        if env_kw.get("res_m") is None:
+        if args.res_m is None:
             from explore_env.maps import load_map
 
-            env_kw["res_m"] = load_map(args.map).res_m
+            res_m = load_map(args.map).res_m  # the YAML's resolution, or the PNG default (0.2 m)
+        else:
+            res_m = args.res_m
+        env_kw = dict(map_path=args.map, res_m=res_m, sensor_range_m=args.sensor_range_m,
+                      decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, max_decisions=args.max_decisions)
+        env_kw.update(getattr(planner, "env_kwargs", {}))
         env = gym.make("explore_env/HetGraphExplore-v0", **env_kw).unwrapped
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
