@@ -43,7 +43,11 @@ class Args:
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
     torch_threads: int = 1
-    """torch intra-op threads of the learner process; 1 leaves the other cores to the env workers"""
+    """torch intra-op threads of the learner process while it collects a rollout; 1 leaves the other cores to
+    the env workers"""
+    update_threads: Optional[int] = None
+    """torch intra-op threads during the PPO update, while the env workers wait; None: this process's share of
+    the cores it may run on (cores / processes on this machine under torchrun)"""
     cuda: bool = True
     """if toggled, cuda will be used when available"""
     track: bool = False
@@ -203,7 +207,7 @@ CHECKPOINT_FORMAT = "ppo_hetgraph/1"
 # On --resume: per-invocation fields always come from the command line; run-control fields from it when given
 # there (a value other than the default); every other field is the checkpoint's and must not be contradicted.
 INVOCATION_FIELDS = {
-    "resume", "exit_after_iterations", "progress_bar", "torch_threads", "async_envs", "cuda",
+    "resume", "exit_after_iterations", "progress_bar", "torch_threads", "update_threads", "async_envs", "cuda",
     "eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "backend", "rank_checksum_dir",
 }
 RUN_CONTROL_FIELDS = {
@@ -628,6 +632,16 @@ def args_from_dict(d: dict) -> Args:
     return Args(**d)
 
 
+def default_update_threads() -> int:
+    """This process's share of the cores it may run on: all of them, divided among the processes torchrun
+    started on this machine (LOCAL_WORLD_SIZE)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, cores // max(1, int(os.environ.get("LOCAL_WORLD_SIZE", "1"))))
+
+
 def keep_freed_memory() -> bool:
     """Ask glibc to keep freed large blocks for reuse instead of unmapping them.
 
@@ -864,6 +878,9 @@ if __name__ == "__main__":
                  "max_skipped_updates"):
         if getattr(args, name) < 1:
             sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    for name in ("torch_threads", "update_threads"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
         sys.exit(f"ppo_hetgraph: --gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "
                  f"{args.gae_lambda}")
@@ -926,6 +943,7 @@ if __name__ == "__main__":
     torch.manual_seed(args.seed)
     torch.backends.cudnn.deterministic = args.torch_deterministic
     torch.set_num_threads(args.torch_threads)
+    update_threads = args.update_threads or default_update_threads()
     device = torch.device(f"cuda:{local_rank}" if world_size > 1 and use_cuda else "cuda" if use_cuda else "cpu")
     env_seed = args.seed + rank * RANK_SEED_OFFSET  # rank r's episodes; rank 0 (and one process): args.seed
 
@@ -1136,7 +1154,9 @@ if __name__ == "__main__":
         b_returns = returns.reshape(-1)
         b_values = values.reshape(-1)
 
-        # Optimizing the policy and value network
+        # Optimizing the policy and value network; the env workers are idle until the next rollout, so the
+        # update may use their cores (same seed, same thread counts: the same curve)
+        torch.set_num_threads(update_threads)
         b_inds = np.arange(args.local_batch_size)
         clipfracs = []
         for epoch in range(args.update_epochs):
@@ -1202,6 +1222,7 @@ if __name__ == "__main__":
                 if approx_kl > args.target_kl:
                     break
 
+        torch.set_num_threads(args.torch_threads)
         if stopped_early:
             writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
             print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "

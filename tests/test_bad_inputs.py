@@ -122,6 +122,8 @@ CLI_CASES = [
     ("cli-minibatches", "--num-minibatches 100 with 4 transitions a rollout",
      lambda t: ["--num-minibatches", "100", "--num-steps", "4", "--num-envs", "1"],
      r"ppo_hetgraph: --num-minibatches 100 is more than the 4 transitions of a rank's rollout", None),
+    ("cli-update-threads", "--update-threads 0", lambda t: ["--update-threads", "0"],
+     r"ppo_hetgraph: --update-threads must be at least 1, got 0", None),
     ("cli-gamma", "--gamma 1.5", lambda t: ["--gamma", "1.5"],
      r"ppo_hetgraph: --gamma must be in \(0, 1\] and --gae-lambda in \[0, 1\], got 1.5 and 0.95", None),
     ("cli-res", "--res-m 0 (any argument the env rejects)", lambda t: ["--res-m", "0"],

@@ -107,6 +107,19 @@ def test_interrupted_and_resumed_run_ends_with_the_same_weights(uninterrupted, t
         assert torch.equal(v, b["model_state_dict"][k]), k
 
 
+def test_update_threads_change_only_the_float_rounding(uninterrupted, tmp_path):
+    """The PPO update on 1 thread (uninterrupted: on every core of this machine) trains the same run: same
+    episodes, weights equal up to the order of float sums."""
+    ok(run(["--curriculum", "--total-timesteps", "96", "--save-model", "--exp-name", "one", "--update-threads", "1",
+            *TINY], tmp_path))
+    a = torch.load(os.path.join(uninterrupted, "checkpoint.pt"), weights_only=True)
+    b = torch.load(os.path.join(only_run_dir(tmp_path, "one"), "checkpoint.pt"), weights_only=True)
+    assert b["args"]["update_threads"] == 1 and a["args"]["update_threads"] is None
+    assert (b["global_step"], b["episodes_finished"]) == (a["global_step"], a["episodes_finished"])
+    for k, v in a["model_state_dict"].items():
+        torch.testing.assert_close(b["model_state_dict"][k], v, rtol=1e-4, atol=1e-5, msg=k)
+
+
 def test_resume_with_a_contradicting_command_line_fails_clearly(uninterrupted, tmp_path):
     proc = run(["--resume", os.path.join(uninterrupted, "checkpoint.pt"), "--encoder", "mha"], tmp_path)
     assert proc.returncode != 0 and "--encoder" in proc.stderr and "does not match" in proc.stderr

@@ -1,0 +1,96 @@
+"""Training throughput of ppo_hetgraph.py: decisions per second for a few thread settings.
+
+Runs the training script as a subprocess for a fixed number of PPO iterations (same seed, same
+episodes, so every setting does exactly the same work), once per setting per repeat, and reports
+the median of the whole-process wall time and of the decisions per second the run itself logged
+(charts/SPS at its last iteration: the rollout and the update, without start-up). Settings are
+lines of extra ppo_hetgraph.py options; by default the learner's PPO update on 1 thread
+(`--update-threads 1`, what every run did before that option existed) against the default (the
+update on all the cores the env workers leave idle while it runs).
+
+    python benchmarks/bench_train.py --repeats 3 --out docs/benchmarks_data/bench_train.json
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import tyro
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@dataclass
+class Args:
+    settings: list[str] = field(default_factory=lambda: ["--update-threads 1", ""])
+    """extra ppo_hetgraph.py options per setting, one string each ("" is the defaults)"""
+    train_args: str = ("--stage 4 --seed 5 --init-from checkpoints/proposed_base.pt --num-envs 2 "
+                       "--map-side-m 70 90 --res-m 0.4 --max-nodes 2048 --total-timesteps 64000")
+    """options every setting shares (paper-size maps at 2 Hz from the shipped base weights: graphs of real size)"""
+    iterations: int = 4
+    """PPO iterations per run (each: num_steps x num_envs decisions, then the update)"""
+    repeats: int = 3
+    """runs per setting; the settings alternate so that a slow spell of the machine hits them alike"""
+    out: str = ""
+    """write the results as JSON here as well"""
+
+
+def last_sps(run_dir: str) -> float:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(run_dir)
+    ea.Reload()
+    return float(ea.Scalars("charts/SPS")[-1].value)
+
+
+def main(args: Args) -> dict:
+    if args.iterations < 1 or args.repeats < 1:
+        sys.exit("bench_train: --iterations and --repeats must be at least 1")
+    runs = os.path.join(ROOT, "runs")
+    rows = {s: {"wall_s": [], "sps": []} for s in args.settings}
+    for r in range(args.repeats):
+        for k, setting in enumerate(args.settings):
+            name = f"bench_train_{os.getpid()}_{k}"
+            cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), *args.train_args.split(),
+                   *setting.split(), "--exp-name", name, "--exit-after-iterations", str(args.iterations),
+                   "--no-progress-bar"]
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if p.returncode != 0:
+                sys.exit(f"bench_train: setting {setting!r} failed:\n{p.stderr[-2000:]}")
+            run_dir = glob.glob(os.path.join(runs, f"*__{name}__*"))[0]
+            rows[setting]["wall_s"].append(wall)
+            rows[setting]["sps"].append(last_sps(run_dir))
+            shutil.rmtree(run_dir)
+            print(f"repeat {r + 1}/{args.repeats} {setting or '(defaults)'}: {wall:.1f} s, "
+                  f"{rows[setting]['sps'][-1]:.0f} decisions/s", flush=True)
+    result = dict(
+        machine=f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
+        train_args=args.train_args, iterations=args.iterations, repeats=args.repeats,
+        settings={s or "(defaults)": dict(median_wall_s=float(np.median(v["wall_s"])),
+                                          median_decisions_per_s=float(np.median(v["sps"])), **v)
+                  for s, v in rows.items()},
+    )
+    print("\n| setting | median whole-process wall (s) | median decisions/s |\n|-|-|-|")
+    for s, v in result["settings"].items():
+        print(f"| `{s}` | {v['median_wall_s']:.1f} | {v['median_decisions_per_s']:.0f} |")
+    if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=1)
+        print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

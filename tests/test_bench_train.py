@@ -1,0 +1,24 @@
+"""benchmarks/bench_train.py runs the training script per setting and reports what the runs logged."""
+
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+
+import bench_train  # noqa: E402
+
+
+def test_bench_train_times_each_setting_and_writes_json(tmp_path):
+    out = tmp_path / "bench_train.json"
+    tiny = ("--stage 1 --seed 3 --map-side-m 16 16 --res-m 0.4 --num-envs 2 --num-steps 16 --num-minibatches 2 "
+            "--update-epochs 1 --total-timesteps 64")
+    res = bench_train.main(bench_train.Args(settings=["--update-threads 1", ""], train_args=tiny, iterations=1,
+                                            repeats=1, out=str(out)))
+    assert json.loads(out.read_text()) == res
+    assert set(res["settings"]) == {"--update-threads 1", "(defaults)"}
+    for v in res["settings"].values():
+        assert len(v["wall_s"]) == len(v["sps"]) == 1
+        assert v["median_wall_s"] > 0 and v["median_decisions_per_s"] > 0
+    assert not [d for d in os.listdir(os.path.join(ROOT, "runs")) if "bench_train_" in d]  # its runs are removed
