@@ -875,11 +875,8 @@ if __name__ == "__main__":
     if not 0 < lo <= hi < math.inf:
         sys.exit(f"ppo_hetgraph: --map-side-m takes LO HI with 0 < LO <= HI, got {lo} {hi}")
     for name in ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
-                 "max_skipped_updates"):
-        if getattr(args, name) < 1:
-            sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    for name in ("torch_threads", "update_threads"):
-        if getattr(args, name) is not None and getattr(args, name) < 1:
+                 "max_skipped_updates", "torch_threads", "update_threads"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:  # update_threads None: the default
             sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
         sys.exit(f"ppo_hetgraph: --gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "

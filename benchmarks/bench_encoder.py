@@ -17,7 +17,6 @@ run of ppo_hetgraph.py with --num-envs 2 and its default world. Writes a table t
 import argparse
 import ctypes
 import gc
-import glob
 import json
 import os
 import platform
@@ -25,7 +24,6 @@ import resource
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -122,23 +120,9 @@ def fit_exponent(ns, ts, fit_from):
 
 def training_throughput(timesteps: int) -> dict:
     """charts/SPS at the end of a real run of ppo_hetgraph.py with --num-envs 2 (in a temp dir)."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from bench_train import training_run
 
-    cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), "--num-envs", "2", "--total-timesteps",
-           str(timesteps), "--no-progress-bar"]
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            return dict(command=" ".join(cmd[1:]), error=proc.stderr[-2000:])
-        ea = EventAccumulator(glob.glob(os.path.join(tmp, "runs", "*", "events*"))[0])
-        ea.Reload()
-        sps = ea.Scalars("charts/SPS")
-        episodes = len(ea.Scalars("charts/episodic_return")) if "charts/episodic_return" in ea.Tags()["scalars"] else 0
-    return dict(command="python ppo_hetgraph.py " + " ".join(cmd[2:]), sps=sps[-1].value, steps=sps[-1].step,
-                episodes=episodes, wall_s=wall)
+    return training_run(["--num-envs", "2", "--total-timesteps", str(timesteps), "--no-progress-bar"])
 
 
 def memory_worker(todo):

@@ -17,9 +17,9 @@ import glob
 import json
 import os
 import platform
-import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -33,9 +33,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 class Args:
     settings: list[str] = field(default_factory=lambda: ["--update-threads 1", ""])
     """extra ppo_hetgraph.py options per setting, one string each ("" is the defaults)"""
-    train_args: str = ("--stage 4 --seed 5 --init-from checkpoints/proposed_base.pt --num-envs 2 "
-                       "--map-side-m 70 90 --res-m 0.4 --max-nodes 2048 --total-timesteps 64000")
-    """options every setting shares (paper-size maps at 2 Hz from the shipped base weights: graphs of real size)"""
+    train_args: str = (f"--stage 4 --seed 5 --init-from {os.path.join(ROOT, 'checkpoints', 'proposed_base.pt')} "
+                       "--num-envs 2 --map-side-m 70 90 --res-m 0.4 --max-nodes 2048 --total-timesteps 64000")
+    """options every setting shares (paper-size maps at 2 Hz from the shipped base weights: graphs of real size).
+    The runs start in a scratch folder: give file paths absolute"""
     iterations: int = 4
     """PPO iterations per run (each: num_steps x num_envs decisions, then the update)"""
     repeats: int = 3
@@ -44,36 +45,42 @@ class Args:
     """write the results as JSON here as well"""
 
 
-def last_sps(run_dir: str) -> float:
+def training_run(cli: list[str]) -> dict:
+    """Run `ppo_hetgraph.py *cli` in a scratch folder (its runs/ go there and are deleted) and return the
+    command, its whole-process wall time and what it logged last: charts/SPS, its step, and the number of
+    episodes; or the command and the tail of its stderr under "error" if it failed."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    ea = EventAccumulator(run_dir)
-    ea.Reload()
-    return float(ea.Scalars("charts/SPS")[-1].value)
+    cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), *cli]
+    command = "python ppo_hetgraph.py " + " ".join(cli)
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            return dict(command=command, error=proc.stderr[-2000:])
+        ea = EventAccumulator(glob.glob(os.path.join(tmp, "runs", "*", "events*"))[0])
+        ea.Reload()
+        sps = ea.Scalars("charts/SPS")
+        episodes = len(ea.Scalars("charts/episodic_return")) if "charts/episodic_return" in ea.Tags()["scalars"] else 0
+    return dict(command=command, sps=sps[-1].value, steps=sps[-1].step, episodes=episodes, wall_s=wall)
 
 
 def main(args: Args) -> dict:
     if args.iterations < 1 or args.repeats < 1:
         sys.exit("bench_train: --iterations and --repeats must be at least 1")
-    runs = os.path.join(ROOT, "runs")
     rows = {s: {"wall_s": [], "sps": []} for s in args.settings}
     for r in range(args.repeats):
-        for k, setting in enumerate(args.settings):
-            name = f"bench_train_{os.getpid()}_{k}"
-            cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), *args.train_args.split(),
-                   *setting.split(), "--exp-name", name, "--exit-after-iterations", str(args.iterations),
-                   "--no-progress-bar"]
-            t0 = time.perf_counter()
-            p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-            wall = time.perf_counter() - t0
-            if p.returncode != 0:
-                sys.exit(f"bench_train: setting {setting!r} failed:\n{p.stderr[-2000:]}")
-            run_dir = glob.glob(os.path.join(runs, f"*__{name}__*"))[0]
-            rows[setting]["wall_s"].append(wall)
-            rows[setting]["sps"].append(last_sps(run_dir))
-            shutil.rmtree(run_dir)
-            print(f"repeat {r + 1}/{args.repeats} {setting or '(defaults)'}: {wall:.1f} s, "
-                  f"{rows[setting]['sps'][-1]:.0f} decisions/s", flush=True)
+        for setting in args.settings:
+            run = training_run([*args.train_args.split(), *setting.split(), "--exit-after-iterations",
+                                str(args.iterations), "--no-progress-bar"])
+            if "error" in run:
+                sys.exit(f"bench_train: setting {setting!r} failed:\n{run['error']}")
+            rows[setting]["wall_s"].append(run["wall_s"])
+            rows[setting]["sps"].append(float(run["sps"]))
+            print(f"repeat {r + 1}/{args.repeats} {setting or '(defaults)'}: {run['wall_s']:.1f} s, "
+                  f"{run['sps']:.0f} decisions/s", flush=True)
     result = dict(
         machine=f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
         train_args=args.train_args, iterations=args.iterations, repeats=args.repeats,
