@@ -10,7 +10,13 @@ sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 import bench_train  # noqa: E402
 
 
+def repo_runs() -> set:
+    d = os.path.join(ROOT, "runs")
+    return set(os.listdir(d)) if os.path.isdir(d) else set()
+
+
 def test_bench_train_times_each_setting_and_writes_json(tmp_path):
+    before = repo_runs()
     out = tmp_path / "bench_train.json"
     tiny = ("--stage 1 --seed 3 --map-side-m 16 16 --res-m 0.4 --num-envs 2 --num-steps 16 --num-minibatches 2 "
             "--update-epochs 1 --total-timesteps 64")
@@ -21,4 +27,4 @@ def test_bench_train_times_each_setting_and_writes_json(tmp_path):
     for v in res["settings"].values():
         assert len(v["wall_s"]) == len(v["sps"]) == 1
         assert v["median_wall_s"] > 0 and v["median_decisions_per_s"] > 0
-    assert not [d for d in os.listdir(os.path.join(ROOT, "runs")) if "bench_train_" in d]  # its runs are removed
+    assert repo_runs() == before  # its runs go to a scratch folder, never the repository's runs/
