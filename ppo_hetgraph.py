@@ -4,6 +4,7 @@
 #   python ppo_hetgraph.py --no-curriculum               # 2 Hz throughout
 #   python ppo_hetgraph.py --stage 2                     # only stage 2's period (ablation)
 #   python ppo_hetgraph.py --encoder gcn|mha             # the global-attention ablation
+#   python ppo_hetgraph.py --curriculum --imitate fael   # warm start: clone a classical planner, then PPO
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt
 #   python ppo_hetgraph.py --eval-checkpoint runs/<run>/checkpoint.pt --eval-episodes 10
 #   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
@@ -132,6 +133,20 @@ class Args:
     e / N in [c_{k-1}, c_k) with c = (0.625, 0.75, 0.875, 1); the run stops after N episodes end (or at
     total_timesteps). When None (default), N is not known up front, and the index is estimated by the fraction
     of total_timesteps consumed when the episode starts: the same cumulative split, over timesteps"""
+
+    # Imitation warm start (not in the paper: an addition, see checkpoints/README.md)
+    imitate: Optional[Literal["fael", "tare", "nearest_frontier"]] = None
+    """before PPO, clone this classical planner (explore_env.planners): it drives `imitate_episodes` episodes of
+    the training distribution, the network is fitted to its choices (cross-entropy) and to its episodes'
+    discounted returns (value head), and PPO starts from those weights; None (default): PPO from scratch"""
+    imitate_episodes: int = 80
+    """expert episodes of --imitate (on 50-100 m maps at 2 Hz: ~500 decisions each, ~2 s per episode)"""
+    imitate_epochs: int = 3
+    """passes of --imitate over the expert's decisions (minibatches of `minibatch_size`)"""
+    imitate_learning_rate: float = 1e-3
+    """Adam learning rate of --imitate, annealed linearly to 0 over its passes"""
+    imitate_hz: Optional[float] = 2.0
+    """decision frequency of the expert episodes (Hz); None is full traversal"""
 
     # Network (paper section IV)
     encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
@@ -750,6 +765,129 @@ def weights_are_finite(agent: nn.Module) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in agent.parameters())
 
 
+IMITATION_KEYS = ("node_features", "node_type", "node_dist", "action_mask")
+
+
+def imitation_seed(seed: int, k: int) -> int:
+    """The k-th expert episode's seed: a stream apart from the PPO episodes' (episode_seed)."""
+    return int(np.random.SeedSequence([seed, k, 0x1317]).generate_state(1)[0])
+
+
+def expert_episode(job: tuple) -> tuple[list, float, bool]:
+    """One episode driven by a classical planner (a worker of --imitate). `job` is (env_id, env kwargs, planner
+    name, seed). Returns its decisions, each the observation cut to its real nodes and edges plus the planner's
+    `action`, the `reward` and `end` (the episode terminated there), and the episode's distance and completion."""
+    from explore_env.planners import make_planner
+
+    env_id, kw, name, seed = job
+    env = gym.make(env_id, **kw)
+    planner = make_planner(name)
+    obs, info = env.reset(seed=seed)
+    planner.reset(env.unwrapped)
+    steps, done = [], False
+    while not done:
+        action = int(planner(env.unwrapped, obs))
+        n, e = int(obs["node_mask"].sum()), int(obs["edge_mask"].sum())
+        s = {k: obs[k][:n].copy() for k in IMITATION_KEYS}
+        s.update(edge_index=obs["edge_index"][:, :e].astype(np.int32), robot_index=int(obs["robot_index"]),
+                 action=action)
+        obs, reward, term, trunc, info = env.step(action)
+        s.update(reward=float(reward), end=bool(term))
+        steps.append(s)
+        done = term or trunc
+    env.close()
+    return steps, float(info["distance_m"]), bool(info["completed"])
+
+
+def pad_observations(samples: list, device="cpu") -> dict:
+    """Batch trimmed observations (expert_episode's) into the padded tensor dict the Agent reads."""
+    B, n = len(samples), max(len(s["node_type"]) for s in samples)
+    e = max(1, max(s["edge_index"].shape[1] for s in samples))
+    o = dict(node_features=np.zeros((B, n, 4), np.float32), node_type=np.zeros((B, n), np.int64),
+             node_mask=np.zeros((B, n), np.int8), node_dist=np.full((B, n), -1.0, np.float32),
+             edge_index=np.zeros((B, 2, e), np.int64), edge_mask=np.zeros((B, e), np.int8),
+             action_mask=np.zeros((B, n), np.int8), robot_index=np.zeros(B, np.int64))
+    for i, s in enumerate(samples):
+        k, m = len(s["node_type"]), s["edge_index"].shape[1]
+        for key in IMITATION_KEYS:
+            o[key][i, :k] = s[key]
+        o["node_mask"][i, :k] = 1
+        o["edge_index"][i, :, :m] = s["edge_index"]
+        o["edge_mask"][i, :m] = 1
+        o["robot_index"][i] = s["robot_index"]
+    return {k: torch.as_tensor(v, device=device) for k, v in o.items()}
+
+
+def imitate(args: Args, agent: nn.Module, kw: dict, device, writer, threads: int, progress: bool) -> dict:
+    """--imitate: behaviour cloning of a classical planner before PPO (in place on `agent`).
+
+    The expert drives `imitate_episodes` episodes (seeds imitation_seed(seed, k), the training envs' settings at
+    `imitate_hz`) in `local_num_envs` worker processes; then `imitate_epochs` shuffled passes of Adam minimise
+    cross-entropy of the expert's action (over the action mask) + vf_coef * (V(s) - G)^2, G the discounted return
+    (gamma) to the episode's end (a truncated episode's return is cut at the horizon). Every rank under torchrun
+    does the same work on the same data and ends with the same weights. Returns a summary of the phase."""
+    import multiprocessing
+
+    from tqdm import tqdm
+
+    t0 = time.time()
+    jobs = [(args.env_id, {**kw, "decision_hz": args.imitate_hz}, args.imitate, imitation_seed(args.seed, k))
+            for k in range(args.imitate_episodes)]
+    with multiprocessing.get_context().Pool(args.local_num_envs) as pool:
+        episodes = list(tqdm(pool.imap(expert_episode, jobs), total=len(jobs), desc=f"{args.imitate} episodes",
+                             unit="ep", disable=not progress, dynamic_ncols=True))
+    samples = []
+    for k, (steps, distance, completed) in enumerate(episodes):
+        writer.add_scalar("imitation/expert_travel_distance", distance, k)
+        writer.add_scalar("imitation/expert_completed", float(completed), k)
+        g = 0.0
+        for s in reversed(steps):
+            g = s["reward"] + args.gamma * g * (not s["end"])
+            s["return"] = g
+        samples += steps
+    collect_s = time.time() - t0
+    torch.set_num_threads(threads)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.imitate_learning_rate, eps=1e-5)
+    rng = np.random.default_rng(args.seed)
+    mb = min(args.local_minibatch_size, len(samples))
+    per_epoch = len(samples) // mb
+    total = args.imitate_epochs * per_epoch
+    bar = tqdm(total=total, desc="imitation", unit="mb", disable=not progress, dynamic_ncols=True)
+    step, ce_sum, acc_sum, n_sum = 0, 0.0, 0.0, 0
+    for epoch in range(args.imitate_epochs):
+        order = rng.permutation(len(samples))
+        for b in range(per_epoch):
+            optimizer.param_groups[0]["lr"] = args.imitate_learning_rate * (1.0 - step / total)
+            batch = [samples[j] for j in order[b * mb:(b + 1) * mb]]
+            obs = pad_observations(batch, device)
+            expert = torch.as_tensor([s["action"] for s in batch], device=device)
+            target = torch.as_tensor([s["return"] for s in batch], dtype=torch.float32, device=device)
+            logits, logp, _, value = agent.policy(obs)
+            ce = -logp.gather(1, expert.view(-1, 1)).mean()
+            v_loss = ((value.view(-1) - target) ** 2).mean()
+            guarded_step(agent, optimizer, ce + args.vf_coef * v_loss, args.max_grad_norm)
+            acc = (logits.argmax(-1) == expert).float().mean().item()
+            step += 1
+            ce_sum, acc_sum, n_sum = ce_sum + ce.item(), acc_sum + acc, n_sum + 1
+            if step % 20 == 0 or step == total:
+                writer.add_scalar("imitation/cross_entropy", ce_sum / n_sum, step)
+                writer.add_scalar("imitation/accuracy", acc_sum / n_sum, step)
+                writer.add_scalar("imitation/value_loss", v_loss.item(), step)
+                bar.set_postfix(epoch=epoch + 1, ce=f"{ce_sum / n_sum:.3f}", acc=f"{acc_sum / n_sum:.2f}",
+                                refresh=False)
+                ce_sum, acc_sum, n_sum = 0.0, 0.0, 0
+            bar.update(1)
+    bar.close()
+    torch.set_num_threads(args.torch_threads)
+    dist_m = [d for _, d, _ in episodes]
+    summary = dict(decisions=len(samples), episodes=len(episodes), completed=sum(c for _, _, c in episodes),
+                   expert_mean_distance_m=float(np.mean(dist_m)), collect_s=collect_s, wall_s=time.time() - t0)
+    print(f"ppo_hetgraph: imitated {args.imitate}: {summary['decisions']} decisions of {summary['episodes']} "
+          f"episodes ({summary['completed']} completed, mean {summary['expert_mean_distance_m']:.0f} m) in "
+          f"{collect_s:.0f} s, {args.imitate_epochs} passes, {summary['wall_s']:.0f} s in all", file=sys.stderr)
+    return summary
+
+
 class NullWriter:
     """The SummaryWriter of the ranks other than 0: only rank 0 logs."""
 
@@ -843,6 +981,9 @@ if __name__ == "__main__":
     resume, state = None, None
     if args.resume and args.init_from:
         sys.exit("ppo_hetgraph: give --resume (continue a run) or --init-from (a new run from its weights), not both")
+    if args.imitate and args.init_from:
+        sys.exit("ppo_hetgraph: give --imitate (start from a planner's behaviour) or --init-from (from a "
+                 "checkpoint's weights), not both")
     init_weights = None
     if args.init_from:
         try:
@@ -875,9 +1016,13 @@ if __name__ == "__main__":
     if not 0 < lo <= hi < math.inf:
         sys.exit(f"ppo_hetgraph: --map-side-m takes LO HI with 0 < LO <= HI, got {lo} {hi}")
     for name in ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
-                 "max_skipped_updates", "torch_threads", "update_threads"):
+                 "max_skipped_updates", "torch_threads", "update_threads", "imitate_episodes", "imitate_epochs"):
         if getattr(args, name) is not None and getattr(args, name) < 1:  # update_threads None: the default
             sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.imitate_hz is not None and not 0 < args.imitate_hz < math.inf:
+        sys.exit(f"ppo_hetgraph: --imitate-hz must be a positive frequency or None, got {args.imitate_hz}")
+    if not args.imitate_learning_rate > 0:
+        sys.exit(f"ppo_hetgraph: --imitate-learning-rate must be positive, got {args.imitate_learning_rate}")
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
         sys.exit(f"ppo_hetgraph: --gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "
                  f"{args.gae_lambda}")
@@ -965,6 +1110,8 @@ if __name__ == "__main__":
     agent = Agent(args).to(device)
     if init_weights is not None:
         agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
+    if args.imitate and resume is None:  # a resumed run already holds the weights it imitated its way to
+        imitate(args, agent, kw, device, writer, update_threads, args.progress_bar and is_main_process)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:
         # every rank built the same weights from the same seed; broadcast rank 0's anyway, then give each rank

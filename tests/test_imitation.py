@@ -1,0 +1,74 @@
+"""--imitate: behaviour cloning of a classical planner before PPO."""
+
+import os
+
+import numpy as np
+import torch
+
+import ppo_hetgraph as P
+from test_ppo_e2e import TINY, ok, only_run_dir, run, scalars
+
+
+def small_args(**kw):
+    a = P.Args(map_side_m=(24.0, 24.0), res_m=0.4, sensor_range_m=6.0, max_nodes=256, imitate="fael", imitate_episodes=3,
+               imitate_epochs=8, seed=5, **kw)
+    a.local_num_envs, a.local_minibatch_size = 2, 16
+    return a
+
+
+def expert_data(a):
+    kw = {**P.env_kwargs(a, a.map_side_m[0]), "decision_hz": a.imitate_hz}
+    return [s for k in range(a.imitate_episodes)
+            for s in P.expert_episode((a.env_id, kw, a.imitate, P.imitation_seed(a.seed, k)))[0]]
+
+
+def agreement(agent, samples):
+    with torch.no_grad():
+        logits, _, _, _ = agent.policy(P.pad_observations(samples))
+    return float((logits.argmax(-1).numpy() == np.array([s["action"] for s in samples])).mean())
+
+
+def test_expert_episode_records_valid_expert_actions():
+    samples = expert_data(small_args())
+    assert len(samples) > 10
+    for s in samples:
+        n = len(s["node_type"])
+        assert s["node_features"].shape == (n, 4) and s["edge_index"].max() < n
+        assert s["action_mask"][s["action"]] == 1  # the planner only picks valid actions
+    assert sum(s["end"] for s in samples) <= 3
+
+
+def test_imitation_fits_the_planners_choices_and_is_deterministic():
+    a = small_args()
+    kw = P.env_kwargs(a, a.map_side_m[0])
+    samples = expert_data(a)
+    torch.set_num_threads(1)  # as the training process does: the same thread settings give the same weights
+    torch.manual_seed(0)
+    agent = P.Agent(a)
+    before = agreement(agent, samples)
+    summary = P.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    after = agreement(agent, samples)
+    assert summary["decisions"] == len(samples) and summary["episodes"] == 3
+    assert after > before + 0.2 and after > 0.6, (before, after)
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    again = P.Agent(a)
+    P.imitate(a, again, kw, "cpu", P.NullWriter(), 1, False)
+    for (k, v), w in zip(agent.state_dict().items(), again.state_dict().values()):
+        assert torch.equal(v, w), k
+
+
+def test_imitate_then_ppo_logs_both_phases_and_resume_does_not_imitate_again(tmp_path):
+    proc = ok(run(["--imitate", "fael", "--imitate-episodes", "2", "--imitate-epochs", "1", "--total-timesteps", "32",
+                   "--save-model", "--exp-name", "bc", *TINY], tmp_path))
+    assert "imitated fael" in proc.stderr
+    d = only_run_dir(tmp_path, "bc")
+    tags = scalars(d)
+    for tag in ("imitation/cross_entropy", "imitation/accuracy", "imitation/expert_travel_distance",
+                "charts/episodic_return", "losses/policy_loss"):
+        assert tag in tags, tag
+    ckpt = os.path.join(d, "checkpoint.pt")
+    assert torch.load(ckpt, weights_only=True)["args"]["imitate"] == "fael"
+    proc = ok(run(["--resume", ckpt, "--total-timesteps", "64", "--no-progress-bar"], tmp_path))
+    assert "imitated" not in proc.stderr
+    assert torch.load(ckpt, weights_only=True)["global_step"] == 64
