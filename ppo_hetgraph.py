@@ -147,6 +147,11 @@ class Args:
     """Adam learning rate of --imitate, annealed linearly to 0 over its passes"""
     imitate_hz: Optional[float] = 2.0
     """decision frequency of the expert episodes (Hz); None is full traversal"""
+    imitate_dagger_rounds: int = 0
+    """DAgger rounds after the first fit: the cloned network drives `imitate_dagger_episodes` new episodes
+    (greedy), the planner labels every decision, and one more pass runs over all decisions so far"""
+    imitate_dagger_episodes: int = 40
+    """episodes of each DAgger round"""
 
     # Network (paper section IV)
     encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
@@ -774,12 +779,20 @@ def imitation_seed(seed: int, k: int) -> int:
 
 
 def expert_episode(job: tuple) -> tuple[list, float, bool]:
-    """One episode driven by a classical planner (a worker of --imitate). `job` is (env_id, env kwargs, planner
-    name, seed). Returns its decisions, each the observation cut to its real nodes and edges plus the planner's
-    `action`, the `reward` and `end` (the episode terminated there), and the episode's distance and completion."""
+    """One episode labelled by a classical planner (a worker of --imitate). `job` is (env_id, env kwargs, planner
+    name, seed, driver): driver None lets the planner drive; (args dict, state dict) lets that network drive
+    (greedy), the planner still labelling every decision (DAgger). Returns the decisions, each the observation
+    cut to its real nodes and edges plus the planner's `action`, the `reward` and `end` (the episode terminated
+    there), and the episode's distance and completion."""
     from explore_env.planners import make_planner
 
-    env_id, kw, name, seed = job
+    env_id, kw, name, seed, driver = job
+    agent = None
+    if driver is not None:
+        torch.set_num_threads(1)
+        agent = Agent(args_from_dict(driver[0]))
+        agent.load_state_dict(driver[1])
+        agent.eval()
     env = gym.make(env_id, **kw)
     planner = make_planner(name)
     obs, info = env.reset(seed=seed)
@@ -791,6 +804,8 @@ def expert_episode(job: tuple) -> tuple[list, float, bool]:
         s = {k: obs[k][:n].copy() for k in IMITATION_KEYS}
         s.update(edge_index=obs["edge_index"][:, :e].astype(np.int32), robot_index=int(obs["robot_index"]),
                  action=action)
+        if agent is not None:
+            action = int(agent.act(obs, greedy=True))
         obs, reward, term, trunc, info = env.step(action)
         s.update(reward=float(reward), end=bool(term))
         steps.append(s)
@@ -824,40 +839,48 @@ def imitate(args: Args, agent: nn.Module, kw: dict, device, writer, threads: int
     The expert drives `imitate_episodes` episodes (seeds imitation_seed(seed, k), the training envs' settings at
     `imitate_hz`) in `local_num_envs` worker processes; then `imitate_epochs` shuffled passes of Adam minimise
     cross-entropy of the expert's action (over the action mask) + vf_coef * (V(s) - G)^2, G the discounted return
-    (gamma) to the episode's end (a truncated episode's return is cut at the horizon). Every rank under torchrun
-    does the same work on the same data and ends with the same weights. Returns a summary of the phase."""
+    (gamma) to the episode's end (a truncated episode's return is cut at the horizon). Each DAgger round then lets
+    the network drive new episodes, the expert labels them, and one pass runs over everything collected. Every
+    rank under torchrun does the same work on the same data and ends with the same weights. Returns a summary."""
     import multiprocessing
 
     from tqdm import tqdm
 
     t0 = time.time()
-    jobs = [(args.env_id, {**kw, "decision_hz": args.imitate_hz}, args.imitate, imitation_seed(args.seed, k))
-            for k in range(args.imitate_episodes)]
-    with multiprocessing.get_context().Pool(args.local_num_envs) as pool:
-        episodes = list(tqdm(pool.imap(expert_episode, jobs), total=len(jobs), desc=f"{args.imitate} episodes",
-                             unit="ep", disable=not progress, dynamic_ncols=True))
-    samples = []
-    for k, (steps, distance, completed) in enumerate(episodes):
-        writer.add_scalar("imitation/expert_travel_distance", distance, k)
-        writer.add_scalar("imitation/expert_completed", float(completed), k)
-        g = 0.0
-        for s in reversed(steps):
-            g = s["reward"] + args.gamma * g * (not s["end"])
-            s["return"] = g
-        samples += steps
-    collect_s = time.time() - t0
     torch.set_num_threads(threads)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.imitate_learning_rate, eps=1e-5)
     rng = np.random.default_rng(args.seed)
-    mb = min(args.local_minibatch_size, len(samples))
-    per_epoch = len(samples) // mb
-    total = args.imitate_epochs * per_epoch
-    bar = tqdm(total=total, desc="imitation", unit="mb", disable=not progress, dynamic_ncols=True)
-    step, ce_sum, acc_sum, n_sum = 0, 0.0, 0.0, 0
-    for epoch in range(args.imitate_epochs):
-        order = rng.permutation(len(samples))
-        for b in range(per_epoch):
-            optimizer.param_groups[0]["lr"] = args.imitate_learning_rate * (1.0 - step / total)
+    samples, log = [], dict(step=0, episode=0)
+
+    def collect(first: int, count: int, driver, desc: str) -> list:
+        jobs = [(args.env_id, {**kw, "decision_hz": args.imitate_hz}, args.imitate, imitation_seed(args.seed, k),
+                 driver) for k in range(first, first + count)]
+        with multiprocessing.get_context().Pool(args.local_num_envs) as pool:
+            episodes = list(tqdm(pool.imap(expert_episode, jobs), total=len(jobs), desc=desc, unit="ep",
+                                 disable=not progress, dynamic_ncols=True))
+        for steps, distance, completed in episodes:
+            tag = "expert" if driver is None else "student"
+            writer.add_scalar(f"imitation/{tag}_travel_distance", distance, log["episode"])
+            writer.add_scalar(f"imitation/{tag}_completed", float(completed), log["episode"])
+            log["episode"] += 1
+            g = 0.0
+            for s in reversed(steps):
+                g = s["reward"] + args.gamma * g * (not s["end"])
+                s["return"] = g
+            samples.extend(steps)
+        return episodes
+
+    def fit(epochs: int, desc: str) -> None:
+        mb = min(args.local_minibatch_size, len(samples))
+        per_epoch = len(samples) // mb
+        total = epochs * per_epoch
+        bar = tqdm(total=total, desc=desc, unit="mb", disable=not progress, dynamic_ncols=True)
+        ce_sum, acc_sum, n_sum = 0.0, 0.0, 0
+        for k in range(total):
+            if k % per_epoch == 0:
+                order = rng.permutation(len(samples))
+            optimizer.param_groups[0]["lr"] = args.imitate_learning_rate * (1.0 - k / total)
+            b = k % per_epoch
             batch = [samples[j] for j in order[b * mb:(b + 1) * mb]]
             obs = pad_observations(batch, device)
             expert = torch.as_tensor([s["action"] for s in batch], device=device)
@@ -866,25 +889,41 @@ def imitate(args: Args, agent: nn.Module, kw: dict, device, writer, threads: int
             ce = -logp.gather(1, expert.view(-1, 1)).mean()
             v_loss = ((value.view(-1) - target) ** 2).mean()
             guarded_step(agent, optimizer, ce + args.vf_coef * v_loss, args.max_grad_norm)
-            acc = (logits.argmax(-1) == expert).float().mean().item()
-            step += 1
-            ce_sum, acc_sum, n_sum = ce_sum + ce.item(), acc_sum + acc, n_sum + 1
-            if step % 20 == 0 or step == total:
-                writer.add_scalar("imitation/cross_entropy", ce_sum / n_sum, step)
-                writer.add_scalar("imitation/accuracy", acc_sum / n_sum, step)
-                writer.add_scalar("imitation/value_loss", v_loss.item(), step)
-                bar.set_postfix(epoch=epoch + 1, ce=f"{ce_sum / n_sum:.3f}", acc=f"{acc_sum / n_sum:.2f}",
-                                refresh=False)
+            ce_sum += ce.item()
+            acc_sum += (logits.argmax(-1) == expert).float().mean().item()
+            n_sum += 1
+            log["step"] += 1
+            if n_sum == 20 or k == total - 1:
+                writer.add_scalar("imitation/cross_entropy", ce_sum / n_sum, log["step"])
+                writer.add_scalar("imitation/accuracy", acc_sum / n_sum, log["step"])
+                writer.add_scalar("imitation/value_loss", v_loss.item(), log["step"])
+                bar.set_postfix(ce=f"{ce_sum / n_sum:.3f}", acc=f"{acc_sum / n_sum:.2f}", refresh=False)
                 ce_sum, acc_sum, n_sum = 0.0, 0.0, 0
             bar.update(1)
-    bar.close()
+        bar.close()
+
+    episodes = collect(0, args.imitate_episodes, None, f"{args.imitate} episodes")
+    collect_s = time.time() - t0
+    fit(args.imitate_epochs, "imitation")
+    student = []
+    for r in range(args.imitate_dagger_rounds):
+        driver = (asdict(args), {k: v.detach().cpu() for k, v in agent.state_dict().items()})
+        first = args.imitate_episodes + r * args.imitate_dagger_episodes
+        student += collect(first, args.imitate_dagger_episodes, driver, f"DAgger round {r + 1} episodes")
+        fit(1, f"DAgger round {r + 1}")
     torch.set_num_threads(args.torch_threads)
-    dist_m = [d for _, d, _ in episodes]
     summary = dict(decisions=len(samples), episodes=len(episodes), completed=sum(c for _, _, c in episodes),
-                   expert_mean_distance_m=float(np.mean(dist_m)), collect_s=collect_s, wall_s=time.time() - t0)
-    print(f"ppo_hetgraph: imitated {args.imitate}: {summary['decisions']} decisions of {summary['episodes']} "
-          f"episodes ({summary['completed']} completed, mean {summary['expert_mean_distance_m']:.0f} m) in "
-          f"{collect_s:.0f} s, {args.imitate_epochs} passes, {summary['wall_s']:.0f} s in all", file=sys.stderr)
+                   expert_mean_distance_m=float(np.mean([d for _, d, _ in episodes])),
+                   student_episodes=len(student), student_completed=sum(c for _, _, c in student),
+                   student_mean_distance_m=float(np.mean([d for _, d, _ in student])) if student else None,
+                   collect_s=collect_s, wall_s=time.time() - t0)
+    print(f"ppo_hetgraph: imitated {args.imitate}: {summary['decisions']} decisions; expert {len(episodes)} episodes "
+          f"({summary['completed']} completed, mean {summary['expert_mean_distance_m']:.0f} m, {collect_s:.0f} s), "
+          f"{args.imitate_epochs} passes"
+          + (f", {args.imitate_dagger_rounds} DAgger rounds (network-driven: {len(student)} episodes, "
+             f"{summary['student_completed']} completed, mean {summary['student_mean_distance_m']:.0f} m)"
+             if student else "")
+          + f"; {summary['wall_s']:.0f} s in all", file=sys.stderr)
     return summary
 
 
@@ -1016,11 +1055,14 @@ if __name__ == "__main__":
     if not 0 < lo <= hi < math.inf:
         sys.exit(f"ppo_hetgraph: --map-side-m takes LO HI with 0 < LO <= HI, got {lo} {hi}")
     for name in ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
-                 "max_skipped_updates", "torch_threads", "update_threads", "imitate_episodes", "imitate_epochs"):
+                 "max_skipped_updates", "torch_threads", "update_threads", "imitate_episodes", "imitate_epochs",
+                 "imitate_dagger_episodes"):
         if getattr(args, name) is not None and getattr(args, name) < 1:  # update_threads None: the default
             sys.exit(f"ppo_hetgraph: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.imitate_hz is not None and not 0 < args.imitate_hz < math.inf:
         sys.exit(f"ppo_hetgraph: --imitate-hz must be a positive frequency or None, got {args.imitate_hz}")
+    if args.imitate_dagger_rounds < 0:
+        sys.exit(f"ppo_hetgraph: --imitate-dagger-rounds must be at least 0, got {args.imitate_dagger_rounds}")
     if not args.imitate_learning_rate > 0:
         sys.exit(f"ppo_hetgraph: --imitate-learning-rate must be positive, got {args.imitate_learning_rate}")
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
@@ -1112,6 +1154,10 @@ if __name__ == "__main__":
         agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
     if args.imitate and resume is None:  # a resumed run already holds the weights it imitated its way to
         imitate(args, agent, kw, device, writer, update_threads, args.progress_bar and is_main_process)
+        if args.save_model and is_main_process:  # the cloned policy before PPO, for comparison (policy only)
+            save_checkpoint(os.path.join(run_dir, "imitation.pt"), dict(
+                format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=asdict(args), global_step=0,
+                iteration=0))
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:
         # every rank built the same weights from the same seed; broadcast rank 0's anyway, then give each rank

@@ -4,7 +4,8 @@
 
 Three panels against environment steps: episodic return, exploration rate (percent of
 the map per metre) and travel distance per episode; raw values faint, a moving average
-bold, curriculum stages shaded.
+bold, curriculum stages shaded; a run with ``--imitate`` gets a fourth panel, the imitation phase's
+accuracy and cross-entropy against its minibatches.
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ def main(args: Args) -> None:
     s = read(args.run_dir)
     panels = [("charts/episodic_return", "episodic return"), ("charts/exploration_rate", "exploration rate (%/m)"),
               ("charts/travel_distance", "travel distance (m)")]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6))
+    imitation = "imitation/accuracy" in s  # a run with --imitate: one more panel for that phase
+    fig, axes = plt.subplots(1, 4 if imitation else 3, figsize=(18.5 if imitation else 14, 3.6))
     stage = s.get("charts/curriculum_stage")
     summary = {}
     for ax, (tag, label) in zip(axes, panels):
@@ -91,6 +93,24 @@ def main(args: Args) -> None:
         ax.grid(alpha=0.3)
         summary[tag] = {"episodes": int(len(y)), "first_mean": float(np.mean(y[: args.window])),
                         "last_mean": float(np.mean(y[-args.window:]))}
+    if imitation:
+        ax = axes[3]
+        x, y = s["imitation/accuracy"]
+        ax.plot(x, y, color="tab:green", lw=1.5, label="accuracy (agrees with the planner)")
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("imitation minibatches")
+        ax.set_ylabel("accuracy", color="tab:green")
+        ax2 = ax.twinx()
+        cx, cy = s["imitation/cross_entropy"]
+        ax2.plot(cx, cy, color="tab:red", lw=1.2, label="cross-entropy")
+        ax2.set_ylabel("cross-entropy (nats)", color="tab:red")
+        ax.set_title("imitation phase (before PPO)")
+        ax.grid(alpha=0.3)
+        summary["imitation/accuracy"] = {"minibatches": int(x[-1]), "first": float(y[0]), "last": float(y[-1])}
+        for who in ("expert", "student"):
+            tag = f"imitation/{who}_travel_distance"
+            if tag in s:
+                summary[tag] = {"episodes": int(len(s[tag][1])), "mean": float(np.mean(s[tag][1]))}
     fig.suptitle(args.title or os.path.basename(os.path.normpath(args.run_dir)) +
                  "  (shading: curriculum stage 1 full traversal -> 4: 2 Hz)", fontsize=10)
     fig.tight_layout()
@@ -100,6 +120,9 @@ def main(args: Args) -> None:
         json.dump(summary, f, indent=2)
     print(f"wrote {args.out}")
     for tag, v in summary.items():
+        if "first_mean" not in v:
+            print(f"{tag}: {v}")
+            continue
         print(f"{tag}: {v['episodes']} episodes, mean of first {args.window} {v['first_mean']:.3f}, "
               f"last {args.window} {v['last_mean']:.3f}")
 

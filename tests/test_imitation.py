@@ -19,7 +19,7 @@ def small_args(**kw):
 def expert_data(a):
     kw = {**P.env_kwargs(a, a.map_side_m[0]), "decision_hz": a.imitate_hz}
     return [s for k in range(a.imitate_episodes)
-            for s in P.expert_episode((a.env_id, kw, a.imitate, P.imitation_seed(a.seed, k)))[0]]
+            for s in P.expert_episode((a.env_id, kw, a.imitate, P.imitation_seed(a.seed, k), None))[0]]
 
 
 def agreement(agent, samples):
@@ -67,8 +67,39 @@ def test_imitate_then_ppo_logs_both_phases_and_resume_does_not_imitate_again(tmp
     for tag in ("imitation/cross_entropy", "imitation/accuracy", "imitation/expert_travel_distance",
                 "charts/episodic_return", "losses/policy_loss"):
         assert tag in tags, tag
+    import json
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+    import plot_curves
+
+    png = tmp_path / "curves.png"
+    plot_curves.main(plot_curves.Args(run_dir=d, out=str(png), window=5))
+    drawn = json.loads((tmp_path / "curves.json").read_text())
+    assert png.stat().st_size > 0 and drawn["imitation/accuracy"]["minibatches"] >= 1  # the fourth panel
+    assert drawn["imitation/expert_travel_distance"]["episodes"] == 2
+    cloned = torch.load(os.path.join(d, "imitation.pt"), weights_only=True)  # the policy before PPO
+    assert cloned["global_step"] == 0 and cloned["args"]["imitate"] == "fael"
     ckpt = os.path.join(d, "checkpoint.pt")
     assert torch.load(ckpt, weights_only=True)["args"]["imitate"] == "fael"
     proc = ok(run(["--resume", ckpt, "--total-timesteps", "64", "--no-progress-bar"], tmp_path))
     assert "imitated" not in proc.stderr
     assert torch.load(ckpt, weights_only=True)["global_step"] == 64
+
+
+def test_dagger_round_adds_network_driven_episodes_labelled_by_the_planner():
+    a = small_args(imitate_dagger_rounds=1, imitate_dagger_episodes=2)
+    a.imitate_epochs = 2
+    kw = P.env_kwargs(a, a.map_side_m[0])
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    agent = P.Agent(a)
+    expert_only = len(expert_data(a))
+    summary = P.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    assert summary["student_episodes"] == 2 and summary["episodes"] == 3
+    assert summary["decisions"] > expert_only  # the student's decisions were added
+    # the network drives a DAgger episode; the planner labels each of its decisions with a valid action
+    driver = (P.asdict(a), agent.state_dict())
+    steps, distance, _ = P.expert_episode((a.env_id, {**kw, "decision_hz": a.imitate_hz}, a.imitate,
+                                           P.imitation_seed(a.seed, 3), driver))
+    assert distance > 0 and all(s["action_mask"][s["action"]] for s in steps)
