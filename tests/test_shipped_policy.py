@@ -12,6 +12,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = {  # file under checkpoints/ -> its Table I row label
     "proposed.pt": "Proposed",
     "drle_like.pt": "DRLE-like",
+    "proposed_imitate.pt": "Proposed",
 }
 
 
