@@ -152,6 +152,14 @@ class Args:
     (greedy), the planner labels every decision, and one more pass runs over all decisions so far"""
     imitate_dagger_episodes: int = 40
     """episodes of each DAgger round"""
+    anchor: Optional[Literal["fael", "tare", "nearest_frontier"]] = None
+    """during PPO, this classical planner labels every decision the policy meets (in the env workers) and the
+    loss adds `anchor_coef` x the cross-entropy of its choice: DAgger inside PPO, holding a cloned policy
+    (--imitate, or --init-from a clone) near the planner while PPO improves on it; None (default): plain PPO"""
+    anchor_coef: float = 0.5
+    """weight of the --anchor cross-entropy in the PPO loss"""
+    anchor_anneal: bool = False
+    """anneal `anchor_coef` linearly to 0 over the run (as --anneal-lr does the learning rate)"""
 
     # Network (paper section IV)
     encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
@@ -271,11 +279,44 @@ def env_kwargs(args: Args, map_side_m=None) -> dict:
     return kw
 
 
-def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
-    """A thunk for the vector env. `state` (a pickled unwrapped env) restores an env mid-episode on --resume."""
+class PlannerLabel(gym.Wrapper):
+    """--anchor: info["planner_action"] is the named classical planner's choice at the new observation, on every
+    reset and every step that does not end the episode (-1 there: that observation is never acted on). The
+    planner is kept on the unwrapped env (`anchor_planner`), so a pickled env (--resume) carries its memory."""
+
+    def __init__(self, env, planner: str):
+        super().__init__(env)
+        self.planner_name = planner
+
+    def _planner(self):
+        u = self.env.unwrapped
+        if getattr(u, "anchor_planner", None) is None:
+            from explore_env.planners import make_planner
+
+            u.anchor_planner = make_planner(self.planner_name)
+        return u.anchor_planner
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        planner = self._planner()
+        planner.reset(self.env.unwrapped)
+        info["planner_action"] = int(planner(self.env.unwrapped, obs))
+        return obs, info
+
+    def step(self, action):
+        obs, reward, term, trunc, info = self.env.step(action)
+        info["planner_action"] = -1 if term or trunc else int(self._planner()(self.env.unwrapped, obs))
+        return obs, reward, term, trunc, info
+
+
+def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None, anchor: Optional[str] = None):
+    """A thunk for the vector env. `state` (a pickled unwrapped env) restores an env mid-episode on --resume;
+    `anchor` (a planner name) wraps it in PlannerLabel."""
 
     def thunk():
         env = gym.make(env_id, **kwargs)
+        if anchor is not None:
+            env = PlannerLabel(env, anchor)
         if state is not None:
             env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
             env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
@@ -1063,6 +1104,8 @@ if __name__ == "__main__":
         sys.exit(f"ppo_hetgraph: --imitate-hz must be a positive frequency or None, got {args.imitate_hz}")
     if args.imitate_dagger_rounds < 0:
         sys.exit(f"ppo_hetgraph: --imitate-dagger-rounds must be at least 0, got {args.imitate_dagger_rounds}")
+    if not 0 < args.anchor_coef < math.inf:
+        sys.exit(f"ppo_hetgraph: --anchor-coef must be a positive finite weight, got {args.anchor_coef}")
     if not args.imitate_learning_rate > 0:
         sys.exit(f"ppo_hetgraph: --imitate-learning-rate must be positive, got {args.imitate_learning_rate}")
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
@@ -1145,7 +1188,7 @@ if __name__ == "__main__":
             print(f"ppo_hetgraph: the env does not pickle ({e}); a resumed run will start fresh episodes")
         probe.close()
     vector_env = gym.vector.AsyncVectorEnv if args.async_envs else gym.vector.SyncVectorEnv
-    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.local_num_envs)],
+    envs = vector_env([make_env(args.env_id, kw, env_states[i], args.anchor) for i in range(args.local_num_envs)],
                       autoreset_mode=gym.vector.AutoresetMode.DISABLED)
     assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
 
@@ -1182,6 +1225,7 @@ if __name__ == "__main__":
     ends = torch.zeros((args.num_steps, args.local_num_envs), device=device)  # this transition ended its episode
     bootstrap = torch.zeros((args.num_steps, args.local_num_envs), device=device)  # V(s') at an end: 0, or V(final obs)
     values = torch.zeros((args.num_steps, args.local_num_envs), device=device)
+    labels = torch.zeros((args.num_steps, args.local_num_envs), dtype=torch.long, device=device)  # --anchor's
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into the next episodes: each gets its index's seed and its curriculum stage's
@@ -1204,6 +1248,8 @@ if __name__ == "__main__":
                 if info["decision_hz"][i] != (-1.0 if hz is None else hz):
                     raise RuntimeError(f"env {i} reset at {info['decision_hz'][i]} Hz, asked for {hz}")
                 ep["start_coverage"][i] = info["coverage"][i]
+                if args.anchor:
+                    ep["label"][i] = info["planner_action"][i]
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
         return obs, episodes_started + len(idx)
 
@@ -1228,7 +1274,8 @@ if __name__ == "__main__":
     # TRY NOT TO MODIFY: start the game
     n_local = args.local_num_envs
     ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local))
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local),
+              label=np.full(n_local, -1, dtype=np.int64))  # label: --anchor's choice at next_obs
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
     skipped_updates, consecutive_skips, last_return = 0, 0, float("nan")
     if resume is not None:
@@ -1277,6 +1324,14 @@ if __name__ == "__main__":
             if args.total_episodes:
                 frac = min(frac, 1.0 - finished_all / args.total_episodes)
             optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+        anchor_coef = 0.0
+        if args.anchor:
+            anchor_coef = args.anchor_coef
+            if args.anchor_anneal:
+                frac = 1.0 - (iteration - 1.0) / args.num_iterations
+                if args.total_episodes:
+                    frac = min(frac, 1.0 - finished_all / args.total_episodes)
+                anchor_coef *= frac
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs
@@ -1290,6 +1345,8 @@ if __name__ == "__main__":
                 values[step] = value.flatten()
             actions[step] = action
             logprobs[step] = logprob
+            if args.anchor:
+                labels[step] = torch.as_tensor(ep["label"], device=device)
 
             # TRY NOT TO MODIFY: execute the game and log data.
             next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
@@ -1299,6 +1356,8 @@ if __name__ == "__main__":
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
+            if args.anchor:
+                ep["label"] = np.where(done, -1, infos["planner_action"]).astype(np.int64)
             if done.any():
                 time_limit = np.logical_and(truncations, ~terminations)
                 if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
@@ -1343,21 +1402,21 @@ if __name__ == "__main__":
         b_advantages = advantages.reshape(-1)
         b_returns = returns.reshape(-1)
         b_values = values.reshape(-1)
+        b_labels = labels.reshape(-1)
 
         # Optimizing the policy and value network; the env workers are idle until the next rollout, so the
         # update may use their cores (same seed, same thread counts: the same curve)
         torch.set_num_threads(update_threads)
         b_inds = np.arange(args.local_batch_size)
-        clipfracs = []
+        clipfracs, anchor_ce_sum, anchor_agree_sum, anchor_n = [], 0.0, 0.0, 0
         for epoch in range(args.update_epochs):
             np.random.shuffle(b_inds)
             for start in range(0, args.local_batch_size, args.local_minibatch_size):
                 end = start + args.local_minibatch_size
                 mb_inds = torch.as_tensor(b_inds[start:end], device=device)
 
-                _, newlogprob, entropy, newvalue = agent.get_action_and_value(
-                    {k: v[mb_inds] for k, v in b_obs.items()}, b_actions[mb_inds]
-                )
+                _, logp_all, entropy, newvalue = agent.policy({k: v[mb_inds] for k, v in b_obs.items()})
+                newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
                 logratio = newlogprob - b_logprobs[mb_inds]
                 ratio = logratio.exp()
 
@@ -1393,6 +1452,13 @@ if __name__ == "__main__":
 
                 entropy_loss = entropy.mean()
                 loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                if args.anchor:  # cross-entropy of the planner's choice at the states the policy visited
+                    mb_labels = b_labels[mb_inds]
+                    anchor_ce = -logp_all.gather(1, mb_labels.view(-1, 1)).mean()
+                    loss = loss + anchor_coef * anchor_ce
+                    anchor_ce_sum += anchor_ce.item()
+                    anchor_agree_sum += (logp_all.argmax(-1) == mb_labels).float().mean().item()
+                    anchor_n += 1
 
                 # a non-finite loss or gradient is counted and skipped, never applied to the weights
                 if guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size):
@@ -1433,6 +1499,10 @@ if __name__ == "__main__":
         writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
         writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
         writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        if args.anchor and anchor_n:
+            writer.add_scalar("losses/anchor_cross_entropy", anchor_ce_sum / anchor_n, global_step)
+            writer.add_scalar("charts/anchor_agreement", anchor_agree_sum / anchor_n, global_step)
+            writer.add_scalar("charts/anchor_coef", anchor_coef, global_step)
         writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
         writer.add_scalar("charts/curriculum_stage", curriculum_stage(args, episodes_started, global_step),
                           global_step)

@@ -133,6 +133,8 @@ CLI_CASES = [
     ("cli-imitate-dagger", "--imitate-dagger-rounds -1",
      lambda t: ["--imitate", "fael", "--imitate-dagger-rounds", "-1"],
      r"ppo_hetgraph: --imitate-dagger-rounds must be at least 0, got -1", None),
+    ("cli-anchor-coef", "--anchor-coef 0", lambda t: ["--anchor", "fael", "--anchor-coef", "0"],
+     r"ppo_hetgraph: --anchor-coef must be a positive finite weight, got 0.0", None),
     ("cli-gamma", "--gamma 1.5", lambda t: ["--gamma", "1.5"],
      r"ppo_hetgraph: --gamma must be in \(0, 1\] and --gae-lambda in \[0, 1\], got 1.5 and 0.95", None),
     ("cli-res", "--res-m 0 (any argument the env rejects)", lambda t: ["--res-m", "0"],
