@@ -4,8 +4,9 @@
 
 Three panels against environment steps: episodic return, exploration rate (percent of
 the map per metre) and travel distance per episode; raw values faint, a moving average
-bold, curriculum stages shaded; a run with ``--imitate`` gets a fourth panel, the imitation phase's
-accuracy and cross-entropy against its minibatches.
+bold, curriculum stages shaded; a run with ``--imitate`` gets one more panel, the imitation phase's
+accuracy and cross-entropy against its minibatches, and a run with ``--anchor`` one more, the policy's
+agreement with the anchoring planner and the anchor's cross-entropy against environment steps.
 """
 
 from __future__ import annotations
@@ -70,7 +71,9 @@ def main(args: Args) -> None:
     panels = [("charts/episodic_return", "episodic return"), ("charts/exploration_rate", "exploration rate (%/m)"),
               ("charts/travel_distance", "travel distance (m)")]
     imitation = "imitation/accuracy" in s  # a run with --imitate: one more panel for that phase
-    fig, axes = plt.subplots(1, 4 if imitation else 3, figsize=(18.5 if imitation else 14, 3.6))
+    anchor = "charts/anchor_agreement" in s  # a run with --anchor: one more for the planner's labels
+    n_panels = 3 + imitation + anchor
+    fig, axes = plt.subplots(1, n_panels, figsize=(14 + 4.5 * (n_panels - 3), 3.6))
     stage = s.get("charts/curriculum_stage")
     summary = {}
     for ax, (tag, label) in zip(axes, panels):
@@ -93,19 +96,27 @@ def main(args: Args) -> None:
         ax.grid(alpha=0.3)
         summary[tag] = {"episodes": int(len(y)), "first_mean": float(np.mean(y[: args.window])),
                         "last_mean": float(np.mean(y[-args.window:]))}
-    if imitation:
-        ax = axes[3]
-        x, y = s["imitation/accuracy"]
-        ax.plot(x, y, color="tab:green", lw=1.5, label="accuracy (agrees with the planner)")
+    def agreement_panel(ax, acc_tag, ce_tag, xlabel, title):
+        x, y = s[acc_tag]
+        ax.plot(x, y, color="tab:green", lw=1.5)
         ax.set_ylim(0, 1)
-        ax.set_xlabel("imitation minibatches")
-        ax.set_ylabel("accuracy", color="tab:green")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("agreement with the planner", color="tab:green")
         ax2 = ax.twinx()
-        cx, cy = s["imitation/cross_entropy"]
-        ax2.plot(cx, cy, color="tab:red", lw=1.2, label="cross-entropy")
+        cx, cy = s[ce_tag]
+        ax2.plot(cx, cy, color="tab:red", lw=1.2)
         ax2.set_ylabel("cross-entropy (nats)", color="tab:red")
-        ax.set_title("imitation phase (before PPO)")
+        ax.set_title(title)
         ax.grid(alpha=0.3)
+        return x, y
+
+    if anchor:
+        x, y = agreement_panel(axes[-1], "charts/anchor_agreement", "losses/anchor_cross_entropy",
+                               "environment steps (decisions)", "anchor: policy vs planner (during PPO)")
+        summary["charts/anchor_agreement"] = {"iterations": int(len(y)), "first": float(y[0]), "last": float(y[-1])}
+    if imitation:
+        x, y = agreement_panel(axes[3], "imitation/accuracy", "imitation/cross_entropy", "imitation minibatches",
+                               "imitation phase (before PPO)")
         summary["imitation/accuracy"] = {"minibatches": int(x[-1]), "first": float(y[0]), "last": float(y[-1])}
         for who in ("expert", "student"):
             tag = f"imitation/{who}_travel_distance"

@@ -44,6 +44,16 @@ def test_anchor_pulls_the_policy_towards_the_planner(tmp_path):
     assert len(tags["losses/anchor_cross_entropy"]) == 4 and set(tags["charts/anchor_coef"]) == {5.0}
     assert all(0 <= a <= 1 for a in tags["charts/anchor_agreement"])
     assert "losses/anchor_cross_entropy" not in scalars(only_run_dir(tmp_path, "plain"))
+    import json
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+    import plot_curves
+
+    png = tmp_path / "curves.png"
+    plot_curves.main(plot_curves.Args(run_dir=only_run_dir(tmp_path, "anchored"), out=str(png), window=5))
+    drawn = json.loads((tmp_path / "curves.json").read_text())
+    assert png.stat().st_size > 0 and drawn["charts/anchor_agreement"]["iterations"] == 4  # the anchor's panel
     a = small_args()
     a.map_side_m, a.sensor_range_m, a.seed, a.imitate_episodes = (16.0, 16.0), 40.0, 11, 12  # TINY maps, other episodes
     states = expert_data(a)
