@@ -178,6 +178,10 @@ class Args:
     """transformer layers of the mha encoder"""
     mha_mask: Literal["edges", "nodes"] = "edges"
     """mha: attend along graph edges (and to self), as DRLE does, or between all real nodes"""
+    metric_features: bool = False
+    """two more node inputs (not in the paper) that keep the metre scale its normalised features drop: the
+    graph path distance from the robot / 20 m (capped at 5) and log(1 + viewpoint gain in m^2) / 8, so a
+    trade-off such as gain x exp(-lam x metres) is a linear function of the inputs"""
 
     # PPO
     total_timesteps: int = 100_000
@@ -244,7 +248,9 @@ RUN_CONTROL_FIELDS = {
     "local_minibatch_size",
 }
 # the fields that shape the network: --init-from must agree with its checkpoint on all of them
-NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
+NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask",
+                  "metric_features")
+METRIC_DIST_SCALE_M, METRIC_LOG_GAIN_SCALE = 20.0, 8.0  # --metric-features: metres, log(1 + m^2)
 RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
 
 
@@ -331,7 +337,7 @@ def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     return layer
 
 
-def node_input_features(node_features, node_type, node_mask, node_dist, robot_index):
+def node_input_features(node_features, node_type, node_mask, node_dist, robot_index, metric: bool = False):
     """The 6-d input feature of every node (paper V-A), (B, N, 6); zeros for padding.
 
     [0:2] x_local, y_local: node minus robot position, divided by the graph's extent (robot's local frame, in
@@ -342,6 +348,9 @@ def node_input_features(node_features, node_type, node_mask, node_dist, robot_in
           (the other types carry 0; in the homogeneous graph every node carries its epsilon);
     [5]   graph path distance from the robot / extent, capped at 2; unreachable nodes get 2.
     The extent is max(x_max - x_min, y_max - y_min) over real nodes, at least 1 m.
+    With `metric` (--metric-features, not in the paper) two more, (B, N, 8):
+    [6]   graph path distance from the robot / 20 m, capped at 5; unreachable nodes get 5;
+    [7]   log(1 + viewpoint gain epsilon in m^2) / 8 (0 for the other types).
     """
     m = node_mask.bool()
     mf = m.unsqueeze(-1).to(node_features.dtype)
@@ -360,7 +369,11 @@ def node_input_features(node_features, node_type, node_mask, node_dist, robot_in
     attr = (node_features[..., 2] / CLEARANCE_SCALE_M).clamp(0.0, 2.0) + (eps / eps_max).clamp(0.0, 1.0)
     reach = node_dist >= 0
     dist = torch.where(reach, (node_dist / extent.squeeze(-1)).clamp(max=2.0), 2.0)
-    return torch.cat([local, norm, attr.unsqueeze(-1), dist.unsqueeze(-1)], -1) * mf
+    cols = [local, norm, attr.unsqueeze(-1), dist.unsqueeze(-1)]
+    if metric:
+        metres = torch.where(reach, (node_dist / METRIC_DIST_SCALE_M).clamp(max=5.0), 5.0)
+        cols += [metres.unsqueeze(-1), (torch.log1p(eps.clamp_min(0.0)) / METRIC_LOG_GAIN_SCALE).unsqueeze(-1)]
+    return torch.cat(cols, -1) * mf
 
 
 class TypeEncoder(nn.Module):
@@ -572,7 +585,8 @@ class Agent(nn.Module):
         super().__init__()
         d = args.embed_dim
         self.encoder, self.alpha = args.encoder, args.alpha
-        self.embed = TypeEncoder(6, d)  # f_t
+        self.metric_features = args.metric_features
+        self.embed = TypeEncoder(8 if args.metric_features else 6, d)  # f_t
         if args.encoder == "hybrid":
             self.global_attn = GlobalAttention(d, args.beta)
         if args.encoder in ("hybrid", "gcn"):
@@ -593,7 +607,7 @@ class Agent(nn.Module):
         robot = obs["robot_index"].long().view(-1)
         x = node_input_features(
             obs["node_features"][:, :n].float(), obs["node_type"][:, :n], node_mask, obs["node_dist"][:, :n].float(),
-            robot,
+            robot, self.metric_features,
         )
         h0 = self.embed(x, obs["node_type"][:, :n], node_mask)
         if self.encoder == "hybrid":

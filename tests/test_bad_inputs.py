@@ -191,6 +191,8 @@ CKPT_CASES = [
     ("ckpt-init-other-network", "--init-from a checkpoint of another network (--encoder mha)",
      "--init-from --encoder mha", "as-is", r"holds another network:\n  --encoder: checkpoint 'hybrid', command line "
      r"'mha'", "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
+    ("ckpt-init-metric", "--init-from a checkpoint trained without --metric-features", "--init-from --metric-features",
+     "as-is", r"holds another network:\n(  .*\n)*  --metric-features: checkpoint False, command line True", None),
     ("ckpt-init-and-resume", "--init-from together with --resume", "--init-from --resume x.pt", "as-is",
      r"give --resume \(continue a run\) or --init-from \(a new run from its weights\), not both",
      "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
