@@ -380,14 +380,18 @@ class FAEL(Planner):
     lam: discount per metre of route (utility ``gain * exp(-lam * cost)``).
     local_radius_m: the horizon, as graph path length from the robot.
     max_local: at most this many local viewpoints (highest utility first) enter the route.
+    route: False drops the route: the goal is the candidate of highest utility (a diagnostic of how much the
+        route adds; ``benchmarks/agreement.py``).
     """
 
     name = "fael"
     label = LABELS[name]
 
-    def __init__(self, lam: float = 0.15, local_radius_m: float = 15.0, max_local: int = 12, **kw):
+    def __init__(self, lam: float = 0.15, local_radius_m: float = 15.0, max_local: int = 12, route: bool = True,
+                 **kw):
         super().__init__(**kw)
         self.lam, self.local_radius_m, self.max_local = float(lam), float(local_radius_m), int(max_local)
+        self.route = bool(route)
         self.last_route: np.ndarray = np.zeros(0, np.int64)
 
     def choose(self, env, obs, cand):
@@ -395,7 +399,7 @@ class FAEL(Planner):
         gain = g.attr[:, 1]
         util = gain[cand] * np.exp(-self.lam * g.dist[cand])
         local = cand[g.dist[cand] <= self.local_radius_m]
-        if len(local) == 0:  # nothing near: the best global viewpoint by the same utility
+        if len(local) == 0 or not self.route:  # nothing near (or no route): the best viewpoint by the same utility
             self.last_route = np.zeros(0, np.int64)
             return cand[np.lexsort((cand, -util))[0]]
         lu = gain[local] * np.exp(-self.lam * g.dist[local])

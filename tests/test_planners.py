@@ -219,3 +219,22 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
         env = make_env("maze", max_decisions=8, **planner.env_kwargs)
         rec = run_episode(env, planner, SEED)
         assert rec["decisions"] >= 1
+
+
+def test_fael_without_its_route_takes_the_utility_argmax():
+    """FAEL(route=False) (benchmarks/agreement.py's diagnostic) is the argmax of gain x exp(-lam x path metres)
+    over the candidates at every decision, and differs from the routed FAEL-like somewhere in an episode."""
+    env = make_env("pillars")
+    obs, _ = env.reset(seed=SEED)
+    u = env.unwrapped
+    no_route, routed = FAEL(route=False), FAEL()
+    differs, done, n = 0, False, 0
+    while not done and n < 80:
+        a, b = no_route(u, obs), routed(u, obs)
+        cand = no_route.candidates(u, obs)
+        util = u.graph.attr[cand, 1] * np.exp(-no_route.lam * u.graph.dist[cand])
+        assert util[list(cand).index(a)] == util.max() and obs["action_mask"][a] == 1
+        differs += a != b
+        obs, _, term, trunc, _ = env.step(b)
+        done, n = term or trunc, n + 1
+    assert differs > 0

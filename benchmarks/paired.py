@@ -1,0 +1,106 @@
+"""Paired comparison of Table I rows: each method against a reference, seed by seed.
+
+Every trial of ``benchmarks/table1.py`` resets all methods with the same seed (the same map and start), so the
+per-seed difference of two methods' distances removes the map-to-map spread that dominates a mean's standard
+error. Reads one or more ``results.json`` (e.g. Table I's seeds 0-9 and a held-out run on 1000-1009), pairs
+each method's episode with the reference's on the same scene and seed (pairs where either did not complete
+are left out and counted), and prints per scene: the mean difference in metres with its standard error, the
+per-cent difference of the means, and the wins (episodes shorter than the reference). Writes JSON.
+
+    python benchmarks/paired.py results/table1/results.json results/heldout/results.json --reference fael
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+
+@dataclass
+class Args:
+    results: tyro.conf.Positional[list[str]]
+    """results.json files of benchmarks/table1.py (all at the same protocol)"""
+    reference: str = "fael"
+    """the method to compare with: a planner name (fael, tare, nearest_frontier) or a checkpoint's file name"""
+    out: str = "results/paired.json"
+    """where to write the JSON"""
+
+
+def method_key(e: dict) -> str:
+    """A row's name: the planner, or for a policy its checkpoint's file name."""
+    return os.path.basename(e["checkpoint"]) if e["method"] == "policy" and e.get("checkpoint") else e["method"]
+
+
+def load(paths: list[str]) -> dict:
+    """{method: {(scene, seed): (distance_m, completed)}} over all files; a (scene, seed) seen twice for a method
+    must agree (the same protocol), else the files are not comparable."""
+    rows: dict = {}
+    protocol = None
+    for p in paths:
+        try:
+            with open(p) as f:
+                r = json.load(f)
+            episodes, args = r["episodes"], r["meta"]["args"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise SystemExit(f"error: {p} is not a results.json of benchmarks/table1.py ({e})") from None
+        prot = {k: args.get(k) for k in ("decision_hz", "coverage_goal", "map_side_m", "map_dir", "max_decisions")}
+        if protocol is not None and prot != protocol:
+            raise SystemExit(f"error: {p} was run at another protocol ({prot}) than the first file ({protocol})")
+        protocol = prot
+        for e in episodes:
+            if e.get("method") == "map":
+                continue
+            key, cell = method_key(e), (e["scene"], int(e["seed"]))
+            val = (float(e["distance_m"]), bool(e["completed"]))
+            old = rows.setdefault(key, {}).setdefault(cell, val)
+            if abs(old[0] - val[0]) > 1e-6:
+                raise SystemExit(f"error: {key} on {cell} has two different results ({old[0]:.1f} and {val[0]:.1f} m)")
+    return rows
+
+
+def compare(rows: dict, reference: str) -> dict:
+    if reference not in rows:
+        raise SystemExit(f"error: no {reference!r} rows in the results; they hold {sorted(rows)}")
+    ref = rows[reference]
+    out = {}
+    for name, cells in sorted(rows.items()):
+        if name == reference:
+            continue
+        for scene in sorted({s for s, _ in cells}):
+            keys = sorted(k for k in cells if k[0] == scene and k in ref)
+            both = [k for k in keys if cells[k][1] and ref[k][1]]
+            if not both:
+                continue
+            d = np.array([cells[k][0] - ref[k][0] for k in both])
+            m, r = float(np.mean([cells[k][0] for k in both])), float(np.mean([ref[k][0] for k in both]))
+            out.setdefault(name, {})[scene] = dict(
+                pairs=len(both), left_out=len(keys) - len(both), mean_m=m, reference_mean_m=r,
+                diff_m=float(d.mean()), diff_se_m=float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else None,
+                diff_pct=100.0 * (m / r - 1.0), wins=int((d < 0).sum()), seeds=[k[1] for k in both])
+    return out
+
+
+def main(args: Args) -> dict:
+    result = compare(load(args.results), args.reference)
+    print(f"paired against {args.reference} (same scene and seed; episodes either did not complete left out)")
+    print(f"{'method':<26} {'scene':<11} {'pairs':>5} {'mean m':>8} {'ref m':>8} {'diff m':>8} {'+- SE':>7} "
+          f"{'diff %':>7} {'wins':>5}")
+    for name, scenes in result.items():
+        for scene, s in scenes.items():
+            se = "-" if s["diff_se_m"] is None else f"{s['diff_se_m']:.1f}"
+            print(f"{name:<26} {scene:<11} {s['pairs']:>5} {s['mean_m']:>8.1f} {s['reference_mean_m']:>8.1f} "
+                  f"{s['diff_m']:>+8.1f} {se:>7} {s['diff_pct']:>+7.1f} {s['wins']:>5}"
+                  + (f"  ({s['left_out']} left out)" if s["left_out"] else ""))
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(dict(reference=args.reference, results=args.results, methods=result), f, indent=2)
+    print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

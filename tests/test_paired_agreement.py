@@ -1,0 +1,71 @@
+"""benchmarks/paired.py (per-seed differences of Table I rows) and benchmarks/agreement.py (where a policy and
+FAEL-like part ways)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+import paired  # noqa: E402
+
+PROTOCOL = dict(decision_hz=2.0, coverage_goal=0.95, map_side_m=None, map_dir=None, max_decisions=None)
+
+
+def results(path, episodes, **protocol):
+    recs = [dict(method="map", scene="pillars", seed=0)]  # map records are skipped
+    for method, ckpt, scene, seed, d, done in episodes:
+        recs.append(dict(method=method, checkpoint=ckpt, scene=scene, seed=seed, distance_m=d, completed=done))
+    path.write_text(json.dumps(dict(meta=dict(args={**PROTOCOL, **protocol}), episodes=recs)))
+    return str(path)
+
+
+def test_paired_differences_over_files_leave_out_incomplete_pairs(tmp_path):
+    a = results(tmp_path / "a.json", [("fael", None, "maze", 0, 100.0, True), ("fael", None, "maze", 1, 200.0, True),
+                                      ("policy", "x/p.pt", "maze", 0, 90.0, True),
+                                      ("policy", "x/p.pt", "maze", 1, 260.0, True)])
+    b = results(tmp_path / "b.json", [("fael", None, "maze", 1000, 150.0, False),
+                                      ("fael", None, "maze", 1001, 300.0, True),
+                                      ("policy", "y/p.pt", "maze", 1000, 120.0, True),
+                                      ("policy", "y/p.pt", "maze", 1001, 270.0, True)])
+    out = paired.main(paired.Args(results=[a, b], out=str(tmp_path / "paired.json")))
+    s = out["p.pt"]["maze"]
+    d = np.array([-10.0, 60.0, -30.0])  # seeds 0, 1, 1001; 1000 left out (FAEL-like did not complete)
+    assert s["pairs"] == 3 and s["left_out"] == 1 and s["seeds"] == [0, 1, 1001] and s["wins"] == 2
+    assert s["diff_m"] == pytest.approx(d.mean()) and s["diff_se_m"] == pytest.approx(d.std(ddof=1) / np.sqrt(3))
+    assert s["diff_pct"] == pytest.approx(100 * ((90 + 260 + 270) / (100 + 200 + 300) - 1))
+    assert json.loads((tmp_path / "paired.json").read_text())["methods"]["p.pt"]["maze"]["pairs"] == 3
+
+
+def test_paired_rejects_files_it_cannot_compare(tmp_path):
+    a = results(tmp_path / "a.json", [("fael", None, "maze", 0, 100.0, True)])
+    full = results(tmp_path / "full.json", [("fael", None, "maze", 1, 100.0, True)], decision_hz=None)
+    clash = results(tmp_path / "clash.json", [("fael", None, "maze", 0, 101.0, True)])
+    for files, msg in (([a, full], "another protocol"), ([a, clash], "two different results"),
+                       ([str(tmp_path / "none.json")], "is not a results.json")):
+        with pytest.raises(SystemExit, match=msg):
+            paired.load(files)
+    with pytest.raises(SystemExit, match="no 'tare' rows"):
+        paired.compare(paired.load([a]), "tare")
+
+
+def test_agreement_labels_the_policys_decisions_and_runs_fael_with_and_without_its_route(tmp_path):
+    out = tmp_path / "agreement.json"
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "agreement.py"), "--checkpoint",
+                        os.path.join(ROOT, "checkpoints", "proposed_imitate.pt"), "--scenes", "maze", "--trials", "2",
+                        "--map-side-m", "24", "--workers", "2", "--out", str(out)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    s = json.loads(out.read_text())["scenes"]["maze"]
+    assert s["decisions"] > 10 and 0 <= s["agreement"] <= 1 and 0 < s["fael_goal_is_argmax"] <= 1
+    # the split is consistent: overall agreement is the argmax-weighted mix of the two parts
+    parts = [(s["fael_goal_is_argmax"], s["agreement_where_argmax"]), (1 - s["fael_goal_is_argmax"],
+                                                                        s["agreement_where_route"])]
+    assert s["agreement"] == pytest.approx(sum(w * a for w, a in parts if a is not None))
+    for kind in ("policy", "fael", "fael_no_route"):
+        assert len(s[kind]["per_seed"]) == 2 and s[kind]["mean_m"] > 0
+    assert "maze" in p.stdout and "agree" in p.stdout
