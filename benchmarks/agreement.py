@@ -93,6 +93,12 @@ def main(args: Args) -> dict:
         raise SystemExit(f"error: no checkpoint at {args.checkpoint!r}")
     if args.trials < 1 or args.workers < 1:
         raise SystemExit(f"error: --trials and --workers must be at least 1, got {args.trials} and {args.workers}")
+    sys.path.insert(0, ROOT)
+    from explore_env.maps import SCENES
+
+    bad = [sc for sc in args.scenes if sc not in SCENES]
+    if bad or not args.scenes:
+        raise SystemExit(f"error: unknown scenes {bad}; choose from {', '.join(SCENES)}")
     shared = dict(checkpoint=args.checkpoint, map_side_m=args.map_side_m, decision_hz=args.decision_hz)
     jobs = [(kind, scene, args.seed + t, shared) for scene in args.scenes for t in range(args.trials)
             for kind in ("policy", "fael", "fael_no_route")]
@@ -124,7 +130,7 @@ def main(args: Args) -> dict:
         print(f"{scene:<11} {s['policy']['mean_m']:>9.1f} {s['fael']['mean_m']:>8.1f} "
               f"{s['fael_no_route']['mean_m']:>10.1f} {s['agreement']:>6.3f} {s['fael_goal_is_argmax']:>9.3f} "
               f"{fmt(s['agreement_where_argmax']):>12} {fmt(s['agreement_where_route']):>11} {s['decisions']:>9}")
-    print(f"completed: " + ", ".join(f"{sc} policy {v['policy']['completed']}/{args.trials}, FAEL-like "
+    print("completed: " + ", ".join(f"{sc} policy {v['policy']['completed']}/{args.trials}, FAEL-like "
                                      f"{v['fael']['completed']}, no route {v['fael_no_route']['completed']}"
                                      for sc, v in out["scenes"].items()))
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
