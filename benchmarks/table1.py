@@ -81,8 +81,15 @@ class Args:
     (the network is size-agnostic; a smaller cap than the other methods' would handicap it)"""
     quick: bool = False
     """small maps (24 m side) and 1 trial: a couple of minutes"""
+    merge: Optional[str] = None
+    """an earlier run's results.json at the same protocol (scenes or maps, trials, seed, sizes, frequency,
+    goal): its rows join this run's in one table, so a new checkpoint's row needs no rerun of the planners (a
+    row this run also produces is replaced; runtimes come from the run that made each row)"""
 
 
+# the settings two runs must share for their rows to stand in one table (--merge)
+PROTOCOL = ("scenes", "map_dir", "trials", "seed", "map_side_m", "decision_hz", "coverage_goal", "max_decisions",
+            "policy_max_nodes")
 LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
 
 
@@ -316,7 +323,8 @@ def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], 
     from explore_env.render import plot_trajectory
 
     scenes = [m["scene"] for m in maps if m["trial"] == trial and "truth" in m]
-    labels = order + (["Oracle"] if any("path" in m for m in maps) else [])
+    drawn = {e["label"] for e in episodes if e["trial"] == trial and e.get("path") is not None}
+    labels = [lb for lb in order if lb in drawn] + (["Oracle"] if any("path" in m for m in maps) else [])
     fig, axes = plt.subplots(len(scenes), len(labels), figsize=(3.2 * len(labels), 3.3 * len(scenes)), squeeze=False)
     for i, scene in enumerate(scenes):
         m = next(m for m in maps if m["scene"] == scene and m["trial"] == trial)
@@ -358,10 +366,48 @@ def map_files(folder: str) -> list[str]:
     return files
 
 
+def load_merge(path: str, args: Args) -> dict:
+    """--merge: an earlier results.json, checked against this run's protocol."""
+    try:
+        with open(path) as f:
+            prev = json.load(f)
+        prev_args, episodes, maps = prev["meta"]["args"], prev["episodes"], prev["maps"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"table1: --merge {path!r} is not a results.json of this program ({e})") from None
+    now = asdict(args)
+    if args.map_dir is not None:  # maps from a folder: the folder's files, not the (ignored) scene list
+        now["scenes"] = prev_args.get("scenes")
+    clash = [f"{k}: {prev_args.get(k)!r} there, {now[k]!r} here" for k in PROTOCOL
+             if (list(prev_args.get(k)) if isinstance(prev_args.get(k), (list, tuple)) else prev_args.get(k))
+             != (list(now[k]) if isinstance(now[k], (list, tuple)) else now[k])]
+    if clash:
+        raise SystemExit(f"table1: --merge {path!r} was run at another protocol:\n  " + "\n  ".join(clash))
+    return dict(episodes=episodes, maps=maps, command=prev["meta"].get("command", "?"))
+
+
+def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]:
+    """The earlier run's episodes joined to this run's (a row this run produced again is dropped from the
+    earlier run), and the earlier run's oracle numbers given to this run's map records where it computed none.
+    The maps must be the same: the same start on every scene and trial."""
+    key = lambda r: r.get("checkpoint") or r["method"]  # noqa: E731  (one row per planner or checkpoint)
+    here = {key(e) for e in episodes}
+    old_maps = {(m["scene"], m["trial"]): m for m in prev["maps"]}
+    for m in maps:
+        o = old_maps.get((m["scene"], m["trial"]))
+        if o is None or not np.allclose(o["start_xy"], m["start_xy"]):
+            raise SystemExit(f"table1: --merge: {m['scene']} trial {m['trial']} is not the same map and start in "
+                             "both runs")
+        for k in ("oracle_length_m", "oracle_coverage", "oracle_stops", "oracle_time_s", "oracle_lower_time_s"):
+            if k in o and k not in m:
+                m[k] = o[k]
+    return [e for e in prev["episodes"] if key(e) not in here]
+
+
 def main(args: Args) -> dict:
     if args.quick:
         args.trials = 1 if args.trials == Args.trials else args.trials
         args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
+    prev = load_merge(args.merge, args) if args.merge else None
     for m in args.methods:
         if m not in ("nearest_frontier", "fael", "tare"):
             raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; "
@@ -414,6 +460,11 @@ def main(args: Args) -> dict:
     bar.close()
     wall = time.perf_counter() - t_start
 
+    merged = []
+    if prev is not None:
+        merged = merge_runs(prev, [r for r in results if r["method"] != "map"],
+                            [r for r in results if r["method"] == "map"])
+        results += merged
     relabel_shared_labels(results)
     rank = {scene: q for q, (scene, _) in enumerate(sources)}
     maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
@@ -421,7 +472,8 @@ def main(args: Args) -> dict:
                       key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
     from explore_env.planners import LABELS
 
-    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + [e["label"] for e in episodes]))
+    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + [e["label"] for e in merged if e["method"] != "policy"]
+                               + [e["label"] for e in episodes]))
     # identical starts across methods, per trial
     start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}
     mism = [e for e in episodes if not np.allclose(e["start_xy"], start[(e["scene"], e["trial"])])]
@@ -436,6 +488,9 @@ def main(args: Args) -> dict:
                              python=platform.python_version(), platform=platform.platform()),
                 runtime_definition="mean wall-clock s per decision: env sensing + graph update + planning",
                 date=time.strftime("%Y-%m-%d %H:%M:%S"))
+    if prev is not None:
+        meta["merged_from"] = dict(path=args.merge, command=prev["command"],
+                                   rows=sorted({e["label"] for e in merged}))
     strip = ("path", "truth")
     js = dict(meta=meta,
               episodes=[{k: v for k, v in e.items() if k not in strip} for e in episodes],
@@ -450,6 +505,9 @@ def main(args: Args) -> dict:
             "worker(s) on "
             f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
             f"Command: `python benchmarks/{meta['command']}`\n\n"
+            + (f"Rows {', '.join(meta['merged_from']['rows'])} come from the earlier run `python benchmarks/"
+               f"{prev['command']}` (same protocol and maps; their runtimes were measured in that run, and the "
+               f"trajectory figure shows only this run's rows).\n\n" if prev is not None and merged else "") +
             "Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "
             "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
             "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "

@@ -146,3 +146,39 @@ def test_two_checkpoints_of_one_encoder_get_their_own_rows_on_the_env_graph_size
     assert {e["max_nodes"] for e in eps} == {2048}
     md_labels = {label for _, label, _ in table_rows((out / "table1.md").read_text())}
     assert {"Proposed (a.pt)", "Proposed (b.pt)"} <= md_labels
+
+
+def test_merge_adds_a_new_row_to_an_earlier_run_without_rerunning_it(quick, tmp_path):
+    """--merge: the earlier run's planner rows and oracle join this run's policy row in one table (the same
+    numbers as in the earlier table), a row this run produces again replaces the earlier one, and the
+    trajectory figure draws only this run's rows."""
+    prev = json.loads((quick / "results.json").read_text())
+    run("--quick", "--methods", "fael", "--scenes", *SCENES, "--no-oracle", "--checkpoint",
+        str(ROOT / "checkpoints" / "proposed.pt"), "--merge", str(quick / "results.json"), "--out", str(tmp_path))
+    js = json.loads((tmp_path / "results.json").read_text())
+    assert sorted(js["meta"]["merged_from"]["rows"]) == ["Nearest frontier", "TARE-like"]
+    by = {(e["method"], e["scene"]): e for e in js["episodes"]}
+    assert len(js["episodes"]) == len(SCENES) * 4 == len(by)  # 3 planners + the policy, once each
+    for e in prev["episodes"]:
+        assert by[(e["method"], e["scene"])]["distance_m"] == pytest.approx(e["distance_m"])  # deterministic
+    for scene in SCENES:
+        rows = js["summary"][scene]["rows"]
+        assert set(rows) == {"Nearest frontier", "FAEL-like", "TARE-like", "Proposed", "Oracle"}
+        assert rows["Oracle"]["dist_avg"] == pytest.approx(prev["summary"][scene]["rows"]["Oracle"]["dist_avg"])
+    md = (tmp_path / "table1.md").read_text()
+    assert "come from the earlier run" in md
+    assert {m for _, m, _ in table_rows(md)} == {"Nearest frontier", "FAEL-like", "TARE-like", "Proposed", "Oracle"}
+
+
+def test_merge_refuses_another_protocol_or_a_broken_file(quick, tmp_path):
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    for extra, msg in ((["--quick", "--trials", "2"], r"another protocol:\n  trials: 1 there, 2 here"),
+                       (["--quick", "--decision-hz", "1"], r"decision_hz: 2.0 there, 1.0 here")):
+        p = subprocess.run([sys.executable, str(SCRIPT), *extra, "--merge", str(quick / "results.json"), "--out",
+                            str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+        assert p.returncode != 0 and re.search(msg, p.stderr) and "Traceback" not in p.stderr, p.stderr[-2000:]
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    p = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--merge", str(bad), "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode != 0 and "is not a results.json of this program" in p.stderr
