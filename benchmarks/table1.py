@@ -472,8 +472,8 @@ def main(args: Args) -> dict:
                       key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
     from explore_env.planners import LABELS
 
-    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + [e["label"] for e in merged if e["method"] != "policy"]
-                               + [e["label"] for e in episodes]))
+    merged_planners = [LABELS[m] for m in ("nearest_frontier", "fael", "tare") if any(e["method"] == m for e in merged)]
+    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + merged_planners + [e["label"] for e in episodes]))
     # identical starts across methods, per trial
     start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}
     mism = [e for e in episodes if not np.allclose(e["start_xy"], start[(e["scene"], e["trial"])])]
