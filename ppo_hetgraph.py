@@ -1332,20 +1332,13 @@ if __name__ == "__main__":
         if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
             break
         iteration += 1
-        # Annealing the rate if instructed to do so.
+        # Annealing the rate (and --anchor's weight) if instructed to do so.
+        frac = 1.0 - (iteration - 1.0) / args.num_iterations
+        if args.total_episodes:
+            frac = min(frac, 1.0 - finished_all / args.total_episodes)
         if args.anneal_lr:
-            frac = 1.0 - (iteration - 1.0) / args.num_iterations
-            if args.total_episodes:
-                frac = min(frac, 1.0 - finished_all / args.total_episodes)
             optimizer.param_groups[0]["lr"] = frac * args.learning_rate
-        anchor_coef = 0.0
-        if args.anchor:
-            anchor_coef = args.anchor_coef
-            if args.anchor_anneal:
-                frac = 1.0 - (iteration - 1.0) / args.num_iterations
-                if args.total_episodes:
-                    frac = min(frac, 1.0 - finished_all / args.total_episodes)
-                anchor_coef *= frac
+        anchor_coef = 0.0 if not args.anchor else args.anchor_coef * (frac if args.anchor_anneal else 1.0)
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs

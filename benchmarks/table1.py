@@ -377,9 +377,11 @@ def load_merge(path: str, args: Args) -> dict:
     now = asdict(args)
     if args.map_dir is not None:  # maps from a folder: the folder's files, not the (ignored) scene list
         now["scenes"] = prev_args.get("scenes")
+    def same(v):  # JSON gives lists where the dataclass holds tuples
+        return list(v) if isinstance(v, (list, tuple)) else v
+
     clash = [f"{k}: {prev_args.get(k)!r} there, {now[k]!r} here" for k in PROTOCOL
-             if (list(prev_args.get(k)) if isinstance(prev_args.get(k), (list, tuple)) else prev_args.get(k))
-             != (list(now[k]) if isinstance(now[k], (list, tuple)) else now[k])]
+             if same(prev_args.get(k)) != same(now[k])]
     if clash:
         raise SystemExit(f"table1: --merge {path!r} was run at another protocol:\n  " + "\n  ".join(clash))
     return dict(episodes=episodes, maps=maps, command=prev["meta"].get("command", "?"))
@@ -397,9 +399,9 @@ def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]
         if o is None or not np.allclose(o["start_xy"], m["start_xy"]):
             raise SystemExit(f"table1: --merge: {m['scene']} trial {m['trial']} is not the same map and start in "
                              "both runs")
-        for k in ("oracle_length_m", "oracle_coverage", "oracle_stops", "oracle_time_s", "oracle_lower_time_s"):
-            if k in o and k not in m:
-                m[k] = o[k]
+        for k, v in o.items():  # the oracle's numbers (run_task's oracle_* fields), where this run has none
+            if k.startswith("oracle_") and k not in m:
+                m[k] = v
     return [e for e in prev["episodes"] if key(e) not in here]
 
 
