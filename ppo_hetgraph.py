@@ -1025,7 +1025,7 @@ def evaluate(args: Args) -> dict:
                 action = agent.act(obs, greedy=True)
                 policy_s = time.perf_counter() - t0
                 obs, _, term, trunc, info = env.step(int(action))
-                runtime_s += policy_s + info["compute_time_s"]  # one decision: graph update + network
+                runtime_s += policy_s + env.unwrapped.last_compute_s  # one decision: graph update + network
                 done = term or trunc
             rows.append((info["completed"], info["coverage"], runtime_s / max(info["decisions"], 1),
                          info["exploration_time_s"], info["distance_m"]))

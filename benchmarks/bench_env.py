@@ -4,7 +4,8 @@ Runs episodes on each scene at the default settings (0.2 m/cell, 40 m LiDAR, 2 H
 paper's map sizes) with a fixed greedy chooser (the nearest viewpoint by path length, so
 the policy's own cost is excluded), times every decision's stages, and prints and writes
 as JSON the median (and p90) milliseconds of: sensing, boundaries, skeleton (ESDF +
-medial axis), viewpoints, delaunay, edge_checks, paths, and the full decision. The
+medial axis), viewpoints, reach (grid distances over the standing space, fallback
+viewpoints), delaunay, edge_checks, paths, bridges, and the full decision. The
 process is pinned to one core. Numba's compile time is kept out: every kernel is run
 once on a tiny map first (and cached on disk).
 
@@ -25,7 +26,8 @@ from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
 
-STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "delaunay", "edge_checks", "paths", "decision")
+STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "reach", "delaunay", "edge_checks", "paths", "bridges",
+          "decision")
 
 
 @dataclass

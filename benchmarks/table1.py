@@ -20,7 +20,7 @@ idea: one panel per method for trial ``--fig-trial``, the path blue to red by ti
 ``coverage.png`` (coverage against distance driven, median over trials, per scene).
 
 Runtime is the mean wall-clock time per decision of the env's sensing and graph update
-(``info["compute_time_s"]``) plus the planner's own planning time, measured inside the
+(``env.last_compute_s``) plus the planner's own planning time, measured inside the
 worker processes (one episode per process at a time, so on a loaded machine it is slower
 than on an idle one). Averages are over all trials; std is the sample standard deviation
 (ddof=1); velocity is average distance / average time, as in the paper's table.
@@ -58,6 +58,11 @@ class Args:
     """output folder for results.json, table1.md, trajectories.png and coverage.png"""
     map_dir: Optional[str] = None
     """run on every map file (PNG or ROS YAML) in this folder instead of the generated scenes"""
+    res_m: Optional[float] = None
+    """with --map-dir: the grid resolution (m per pixel) the map files are read at; None is the env's default
+    (0.2 m; it also overrides a ROS YAML's resolution, as the env does)"""
+    sensor_range_m: Optional[float] = None
+    """with --map-dir: the LiDAR range in metres; None is the env's default (40 m)"""
     checkpoint: list[str] = field(default_factory=list)
     """ppo_hetgraph.py checkpoints to add as rows (hybrid encoder: "Proposed", mha: "DRLE-like")"""
     seed: int = 0
@@ -88,8 +93,8 @@ class Args:
 
 
 # the settings two runs must share for their rows to stand in one table (--merge)
-PROTOCOL = ("scenes", "map_dir", "trials", "seed", "map_side_m", "decision_hz", "coverage_goal", "max_decisions",
-            "policy_max_nodes")
+PROTOCOL = ("scenes", "map_dir", "res_m", "sensor_range_m", "trials", "seed", "map_side_m", "decision_hz",
+            "coverage_goal", "max_decisions", "policy_max_nodes")
 LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
 
 
@@ -117,6 +122,7 @@ def _make_env(task: dict, extra: dict | None = None):
     kw = dict(decision_hz=task["decision_hz"], coverage_goal=task["coverage_goal"])
     if task["map_path"] is not None:
         kw["map_path"] = task["map_path"]
+        kw.update({k: task[k] for k in ("res_m", "sensor_range_m") if task.get(k) is not None})
     else:
         kw.update(scene=task["scene"], map_side_m=task["map_side_m"])
     if task["max_decisions"] is not None:
@@ -162,7 +168,8 @@ def run_task(task: dict) -> dict:
         if keep:
             rec["path"] = rec.pop("trajectory")
         rec.update(base, method=task["method"], label=getattr(planner, "label", task["method"]),
-                   checkpoint=task.get("checkpoint"), max_nodes=env.unwrapped.max_nodes)
+                   checkpoint=task.get("checkpoint"), max_nodes=env.unwrapped.max_nodes,
+                   res_m=env.unwrapped.res_m, sensor_range_m=env.unwrapped.sensor_range_m)
         env.close()
     rec["wall_s"] = time.perf_counter() - t0
     return rec
@@ -419,6 +426,12 @@ def main(args: Args) -> dict:
             raise SystemExit(f"table1: checkpoint {c!r} does not exist")
     if args.trials < 1:
         raise SystemExit("table1: --trials must be at least 1")
+    for name in ("res_m", "sensor_range_m"):
+        v = getattr(args, name)
+        if v is not None and args.map_dir is None:
+            raise SystemExit(f"table1: --{name.replace('_', '-')} applies to --map-dir runs only")
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise SystemExit(f"table1: --{name.replace('_', '-')} must be a positive number, got {v!r}")
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
     os.environ.setdefault("MKL_NUM_THREADS", "1")
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -437,7 +450,7 @@ def main(args: Args) -> dict:
     runs = [(m, None) for m in args.methods] + [("policy", c) for c in args.checkpoint]
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
                   max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
-                  policy_max_nodes=args.policy_max_nodes)
+                  policy_max_nodes=args.policy_max_nodes, res_m=args.res_m, sensor_range_m=args.sensor_range_m)
     tasks = []
     for t in range(args.trials):
         for scene, path in sources:

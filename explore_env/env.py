@@ -13,7 +13,6 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from scipy import ndimage as ndi
 
 from . import maps as maps_mod
 from .graph import (NUM_FEATURES, GraphParams, HetGraph, build_graph, dropped_edges, homogeneous, max_edges,
@@ -21,6 +20,7 @@ from .graph import (NUM_FEATURES, GraphParams, HetGraph, build_graph, dropped_ed
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive
+from .reach import true_reach
 
 #: Decision periods of the paper's curriculum (Algorithm 1): None = full traversal.
 CURRICULUM_HZ = (None, 0.125, 0.5, 2.0)
@@ -62,7 +62,10 @@ class HetGraphExploreEnv(gym.Env):
     paper's random scenes, or a map file). At every decision the belief map (unknown /
     free / occupied) is turned into a heterogeneous graph (paper III-B) of frontier,
     border, skeleton and viewpoint nodes plus the robot's own node, joined by Delaunay
-    edges that cross no occupied or unknown cell. The agent picks a node; the robot
+    edges that cross no occupied or unknown cell, and by bridges (polylines along the
+    grid's shortest path) wherever those leave a place the robot can stand unreachable or
+    too far round: through a door it fits, every such node is reachable (see
+    ``explore_env.reach``). The agent picks a node; the robot
     drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
     sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
     full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).
@@ -109,15 +112,24 @@ class HetGraphExploreEnv(gym.Env):
     an empty belief followed by one scan.
 
     ## Episode End
-    Terminated when coverage (known cells / free cells reachable from the start in the
-    true map) reaches ``coverage_goal``, or when no reachable viewpoint is left.
+    Terminated when coverage reaches ``coverage_goal``, or when no reachable viewpoint is
+    left. Coverage is the known share of the free space the robot can reach in the true
+    map, its radius counted (``graph_params.robot_radius_m``, 0.25 m): the free cells
+    within the radius of a place with that clearance connected to the start
+    (``explore_env.reach.true_reach``), so the goal is always attainable. When classical
+    extraction offers no viewpoint the robot can stand on, fallback viewpoints are placed
+    where it can still look at a frontier (within ``vp_search_m``, in line of sight, not
+    yet scanned from), so "no viewpoint left" means no frontier is within reach.
     Truncated after ``max_decisions`` decisions. ``info`` holds ``coverage``,
     ``exploration_time_s`` (simulated seconds, motion and waiting), ``distance_m``,
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
-    decision), ``decision_hz`` (-1 for full traversal), ``compute_time_s`` (wall-clock of
-    this decision's sensing and graph update), ``dropped_nodes`` and ``dropped_edges``
-    (edges beyond ``max_edges``, left out of the observation; in practice 0).
+    decision), ``decision_hz`` (-1 for full traversal), ``dropped_nodes`` and
+    ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
+    practice 0), ``n_bridges`` and ``n_fallback_viewpoints``. Wall-clock timings stay out
+    of ``info`` (it is deterministic, as gymnasium's checker wants): the last decision's
+    sensing and graph update take ``env.last_compute_s`` seconds, by stage in
+    ``env.timings``.
 
     ## Arguments
     - ``scene``: "pillars", "partitions", "maze", or a sequence of them to draw from.
@@ -319,10 +331,12 @@ class HetGraphExploreEnv(gym.Env):
             "no_viewpoints": bool(self._no_viewpoints),
             "path_cost_m": float(path_cost),
             "decision_hz": -1.0 if self.decision_hz is None else float(self.decision_hz),
-            "compute_time_s": float(compute_s),
             "dropped_nodes": int(g.dropped),
             "dropped_edges": dropped_edges(g, self.max_nodes),
+            "n_bridges": len(g.via),
+            "n_fallback_viewpoints": int(g.n_fallback),
         }
+        self.last_compute_s = float(compute_s)
         info.update(g.counts())
         return info
 
@@ -342,8 +356,7 @@ class HetGraphExploreEnv(gym.Env):
         else:
             start = np.asarray(maps_mod.random_start(self.gm, self.np_random), np.float64)
         r, c = int(start[1] // self.res_m), int(start[0] // self.res_m)
-        labels, _ = ndi.label(~self.truth)
-        self._reach = labels == labels[r, c]
+        self._reach = true_reach(self.truth, (r, c), self.res_m, self.graph_params.robot_radius_m)
         self._n_reach = int(self._reach.sum())
         self.belief = np.zeros(self.truth.shape, np.int8)
         self.scanned_from = np.zeros(self.truth.shape, bool)

@@ -101,7 +101,7 @@ def main(args: Args) -> dict:
     while True:
         a = planner(env, obs)
         obs, _, term, trunc, info = env.step(a)
-        runtime.append(info["compute_time_s"])
+        runtime.append(env.last_compute_s)
         bar.update(1)
         bar.set_postfix(coverage=f"{info['coverage']:.2f}", t=f"{info['exploration_time_s']:.0f}s",
                         d=f"{info['distance_m']:.0f}m")

@@ -39,8 +39,9 @@ from scipy.spatial import Delaunay, QhullError
 
 from .boundaries import border_cells, frontier_cells, thin_cells
 from .lidar import segment_is_free
+from .reach import bridge, grid_distance, reachable_frontier, standing_mask
 from .skeleton import esdf, skeleton_nodes
-from .viewpoints import extract_viewpoints
+from .viewpoints import extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
 NODE_TYPES = ("frontier", "border", "skeleton", "viewpoint", "robot")
@@ -65,6 +66,12 @@ class GraphParams:
     robot_knn: int = 8
     visited_m: float = 0.5
     delaunay_backend: str = "auto"
+    robot_radius_m: float = 0.25
+    bridges: bool = True
+    bridge_stretch: float = 1.2
+    bridge_slack_m: float = 1.0
+    bridge_window_m: float = 1.0
+    fallback_viewpoints: bool = True
 
 
 @dataclass
@@ -80,6 +87,15 @@ class HetGraph:
     pred: np.ndarray  # (N,) int64 predecessor on the shortest path, -9999 at roots
     timings: dict = field(default_factory=dict)
     dropped: int = 0  # nodes dropped by the max_nodes rule
+    weights: np.ndarray | None = None  # (E,) float64 edge lengths (m); None: straight
+    via: dict = field(default_factory=dict)  # (i, j), i < j -> (K, 2) polyline i..j (m), bridges
+    n_fallback: int = 0  # viewpoints placed by the fallback rule (no classical one reachable)
+
+    def __post_init__(self):
+        if self.weights is None:
+            e = self.edges
+            self.weights = np.maximum(np.linalg.norm(self.pos[e[:, 0]] - self.pos[e[:, 1]], axis=1), 1e-9) \
+                if len(e) else np.zeros(0)
 
     @property
     def n(self) -> int:
@@ -108,7 +124,19 @@ class HetGraph:
         return np.asarray(out[::-1], np.int64)
 
     def path_xy(self, target: int) -> np.ndarray:
-        return self.pos[self.path_to(target)]
+        """The robot's polyline to ``target`` (M, 2) metres: node positions, and a bridge's
+        own legs where the path takes one."""
+        nodes = self.path_to(target)
+        if not self.via:
+            return self.pos[nodes]
+        out = [self.pos[nodes[:1]]]
+        for a, b in zip(nodes[:-1], nodes[1:]):
+            leg = self.via.get((min(a, b), max(a, b)))
+            if leg is None:
+                out.append(self.pos[[b]])
+            else:
+                out.append((leg if a < b else leg[::-1])[1:])
+        return np.concatenate(out)
 
 
 @njit(cache=True, nogil=True)
@@ -193,14 +221,15 @@ def free_edges(belief: np.ndarray, pos_cells: np.ndarray, edges: np.ndarray) -> 
     return edges[keep]
 
 
-def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int):
-    """Dijkstra from ``source`` over Euclidean edge lengths: (dist (N,), pred (N,))."""
+def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.ndarray | None = None):
+    """Dijkstra from ``source`` over the edge lengths (Euclidean unless ``weights``):
+    (dist (N,), pred (N,))."""
     n = len(pos)
     if len(edges) == 0:
         dist = np.full(n, np.inf)
         dist[source] = 0.0
         return dist, np.full(n, -9999, np.int64)
-    w = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1)
+    w = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1) if weights is None else np.asarray(weights)
     w = np.maximum(w, 1e-9)  # csgraph treats explicit zeros as missing edges
     m = csr_matrix((np.concatenate([w, w]), (np.concatenate([edges[:, 0], edges[:, 1]]),
                                               np.concatenate([edges[:, 1], edges[:, 0]]))), shape=(n, n))
@@ -246,6 +275,37 @@ def build_graph(
     tm["viewpoints"] = t3 - t2
 
     robot_xy = np.asarray(robot_xy, np.float64)
+    H, W = belief.shape
+    robot_rc = (min(max(int(robot_xy[1] / res_m), 0), H - 1), min(max(int(robot_xy[0] / res_m), 0), W - 1))
+    stand = standing_mask(belief, clearance, robot_xy, res_m, p.robot_radius_m) \
+        if (p.bridges or p.fallback_viewpoints) else None
+    nodes = _nodes(robot_xy, res_m, max_nodes, vcells, vgain, scells, sd, fcells, bcells)
+    conn = _connect(belief, nodes[0], res_m, robot_rc, stand, p, tm)
+    n_fallback = 0
+    if p.fallback_viewpoints and not np.isfinite(conn[2][nodes[1] == VIEWPOINT]).any():
+        # no viewpoint the robot can reach: look at the frontier it can still reach
+        t8 = time.perf_counter()
+        D, _ = grid_distance(stand, robot_rc)
+        _, stands = reachable_frontier(belief, fmask, D, scanned_from, res_m, p.vp_search_m)
+        if len(stands):
+            stands = np.unique(stands, axis=0)
+            g_ = gain_m2(belief, stands, sensor_range_m, res_m, p.vp_rays, p.vp_coarsen)
+            keep = nms(stands, g_, p.vp_nms_m / res_m)
+            vcells = np.concatenate([vcells.reshape(-1, 2), stands[keep]]).astype(np.int64)
+            vgain = np.concatenate([np.asarray(vgain, np.float64).reshape(-1), g_[keep]])
+            n_fallback = len(keep)
+            tm["reach"] += time.perf_counter() - t8
+            nodes = _nodes(robot_xy, res_m, max_nodes, vcells, vgain, scells, sd, fcells, bcells)
+            conn = _connect(belief, nodes[0], res_m, robot_rc, stand, p, tm)
+        else:
+            tm["reach"] += time.perf_counter() - t8
+    pos, node_type, attr, dropped = nodes
+    edges, weights, dist, pred, via = conn
+    return HetGraph(pos, node_type, attr, edges, 0, dist, pred, tm, dropped, weights, via, n_fallback)
+
+
+def _nodes(robot_xy, res_m, max_nodes, vcells, vgain, scells, sd, fcells, bcells):
+    """Node positions (m), types and attributes, robot first; the ``max_nodes`` rule."""
     groups = [(vcells, VIEWPOINT), (scells, SKELETON), (fcells, FRONTIER), (bcells, BORDER)]
     pos = [robot_xy[None]]
     types = [np.array([ROBOT])]
@@ -274,7 +334,13 @@ def build_graph(
         order.sort()
         dropped = len(pos) - max_nodes
         pos, node_type, attr = pos[order], node_type[order], attr[order]
+    return pos, node_type, attr, dropped
 
+
+def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
+    """Edges (straight Delaunay edges that cross only FREE cells, the robot's k nearest,
+    and bridges), their lengths, the shortest paths from the robot and the bridges'
+    polylines (see ``explore_env.reach``). Adds its stage times to ``tm``."""
     t4 = time.perf_counter()
     cand = delaunay_edges(pos, p.delaunay_backend)
     if len(pos) > 1 and p.robot_knn > 0:
@@ -284,20 +350,57 @@ def build_graph(
         extra = np.stack([np.zeros(len(nn), np.int64), nn.astype(np.int64)], 1)
         cand = unique_edges(np.concatenate([cand, extra]), len(pos))
     t5 = time.perf_counter()
-    tm["delaunay"] = t5 - t4
+    tm["delaunay"] = tm.get("delaunay", 0.0) + t5 - t4
     edges = free_edges(belief, pos / res_m, cand)
     t6 = time.perf_counter()
-    tm["edge_checks"] = t6 - t5
-    dist, pred = shortest_paths(pos, edges, 0)
-    tm["paths"] = time.perf_counter() - t6
-    return HetGraph(pos, node_type, attr, edges, 0, dist, pred, tm, dropped)
+    tm["edge_checks"] = tm.get("edge_checks", 0.0) + t6 - t5
+    weights = np.maximum(np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1), 1e-9) if len(edges) \
+        else np.zeros(0)
+    dist, pred = shortest_paths(pos, edges, 0, weights)
+    t7 = time.perf_counter()
+    tm["paths"] = tm.get("paths", 0.0) + t7 - t6
+    via = {}
+    tm.setdefault("reach", 0.0)
+    if p.bridges and len(pos) > 1:
+        H, W = belief.shape
+        cells = np.stack([np.clip((pos[:, 1] / res_m).astype(np.int64), 0, H - 1),
+                          np.clip((pos[:, 0] / res_m).astype(np.int64), 0, W - 1)], 1)
+        cells[0] = robot_rc
+        # the straight-line distance bounds the grid one from below: a node within the
+        # bound of it needs no grid search
+        euclid = np.linalg.norm(pos - pos[0], axis=1)
+        suspect = stand[cells[:, 0], cells[:, 1]] & (dist > p.bridge_stretch * euclid + p.bridge_slack_m)
+        if suspect.any():
+            D, pred_grid = grid_distance(stand, robot_rc, cells[suspect])
+            t8 = time.perf_counter()
+            tm["reach"] += t8 - t7
+            pairs, lengths, polys = bridge(belief, pos, cells, edges, weights, dist.copy(), D, pred_grid, res_m,
+                                           p.bridge_stretch, p.bridge_slack_m, p.bridge_window_m)
+            if len(pairs):
+                have = set((edges[:, 0] * len(pos) + edges[:, 1]).tolist())
+                new_e, new_w = [], []
+                for (a, b), w_, poly in zip(pairs.tolist(), lengths, polys):
+                    key = (min(a, b), max(a, b))
+                    if key[0] * len(pos) + key[1] in have or key in via:
+                        continue
+                    via[key] = poly if a < b else poly[::-1]
+                    new_e.append(key)
+                    new_w.append(w_)
+                if new_e:  # bridges first: an observation that runs out of edge slots keeps them
+                    edges = np.concatenate([np.asarray(new_e, np.int64), edges])
+                    weights = np.concatenate([np.asarray(new_w), weights])
+                    dist, pred = shortest_paths(pos, edges, 0, weights)
+            t7 = t8
+    tm["bridges"] = tm.get("bridges", 0.0) + time.perf_counter() - t7
+    return edges, weights, dist, pred, via
 
 
 def homogeneous(g: HetGraph) -> HetGraph:
     """The ablation's homogeneous graph: one node type, every node ``[x, y, epsilon]``."""
     attr = np.zeros_like(g.attr)
     attr[:, 1] = np.where(g.node_type == VIEWPOINT, g.attr[:, 1], 0.0)
-    return HetGraph(g.pos, np.zeros_like(g.node_type), attr, g.edges, g.robot, g.dist, g.pred, g.timings, g.dropped)
+    return HetGraph(g.pos, np.zeros_like(g.node_type), attr, g.edges, g.robot, g.dist, g.pred, g.timings, g.dropped,
+                    g.weights, g.via, g.n_fallback)
 
 
 def max_edges(max_nodes: int) -> int:

@@ -260,12 +260,13 @@ def route_discounted(D: np.ndarray, gain: np.ndarray, lam: float) -> tuple[np.nd
 # --------------------------------------------------------------------------- helpers
 
 def graph_csr(g) -> csr_matrix:
-    """The graph's undirected edges as a symmetric sparse matrix of Euclidean lengths (m)."""
+    """The graph's undirected edges as a symmetric sparse matrix of their lengths (m):
+    straight edges their Euclidean length, bridges the length of their polyline."""
     e = g.edges
     n = g.n
     if len(e) == 0:
         return csr_matrix((n, n))
-    w = np.maximum(np.linalg.norm(g.pos[e[:, 0]] - g.pos[e[:, 1]], axis=1), 1e-9)
+    w = np.maximum(np.asarray(g.weights, np.float64), 1e-9)
     rows, cols = np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])
     return csr_matrix((np.concatenate([w, w]), (rows, cols)), shape=(n, n))
 
@@ -559,7 +560,7 @@ def run_episode(env, planner: Planner, seed: int, keep_trajectory: bool = False)
     """One episode from ``env.reset(seed=seed)`` to its end. Returns the Table I record:
     ``completed``, ``coverage``, ``exploration_time_s``, ``distance_m``, ``decisions``,
     ``runtime_s`` (mean wall-clock seconds per decision: the env's sensing and graph
-    update, ``info["compute_time_s"]``, plus the planner's own time), ``plan_time_s``
+    update, ``env.last_compute_s``, plus the planner's own time), ``plan_time_s``
     and ``graph_time_s`` (its two parts), ``start_xy``, ``map``; ``distance_at_coverage``
     (the distance driven when coverage first reached 5 %, 10 %, ... 95 %; None for a level
     never reached), ``goal_switches`` (decisions whose goal lies more than 1 m from the
@@ -586,7 +587,7 @@ def run_episode(env, planner: Planner, seed: int, keep_trajectory: bool = False)
             switches += 1
         goal = new_goal
         obs, _, term, trunc, info = env.step(a)
-        graph_s += info["compute_time_s"]
+        graph_s += u.last_compute_s
         for q, level in enumerate(COVERAGE_LEVELS):
             if reached[q] is None and info["coverage"] >= level - 1e-9:
                 reached[q] = float(info["distance_m"])

@@ -26,24 +26,14 @@ def run_random(env, seed, max_steps=3000):
     raise AssertionError("episode did not end")
 
 
-class DropWallClock(gym.Wrapper):
-    """check_env compares infos of two same-seed runs; ``compute_time_s`` is a wall-clock
-    measurement and differs by nature, so it is the one field left out of the comparison."""
-
-    def reset(self, *, seed=None, options=None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        info.pop("compute_time_s")
-        return obs, info
-
-    def step(self, action):
-        obs, r, term, trunc, info = self.env.step(action)
-        info.pop("compute_time_s")
-        return obs, r, term, trunc, info
-
-
-def test_check_env_passes():
-    env = HetGraphExploreEnv(scene="pillars", render_mode="rgb_array", **SMALL)
-    check_env(DropWallClock(env))
+def test_check_env_passes_on_the_env_as_users_get_it():
+    """gymnasium's checker on ``gym.make(...).unwrapped``, no wrapper: info holds no
+    wall-clock timing, so two same-seed runs compare equal."""
+    env = gym.make(explore_env.ENV_ID, scene="pillars", render_mode="rgb_array", **SMALL).unwrapped
+    check_env(env)
+    _, info = env.reset(seed=3)
+    assert not any("time" in k and k != "exploration_time_s" for k in info)
+    assert env.last_compute_s > 0 and env.last_compute_s < 60
 
 
 def test_registered_id_and_rgb_render():

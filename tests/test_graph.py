@@ -52,7 +52,10 @@ def test_no_kept_edge_crosses_an_occupied_or_unknown_cell(seed):
     _, belief, xy = explored_belief(seed)
     g = build_graph(belief, xy, 0.2, 6.0)
     for i, j in g.edges:
-        assert brute_edge_ok(belief, g.pos[i], g.pos[j], 0.2)
+        legs = g.via.get((i, j), g.pos[[i, j]])  # a bridge: every straight leg of its polyline
+        assert np.allclose(legs[0], g.pos[i]) and np.allclose(legs[-1], g.pos[j])
+        for a, b in zip(legs[:-1], legs[1:]):
+            assert brute_edge_ok(belief, a, b, 0.2)
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -66,7 +69,7 @@ def test_every_offered_viewpoint_is_reachable_along_kept_edges(seed):
         assert path[0] == g.robot and path[-1] == v
         for a, b in zip(path[:-1], path[1:]):
             assert (min(a, b), max(a, b)) in edges
-        assert np.isclose(np.sum(np.linalg.norm(np.diff(g.pos[path], axis=0), axis=1)), g.dist[v])
+        assert np.isclose(np.sum(np.linalg.norm(np.diff(g.path_xy(v), axis=0), axis=1)), g.dist[v])
 
 
 def test_nodes_lie_in_known_free_space_with_the_paper_attributes():

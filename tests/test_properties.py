@@ -3,7 +3,8 @@ frequencies and start cells. At every decision of a random masked episode the gr
 checked against the env's own belief map by obvious brute-force code:
 
 - every node lies in a known-free cell;
-- no edge passes through an occupied or unknown cell (the segment, sampled densely);
+- no edge passes through an occupied or unknown cell (the segment, or each leg of a bridge's polyline,
+  sampled densely);
 - every offered action is a node reachable from the robot along kept edges, with the path length it reports;
 
 and every episode ends (terminated or truncated at its horizon), without an exception.
@@ -23,11 +24,15 @@ def cells_of(xy, res_m):
     return np.floor(np.asarray(xy)[..., ::-1] / res_m).astype(int)
 
 
-def edges_are_free(belief, pos, edges, res_m):
-    """Sample every edge at 8 points per cell of its length; every sample's cell must be FREE."""
+def edges_are_free(belief, pos, edges, res_m, via=None):
+    """Sample every edge at 8 points per cell of its length; every sample's cell must be FREE.
+    A bridge (``via``) is checked leg by leg along its polyline."""
     if len(edges) == 0:
         return True
-    a, b = pos[edges[:, 0]], pos[edges[:, 1]]
+    legs = [leg for e in map(tuple, edges) if via and e in via for leg in zip(via[e][:-1], via[e][1:])]
+    straight = np.array([e for e in map(tuple, edges) if not via or e not in via], np.int64).reshape(-1, 2)
+    a = np.concatenate([pos[straight[:, 0]], np.array([p for p, _ in legs]).reshape(-1, 2)])
+    b = np.concatenate([pos[straight[:, 1]], np.array([q for _, q in legs]).reshape(-1, 2)])
     k = int(np.linalg.norm(b - a, axis=1).max() / res_m * 8) + 2
     t = np.linspace(0.0, 1.0, k)[None, :, None]
     rc = cells_of(a[:, None] + t * (b - a)[:, None], res_m)
@@ -40,7 +45,9 @@ def check_invariants(env, obs):
     assert n == g.n
     rc = cells_of(g.pos, res)
     assert (belief[rc[:, 0], rc[:, 1]] == FREE).all(), "a node lies outside known free space"
-    assert edges_are_free(belief, g.pos, g.edges, res), "an edge crosses an occupied or unknown cell"
+    assert edges_are_free(belief, g.pos, g.edges, res, g.via), "an edge crosses an occupied or unknown cell"
+    for (i, j), poly in g.via.items():
+        assert np.allclose(poly[0], g.pos[i]) and np.allclose(poly[-1], g.pos[j])
     edges = {tuple(e) for e in g.edges}
     offered = np.flatnonzero(obs["action_mask"])
     assert len(offered) > 0
@@ -49,7 +56,7 @@ def check_invariants(env, obs):
         path = g.path_to(int(v))
         assert path[0] == g.robot and path[-1] == v
         assert all((min(p, q), max(p, q)) in edges for p, q in zip(path[:-1], path[1:]))
-        assert np.isclose(np.linalg.norm(np.diff(g.pos[path], axis=0), axis=1).sum(), g.dist[v])
+        assert np.isclose(np.linalg.norm(np.diff(g.path_xy(int(v)), axis=0), axis=1).sum(), g.dist[v])
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,

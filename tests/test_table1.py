@@ -120,6 +120,31 @@ def test_map_dir_runs_on_every_map_file(tmp_path):
     assert {s for s, _, _ in table_rows((out / "table1.md").read_text())} == {"a", "b"}
 
 
+def test_map_dir_runs_at_the_given_resolution_and_sensor_range(tmp_path):
+    """--res-m / --sensor-range-m: the map folder's files are read at that resolution and sensed at that range;
+    results.json records both, and --merge refuses a run at another resolution."""
+    from explore_env.maps import make_scene, save_png
+
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    gm = make_scene("partitions", seed=4, width_m=16, height_m=16, res_m=0.4)  # 40 x 40 px
+    save_png(gm, maps / "a.png")
+    out = tmp_path / "out"
+    run("--map-dir", str(maps), "--res-m", "0.4", "--sensor-range-m", "16", "--methods", "nearest_frontier",
+        "--trials", "1", "--no-oracle", "--workers", "1", "--out", str(out))
+    js = json.loads((out / "results.json").read_text())
+    assert js["meta"]["args"]["res_m"] == 0.4 and js["meta"]["args"]["sensor_range_m"] == 16
+    (e,) = js["episodes"]
+    assert e["res_m"] == 0.4 and e["sensor_range_m"] == 16 and e["completed"]
+    # 40 x 40 px at 0.4 m is 256 m^2; at the default 0.2 m the same file would hold at most 64 m^2
+    assert 64 < js["maps"][0]["area_m2"] <= 0.16 * gm.free.sum() + 1e-6
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    p = subprocess.run([sys.executable, str(SCRIPT), "--map-dir", str(maps), "--res-m", "0.2", "--sensor-range-m",
+                        "16", "--trials", "1", "--merge", str(out / "results.json"), "--out", str(tmp_path / "o2")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode != 0 and "res_m: 0.4 there, 0.2 here" in p.stderr, p.stderr[-2000:]
+
+
 def test_shipped_policy_row_with_the_planners_graph_size(tmp_path):
     """--checkpoint adds the "Proposed" row; --policy-max-nodes gives it a chosen graph size."""
     run("--quick", "--methods", "--scenes", "maze", "--no-oracle", "--checkpoint",
