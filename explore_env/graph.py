@@ -33,13 +33,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Delaunay, QhullError
 
 from .boundaries import border_cells, frontier_cells, thin_cells
 from .lidar import segment_is_free
-from .reach import bridge, grid_distance, reachable_frontier, standing_mask
+from .reach import bridge, graph_dijkstra, grid_distance, reachable_frontier, standing_mask
 from .skeleton import esdf, skeleton_nodes
 from .viewpoints import extract_viewpoints, gain_m2, nms
 
@@ -230,11 +228,7 @@ def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.
         dist[source] = 0.0
         return dist, np.full(n, -9999, np.int64)
     w = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1) if weights is None else np.asarray(weights)
-    w = np.maximum(w, 1e-9)  # csgraph treats explicit zeros as missing edges
-    m = csr_matrix((np.concatenate([w, w]), (np.concatenate([edges[:, 0], edges[:, 1]]),
-                                              np.concatenate([edges[:, 1], edges[:, 0]]))), shape=(n, n))
-    dist, pred = dijkstra(m, directed=False, indices=source, return_predecessors=True)
-    return dist, pred.astype(np.int64)
+    return graph_dijkstra(n, edges, np.maximum(w, 1e-9), source)
 
 
 def build_graph(

@@ -13,14 +13,19 @@ Grid convention, used by every module of the package:
 
 What this module makes (in: a scene name and a seed, or a map file; out: a ``GridMap``):
 
-* ``make_scene(scene, seed)``: the paper's three randomized scenes (sec. V-B, Table I),
-  ``"pillars"``, ``"partitions"`` and ``"maze"``, drawn so that at the default size their
-  free area and scene complexity match the paper's (5491 m^2 / 1.100, 5462 m^2 / 1.643,
-  3888 m^2 / 1.500). ``python -m explore_env.maps`` prints the measured values.
+* ``make_scene(scene, seed)``: the paper's three randomized scenes (sec. V-B, Table I;
+  ``PAPER_SCENES``), ``"pillars"``, ``"partitions"`` and ``"maze"``, drawn so that at the
+  default size their free area and scene complexity match the paper's (5491 m^2 / 1.100,
+  5462 m^2 / 1.643, 3888 m^2 / 1.500); and two floor-plan scenes that are not in the
+  paper (``explore_env.floorplans``): ``"office"`` (furnished rooms with 0.8-1.2 m doors
+  off a network of corridors) and ``"warehouse"`` (halls of long shelf aisles, pallets,
+  an office block). ``SCENES`` lists all five. ``python -m explore_env.maps`` prints the
+  measured values.
 * ``complexity(gm)``: the paper's scene complexity, the mean ratio of the shortest
   collision-free path to the straight-line distance between random free points.
-* ``load_map(path)``: a DungeonMaps-style grey image (PNG, ...) or a ROS map_server
-  YAML (+ PGM/PNG); ``save_png`` / ``save_ros`` write them back.
+* ``load_map(path)``: a DungeonMaps-style image (PNG, ...; colour read by luminance, as
+  that dataset's code does) or a ROS map_server YAML (+ PGM/PNG; colour averaged, as
+  map_server does); ``save_png`` / ``save_ros`` write them back.
 * ``validate_map(gm)``, ``random_start(gm, rng)``, ``clearance_map(gm)``,
   ``largest_free_component(gm)``: checks and helpers over a ``GridMap``.
 
@@ -44,6 +49,8 @@ from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
+
+from . import caves, floorplans
 
 try:
     import yaml
@@ -94,9 +101,15 @@ class GridMap:
 
 # --------------------------------------------------------------------------- scenes
 
-SCENES = ("pillars", "partitions", "maze")
+PAPER_SCENES = ("pillars", "partitions", "maze")
+"""The paper's three scenes (sec. V-B, Table I)."""
 
-DEFAULT_EXTENT_M = {"pillars": (104.2, 104.2), "partitions": (77.0, 77.0), "maze": (68.0, 64.5)}
+SCENES = PAPER_SCENES + ("office", "warehouse", "cave")
+"""Every scene ``make_scene`` draws: the paper's, the floor plans of ``floorplans`` and
+the caves of ``caves``."""
+
+DEFAULT_EXTENT_M = {"pillars": (104.2, 104.2), "partitions": (77.0, 77.0), "maze": (68.0, 64.5),
+                    "office": (80.0, 60.0), "warehouse": (80.0, 60.0), "cave": (60.0, 60.0)}
 """Default (width, height) in metres, outer wall included, per scene."""
 
 PAPER_TARGETS = {"pillars": (5491.0, 1.100), "partitions": (5462.0, 1.643), "maze": (3888.0, 1.500)}
@@ -416,7 +429,8 @@ def _maze(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     return occ
 
 
-_GENERATORS = {"pillars": _pillars, "partitions": _partitions, "maze": _maze}
+_GENERATORS = {"pillars": _pillars, "partitions": _partitions, "maze": _maze,
+               "office": floorplans.office, "warehouse": floorplans.warehouse, "cave": caves.cave}
 
 
 def make_scene(
@@ -426,18 +440,26 @@ def make_scene(
     height_m: float | None = None,
     res_m: float = 0.2,
 ) -> GridMap:
-    """Draw one of the paper's randomized scenes (sec. V-B).
+    """Draw one of the paper's randomized scenes (sec. V-B) or a floor-plan scene.
 
-    scene: one of ``SCENES``: ``"pillars"`` (a forest of 5 m boxes and cylinders with
-        1.5-2 m lanes between them), ``"partitions"`` (rows of rooms, walls with 1.5-3 m
-        doorways) or ``"maze"`` (5 m corridors between walls, with loops).
+    scene: one of ``SCENES``: the paper's ``"pillars"`` (a forest of 5 m boxes and
+        cylinders with 1.5-2 m lanes between them), ``"partitions"`` (rows of rooms, walls
+        with 1.5-3 m doorways) or ``"maze"`` (5 m corridors between walls, with loops);
+        or ``"office"`` (rooms 2-6 m across, with furniture and 0.8-1.2 m doors, off
+        1.5-3 m corridors) or ``"warehouse"`` (one to three halls joined by 1-2 m
+        openings: shelf rows 0.8-1.2 m deep along 1.5-3 m aisles, pallets, an office
+        block); see ``explore_env.floorplans``; or ``"cave"`` (a cellular-automaton cave,
+        organic walls; ``explore_env.caves``).
     seed: the only source of randomness; equal arguments give an identical map.
     width_m, height_m: extent in metres, outer wall included (``DEFAULT_EXTENT_M`` when
-        None; the defaults give the paper's free area).
+        None; for the paper's scenes the defaults give the paper's free area).
     res_m: cell size in metres, in (0, 0.5].
 
-    Walls and pillars are at least two cells thick, passages at least 1.5 m wide, the
-    map is closed by an outer wall and its free space is one 4-connected region. The
+    Walls and pillars are at least two cells thick, the map is closed by an outer wall
+    and its free space is one 4-connected region. In the paper's scenes passages are at
+    least 1.5 m wide; in ``"office"`` and ``"warehouse"`` doors are 0.8-1.2 m (up to 1.5 m
+    on cells coarser than 0.4 m, so that the robot passes on the grid) and every
+    place where a robot of radius 0.25 m fits is reachable with that clearance. The
     start is a random free cell with 0.5 m clearance.
     """
     if scene not in SCENES:
@@ -664,12 +686,19 @@ YAML_EXTS = (".yaml", ".yml")
 # DungeonMaps grey levels (as in the ARiADNE / DungeonMaps datasets).
 PNG_OCCUPIED, PNG_FREE, PNG_START = 127, 195, 208
 PNG_FREE_ABOVE = 150
+# skimage.color.rgb2gray's weights for R, G, B: how the DungeonMaps code reads colour.
+LUMINANCE_WEIGHTS = np.array([0.2125, 0.7154, 0.0721])
 
 
-def _read_grey(path: Path, where: Path | None = None) -> np.ndarray:
+def _read_grey(path: Path, where: Path | None = None, colour: str = "mean") -> np.ndarray:
     """An image file as an (H, W) float array of grey levels in [0, 255], row 0 at the top.
-    Colour is averaged over R, G, B (as map_server does); alpha is ignored; 16-bit images
-    are scaled to 8 bits."""
+    Colour becomes grey by ``colour``: ``"mean"`` averages R, G, B (as ROS map_server
+    does); ``"luminance"`` reads it as the DungeonMaps code does,
+    ``(skimage.io.imread(path, as_gray=True) * 255).astype(int)``: the weighted sum
+    0.2125 R + 0.7154 G + 0.0721 B (``skimage.color.rgb2gray``) cut to a whole number
+    (so (255, 216, 0) is 208 and (195, 195, 194) is 194; a hair of slack keeps a grey
+    pixel (v, v, v) at v despite rounding error). Alpha is ignored; grey images are not
+    converted; 16-bit images are scaled to 8 bits."""
     try:
         with Image.open(path) as im:
             im.load()
@@ -685,8 +714,12 @@ def _read_grey(path: Path, where: Path | None = None) -> np.ndarray:
         named = f"{path}" if where is None else f"{path} (named in {where})"
         raise ValueError(f"{named}: cannot read the image: {e}") from None
     arr = arr.astype(np.float64)
-    if arr.ndim == 3:  # LA: the grey channel; RGB(A): the mean of R, G, B
-        arr = arr[..., 0] if arr.shape[2] == 2 else arr[..., :3].mean(axis=2)
+    if arr.ndim == 3 and arr.shape[2] == 2:  # LA: the grey channel
+        arr = arr[..., 0]
+    elif arr.ndim == 3 and colour == "luminance":  # RGB(A), as skimage's rgb2gray * 255
+        arr = np.floor(arr[..., :3] @ LUMINANCE_WEIGHTS + 1e-6)
+    elif arr.ndim == 3:  # RGB(A): the mean of R, G, B
+        arr = arr[..., :3].mean(axis=2)
     elif mode == "1":
         arr = arr * 255.0
     elif mode.startswith("I;16") or (mode == "I" and arr.max(initial=0) > 255):
@@ -697,7 +730,7 @@ def _read_grey(path: Path, where: Path | None = None) -> np.ndarray:
 
 
 def _read_dungeon_image(path: Path):
-    grey = np.rint(_read_grey(path))[::-1]  # row 0 = bottom of the image
+    grey = np.rint(_read_grey(path, colour="luminance"))[::-1]  # row 0 = bottom of the image
     occupied = grey <= PNG_FREE_ABOVE
     start_block = np.argwhere(grey == PNG_START)
     start_rc = None
@@ -812,11 +845,15 @@ def load_map(
 
     * Grey images (``.png``, ``.pgm``, ``.bmp``, ``.jpg``, ``.tif``, ...) in the
       DungeonMaps convention: values above 150 are free (195 free, 208 a start block),
-      the rest occupied (127). Colour images are averaged to grey. The start is the cell
-      of the 208 block nearest its centroid. ``res_m`` defaults to 0.2 m; origin (0, 0).
+      the rest occupied (127). Colour images (the dataset's own files are RGBA: occupied
+      (127, 127, 127), free (195, 195, 194), start (255, 216, 0)) are read by luminance as
+      that dataset's code does (``rgb2gray`` * 255, cut to a whole number: 127, 194, 208;
+      alpha ignored). The start is the cell of the 208 block nearest its centroid.
+      ``res_m`` defaults to 0.2 m; origin (0, 0).
     * ROS map_server ``.yaml``/``.yml``: keys ``image`` (relative to the YAML's folder),
       ``resolution``, ``origin`` [x, y, yaw] (required), ``negate``, ``occupied_thresh``,
-      ``free_thresh``, ``mode`` (trinary, scale or raw; default trinary). A cell is free
+      ``free_thresh``, ``mode`` (trinary, scale or raw; default trinary). A colour image
+      is averaged over R, G, B (as map_server does). A cell is free
       when its occupancy p = (255 - v) / 255 (v / 255 with negate; v / 100 in raw mode)
       is below ``free_thresh``; occupied and unknown cells are both obstacles (unknown is
       not explorable). ``origin`` gives ``origin_m``; its yaw is kept in ``meta`` and not
@@ -935,6 +972,8 @@ if __name__ == "__main__":
             values.append(value)
             print(f"{scene:<11} {seed:>4}  {areas[-1]:7.0f}  {value:10.3f}"
                   f"  {t1 - t0:12.2f}  {t2 - t1:12.2f}")
-        area_ref, value_ref = PAPER_TARGETS[scene]
-        print(f"{scene:<11} mean  {np.mean(areas):7.0f}  {np.mean(values):10.3f}"
-              f"   (paper: {area_ref:.0f} m^2, {value_ref:.3f})")
+        paper = ""
+        if scene in PAPER_TARGETS:
+            area_ref, value_ref = PAPER_TARGETS[scene]
+            paper = f"   (paper: {area_ref:.0f} m^2, {value_ref:.3f})"
+        print(f"{scene:<11} mean  {np.mean(areas):7.0f}  {np.mean(values):10.3f}{paper}")

@@ -194,6 +194,63 @@ def _heap_pop(hk, hv, n):
 
 
 @njit(cache=True, nogil=True)
+def _csr(n, ea, eb, w):
+    """Undirected edges (ea, eb, w) as CSR arrays (indptr, neighbours, weights)."""
+    deg = np.zeros(n + 1, np.int64)
+    for k in range(ea.size):
+        deg[ea[k] + 1] += 1
+        deg[eb[k] + 1] += 1
+    for i in range(n):
+        deg[i + 1] += deg[i]
+    fill = deg[:-1].copy()
+    nbr = np.empty(2 * ea.size, np.int64)
+    wt = np.empty(2 * ea.size)
+    for k in range(ea.size):
+        a = ea[k]
+        b = eb[k]
+        nbr[fill[a]] = b
+        wt[fill[a]] = w[k]
+        fill[a] += 1
+        nbr[fill[b]] = a
+        wt[fill[b]] = w[k]
+        fill[b] += 1
+    return deg, nbr, wt
+
+
+@njit(cache=True, nogil=True)
+def _dijkstra(n, ea, eb, w, source):
+    indptr, nbr, wt = _csr(n, ea, eb, w)
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -9999, np.int64)
+    cap = 2 * ea.size + 2
+    hk = np.empty(cap)
+    hv = np.empty(cap, np.int64)
+    dist[source] = 0.0
+    m = _heap_push(hk, hv, 0, 0.0, source)
+    while m > 0:
+        d, u, m = _heap_pop(hk, hv, m)
+        if d > dist[u]:
+            continue
+        for e in range(indptr[u], indptr[u + 1]):
+            v = nbr[e]
+            nd = d + wt[e]
+            if nd < dist[v]:
+                dist[v] = nd
+                pred[v] = u
+                m = _heap_push(hk, hv, m, nd, v)
+    return dist, pred
+
+
+def graph_dijkstra(n: int, edges: np.ndarray, weights: np.ndarray, source: int):
+    """Shortest paths from ``source`` over undirected weighted edges: (dist (N,), inf where
+    unreachable; pred (N,), -9999 at the source and where unreachable). Ties go to the
+    first relaxation (edges in their given order)."""
+    e = np.ascontiguousarray(edges, np.int64).reshape(-1, 2)
+    return _dijkstra(int(n), np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]),
+                     np.ascontiguousarray(weights, np.float64), int(source))
+
+
+@njit(cache=True, nogil=True)
 def _relax_from(src, dist, indptr, nbr, wt, ba, bb, bw, nb):
     """Dijkstra relaxation outwards from ``src`` (its ``dist`` just lowered), over the CSR
     edges and the first ``nb`` bridges (ba, bb, bw)."""
@@ -322,16 +379,12 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
     todo = standing[np.argsort(Dn[standing], kind="stable")]
     if np.all(dist[todo] <= limit[todo] + 1e-9):
         return np.zeros((0, 2), np.int64), np.zeros(0), []
-    node_at = np.full((H, W), -1, np.int64)
+    node_at = np.full((H, W), -1, np.int32)
     node_at[rows, cols] = np.arange(n)  # later nodes win a shared cell
     # CSR of the straight edges (cell units for the walk, metres for the relaxation)
-    e = np.asarray(edges, np.int64)
-    a = np.concatenate([e[:, 0], e[:, 1]]) if len(e) else np.zeros(0, np.int64)
-    b = np.concatenate([e[:, 1], e[:, 0]]) if len(e) else np.zeros(0, np.int64)
-    w = np.concatenate([weights, weights]) if len(e) else np.zeros(0)
-    order = np.argsort(a, kind="stable")
-    nbr, wt = b[order], w[order]
-    indptr = np.searchsorted(a[order], np.arange(n + 1))
+    e = np.ascontiguousarray(edges, np.int64).reshape(-1, 2)
+    indptr, nbr, wt = _csr(n, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]),
+                           np.ascontiguousarray(weights, np.float64))
     cap = max(4, len(todo))
     ba = np.zeros(cap, np.int64)
     bb = np.zeros(cap, np.int64)

@@ -1,6 +1,7 @@
 """Tests for explore_env.maps: the scenes of sec. V-B, the complexity measure, map files."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from scipy import ndimage
 
 from explore_env import maps
 from explore_env.maps import (
+    PAPER_SCENES,
     PAPER_TARGETS,
     SCENES,
     GridMap,
@@ -85,7 +87,7 @@ def test_different_seeds_give_different_maps(scene):
     assert not np.array_equal(maps[1], maps[2])
 
 
-@pytest.mark.parametrize("scene", SCENES)
+@pytest.mark.parametrize("scene", PAPER_SCENES)
 def test_default_scene_matches_the_papers_area_and_complexity(scene):
     gm = make_scene(scene, 0)
     assert_well_formed(gm)
@@ -104,14 +106,14 @@ def test_obstacles_are_two_cells_thick_at_a_coarse_and_a_fine_resolution(scene):
 
 
 def test_scenes_rank_by_complexity_as_in_the_paper():
-    values = {s: complexity(make_scene(s, 1), n_pairs=400, max_sources=16) for s in SCENES}
+    values = {s: complexity(make_scene(s, 1), n_pairs=400, max_sources=16) for s in PAPER_SCENES}
     assert values["pillars"] < values["maze"] and values["pillars"] < values["partitions"]
     assert values["pillars"] > 1.05
 
 
 @settings(max_examples=25, deadline=None)
 @given(
-    scene=st.sampled_from(SCENES),
+    scene=st.sampled_from(PAPER_SCENES),  # passages >= 1.5 m; the floor plans: test_floorplans.py
     seed=st.integers(0, 2**31 - 1),
     width_m=st.floats(8.0, 30.0),
     height_m=st.floats(8.0, 30.0),
@@ -293,6 +295,73 @@ def test_colour_png_is_converted_to_grey(tmp_path):
     assert grey.start_xy == colour.start_xy
 
 
+DUNGEON_RGBA = Path(__file__).parent / "data" / "dungeon_rgba.png"
+
+
+def dungeon_rgba_pixels() -> np.ndarray:
+    """The pixels of tests/data/dungeon_rgba.png (``python tests/test_maps.py`` writes it):
+    a 40 x 30 RGBA image in the DungeonMaps dataset's colours, occupied (127, 127, 127),
+    free (195, 195, 194), an 8 x 8 start block (255, 216, 0) at image rows 18-25, columns
+    28-35, a wall hanging from the top edge at columns 15-16."""
+    wall = (127, 127, 127, 255)
+    img = np.empty((30, 40, 4), np.uint8)
+    img[...] = (195, 195, 194, 255)
+    img[0], img[-1], img[:, 0], img[:, -1] = wall, wall, wall, wall
+    img[:20, 15:17] = wall
+    img[18:26, 28:36] = (255, 216, 0, 255)
+    return img
+
+
+def test_dungeon_rgba_file_is_what_its_helper_draws():
+    with Image.open(DUNGEON_RGBA) as im:
+        assert im.mode == "RGBA"
+        assert np.array_equal(np.asarray(im), dungeon_rgba_pixels())
+
+
+def test_dungeon_rgba_png_is_read_by_luminance_with_its_start_block():
+    """The dataset's own colours: grey by luminance is 127 / 194 / 208, so the yellow block
+    is the start (a plain R, G, B mean would make it 157: free, and no start)."""
+    img = dungeon_rgba_pixels()
+    gm = load_map(DUNGEON_RGBA, res_m=0.5)
+    assert gm.shape == (30, 40) and gm.meta["format"] == "dungeon"
+    wall = (img[..., :3] == 127).all(axis=2)[::-1]
+    assert np.array_equal(gm.occupied, wall)
+    assert gm.free.sum() == 30 * 40 - wall.sum()
+    assert gm.occupied[-5, 15] and not gm.occupied[5, 15]  # the wall hangs from the top
+    r, c = gm.xy_to_cell(gm.start_xy)
+    # Image rows 18-25 are grid rows 30 - 1 - 25 = 4 to 11.
+    assert 4 <= r <= 11 and 28 <= c <= 35
+    assert 6 <= r <= 8 and 30 <= c <= 32  # at the block's centre
+    assert maps._read_grey(DUNGEON_RGBA, colour="luminance")[20, 30] == 208
+    assert maps._read_grey(DUNGEON_RGBA, colour="luminance")[5, 5] == 194
+
+
+def test_colour_png_whose_mean_is_not_its_luminance_is_read_by_luminance(tmp_path):
+    """Green floor (mean 85, luminance 182) is free and magenta walls (mean 170, luminance
+    72) occupied: the image path reads colour by luminance; the ROS path, reading the same
+    image, averages it as map_server does."""
+    img = np.empty((30, 40, 3), np.uint8)
+    img[...] = (0, 255, 0)
+    magenta = (255, 0, 255)
+    img[0], img[-1], img[:, 0], img[:, -1] = magenta, magenta, magenta, magenta
+    img[10:20, 10:13] = magenta
+    img[20:24, 30:34] = (255, 216, 0)
+    path = tmp_path / "colour.png"
+    Image.fromarray(img).save(path)
+    walls = (img == magenta).all(axis=2)[::-1]
+    gm = load_map(path)
+    assert np.array_equal(gm.occupied, walls)
+    r, c = gm.xy_to_cell(gm.start_xy)
+    assert 30 - 1 - 23 <= r <= 30 - 1 - 20 and 30 <= c <= 33
+    grey = maps._read_grey(path)  # the default, the ROS path's: the mean
+    assert grey[5, 5] == 85 and grey[0, 0] == 170
+    (tmp_path / "colour.yaml").write_text("image: colour.png\nresolution: 0.2\norigin: [0, 0, 0]\n"
+                                          "free_thresh: 0.5\noccupied_thresh: 0.6\n")
+    ros = load_map(tmp_path / "colour.yaml")
+    # map_server's p = (255 - mean) / 255: magenta 0.33 < 0.5 free, green 0.67 occupied.
+    assert not ros.occupied[10:20, 10:13].any() and ros.occupied[15, 25]
+
+
 def test_png_round_trip_keeps_the_map_and_the_start(tmp_path):
     gm = make_scene("partitions", 5, 30.0, 24.0)
     save_png(gm, tmp_path / "p.png")
@@ -425,3 +494,9 @@ def test_bad_starts_and_resolutions_in_load_map_are_value_errors(tmp_path):
     Image.fromarray(walls).save(tmp_path / "pocket.png")
     with pytest.raises(ValueError, match=r"pocket.png: start .* too small for the robot"):
         load_map(tmp_path / "pocket.png")
+
+
+if __name__ == "__main__":  # rewrite tests/data/dungeon_rgba.png from its helper
+    DUNGEON_RGBA.parent.mkdir(exist_ok=True)
+    Image.fromarray(dungeon_rgba_pixels(), "RGBA").save(DUNGEON_RGBA, optimize=True)
+    print(f"wrote {DUNGEON_RGBA}")

@@ -1,0 +1,254 @@
+"""The graph stays connected through doors and clutter (explore_env.reach).
+
+The invariant, checked at every decision of whole episodes against obvious brute-force code
+(scipy's distance transform and Dijkstra over an 8-connected grid with sqrt(2) diagonals,
+no corner cutting): every node standing in the robot's known free space (FREE cells with
+clearance >= the robot radius, plus the robot's own body, connected to the robot's cell)
+is reachable in the graph, at a graph distance of at most 1.2 x its grid shortest path + 1 m.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from explore_env.env import HetGraphExploreEnv
+from explore_env.graph import VIEWPOINT, GraphParams, build_graph
+from explore_env.lidar import scan
+from explore_env.maps import FREE, OCCUPIED, UNKNOWN, GridMap, make_scene, save_png
+from explore_env.reach import grid_distance, true_reach
+
+STRETCH, SLACK_M = 1.2, 1.0
+
+
+def brute_grid_distance(belief, robot_xy, res_m, radius_m):
+    """(H, W) metres from the robot's cell over its standing space (inf elsewhere)."""
+    free = belief == FREE
+    edt = ndi.distance_transform_edt(np.pad(free, 1, constant_values=False))[1:-1, 1:-1] * res_m
+    stand = free & (edt >= radius_m - 1e-6)
+    h, w = belief.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    body = (xx + 0.5 - robot_xy[0] / res_m) ** 2 + (yy + 0.5 - robot_xy[1] / res_m) ** 2 <= (radius_m / res_m) ** 2
+    stand |= body & free
+    r0, c0 = int(robot_xy[1] / res_m), int(robot_xy[0] / res_m)
+    stand[r0, c0] = free[r0, c0]
+    index = np.full((h, w), -1)
+    cells = np.argwhere(stand)
+    index[stand] = np.arange(len(cells))
+    rows, cols, wts = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        for r, c in cells:
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < h and 0 <= cc < w and stand[rr, cc]):
+                continue
+            if dr and dc and not (stand[r, cc] and stand[rr, c]):
+                continue
+            rows.append(index[r, c])
+            cols.append(index[rr, cc])
+            wts.append(math.hypot(dr, dc) * res_m)
+    n = len(cells)
+    m = coo_matrix((wts, (rows, cols)), shape=(n, n)).tocsr()
+    d = dijkstra(m, directed=False, indices=int(index[r0, c0]))
+    out = np.full((h, w), np.inf)
+    out[stand] = d
+    return out
+
+
+def violations(g, belief, robot_xy, res_m, radius_m=0.25):
+    """(standing nodes, those unreachable or too far round in the graph, their graph and grid distances)."""
+    D = brute_grid_distance(belief, robot_xy, res_m, radius_m)
+    rc = np.floor(g.pos[:, ::-1] / res_m).astype(int)
+    rc[g.robot] = (int(robot_xy[1] / res_m), int(robot_xy[0] / res_m))
+    d_grid = D[rc[:, 0], rc[:, 1]]
+    standing = np.isfinite(d_grid)
+    bad = standing & ~(g.dist <= STRETCH * d_grid + SLACK_M + 1e-6)
+    return int(standing.sum()), int(bad.sum()), g.dist[bad][:5], d_grid[bad][:5]
+
+
+def assert_connected(g, belief, robot_xy, res_m, radius_m=0.25):
+    n, bad, dg, dd = violations(g, belief, robot_xy, res_m, radius_m)
+    assert bad == 0, f"{bad} standing nodes too far in the graph: graph {dg} vs grid {dd}"
+    return n
+
+
+def office_corridor(res_m=0.2, door_m=0.8):
+    """Two rooms off a corridor, through doors of ``door_m``: Delaunay segments between
+    sparse nodes cannot pass them."""
+    c = lambda m: int(round(m / res_m))  # noqa: E731
+    h, w = c(14), c(20)
+    occ = np.zeros((h, w), bool)
+    t = c(0.4)
+    occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
+    occ[c(6):c(6) + t, :] = True  # corridor wall, rooms above
+    occ[c(6):, c(10):c(10) + t] = True  # between the two rooms
+    for x0 in (c(4), c(14)):
+        occ[c(6):c(6) + t, x0:x0 + c(door_m)] = False
+    occ[c(9):c(10), c(3):c(4)] = True  # a box in the room
+    return occ
+
+
+def explored(truth, xy, res_m, range_m, scans=()):
+    belief = np.zeros(truth.shape, np.int8)
+    for p in [xy, *scans]:
+        scan(truth, belief, p, range_m, res_m)
+    belief[int(xy[1] / res_m), int(xy[0] / res_m)] = FREE
+    return belief
+
+
+@pytest.mark.parametrize("door_m", [0.8, 1.0, 1.2])
+def test_rooms_behind_narrow_doors_are_reachable_in_the_graph(door_m):
+    res = 0.2
+    truth = office_corridor(res, door_m)
+    start = np.array([2.0, 3.0])
+    # scans from the corridor and through both doors: the rooms are seen, not yet entered
+    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
+    g = build_graph(belief, start, res, 30.0)
+    n = assert_connected(g, belief, start, res)
+    room = (g.pos[:, 1] > 7.0) & np.isfinite(g.dist)
+    assert room.sum() >= 3 and n >= 5
+    assert len(g.via) >= 1  # the doors needed bridges
+    without = build_graph(belief, start, res, 30.0, params=GraphParams(bridges=False))
+    assert violations(without, belief, start, res)[1] > 0  # straight Delaunay edges alone fail here
+
+
+def test_a_bridge_is_driven_along_its_polyline_through_the_door():
+    res = 0.2
+    truth = office_corridor(res, 0.8)
+    start = np.array([2.0, 3.0])
+    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (4.5, 8.0)])
+    g = build_graph(belief, start, res, 30.0)
+    inside = np.flatnonzero((g.pos[:, 1] > 8.0) & (g.pos[:, 0] < 9.5) & np.isfinite(g.dist))
+    assert len(inside)
+    path = g.path_xy(int(inside[0]))
+    s = np.linspace(0, 1, 50)[:, None]
+    pts = np.concatenate([a + s * (b - a) for a, b in zip(path[:-1], path[1:])])
+    rc = np.floor(pts[:, ::-1] / res).astype(int)
+    assert (belief[rc[:, 0], rc[:, 1]] == FREE).all()
+    assert np.isclose(np.linalg.norm(np.diff(path, axis=0), axis=1).sum(), g.dist[inside[0]])
+
+
+def test_grid_distance_is_never_longer_than_the_true_grid_path_and_stops_early_at_its_targets():
+    rng = np.random.default_rng(0)
+    passable = rng.random((40, 50)) > 0.25
+    passable[20, 25] = True
+    D, pred = grid_distance(passable, (20, 25))
+    belief = np.where(passable, FREE, OCCUPIED).astype(np.int8)
+    # the brute force on the same passable set (radius 0: every free cell stands)
+    ref = brute_grid_distance(belief, ((25 + 0.5) * 1.0, (20 + 0.5) * 1.0), 1.0, 0.0)
+    reach = D >= 0
+    assert np.array_equal(reach, np.isfinite(ref))
+    d = D[reach] / 5.0
+    assert (d <= ref[reach] + 1e-9).all() and (d >= ref[reach] / 1.0102 - 1e-9).all()
+    # predecessors step to a neighbour with a smaller distance, down to the source
+    r, c = np.argwhere(reach)[-1]
+    steps = 0
+    while (r, c) != (20, 25):
+        p = pred[r, c]
+        pr, pc = divmod(int(p), 50)
+        assert max(abs(pr - r), abs(pc - c)) == 1 and D[pr, pc] < D[r, c]
+        r, c = pr, pc
+        steps += 1
+    assert steps > 0
+    near = np.argwhere(reach & (D > 0) & (D <= 25))[:3]
+    D2, _ = grid_distance(passable, (20, 25), near)
+    assert (D2[tuple(near.T)] == D[tuple(near.T)]).all()
+    assert (D2 >= 0).sum() < reach.sum()
+
+
+def test_coverage_counts_only_the_space_a_robot_of_its_radius_reaches():
+    res = 0.2
+    occ = np.zeros((40, 60), bool)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
+    occ[:, 30:32] = True
+    occ[20:22, 30:32] = False  # a 0.4 m slot: a 0.5 m robot does not pass
+    reach = true_reach(occ, (20, 10), res, 0.25)
+    assert reach[:, :30].sum() > 0.9 * (~occ[:, :30]).sum()
+    assert not reach[:, 33:].any()
+    occ[17:25, 30:32] = False  # 1.6 m: it does
+    assert true_reach(occ, (20, 10), res, 0.25)[:, 33:].any()
+
+
+def unreached_frontier(env):
+    """Frontier cells within 1.5 m and in line of sight of a standing cell the robot reaches
+    and has not scanned from (brute force)."""
+    u = env.unwrapped
+    b, res = u.belief, u.res_m
+    D = brute_grid_distance(b, u.pos, res, u.graph_params.robot_radius_m)
+    ok = np.isfinite(D) & ~u.scanned_from
+    free = b == FREE
+    unk = b == UNKNOWN
+    nb = np.zeros_like(unk)
+    nb[1:] |= unk[:-1]
+    nb[:-1] |= unk[1:]
+    nb[:, 1:] |= unk[:, :-1]
+    nb[:, :-1] |= unk[:, 1:]
+    fr = np.argwhere(free & nb)
+    from explore_env.lidar import segment_is_free
+
+    k = int(math.ceil(1.5 / res))
+    left = 0
+    for r, c in fr:
+        rr, cc = np.nonzero(ok[max(0, r - k):r + k + 1, max(0, c - k):c + k + 1])
+        rr, cc = rr + max(0, r - k), cc + max(0, c - k)
+        near = (rr - r) ** 2 + (cc - c) ** 2 <= (1.5 / res) ** 2
+        if any(segment_is_free(b, x + 0.5, y + 0.5, c + 0.5, r + 0.5) for y, x in zip(rr[near], cc[near])):
+            left += 1
+    return left
+
+
+def test_fallback_viewpoints_appear_where_classical_extraction_finds_none():
+    res = 0.2
+    truth = office_corridor(res, 0.8)
+    start = np.array([2.0, 3.0])
+    belief = explored(truth, start, res, 30.0)
+    # classical viewpoints need 1000 m^2 of gain here: none; the frontier is still in reach
+    p = GraphParams(vp_min_gain_m2=1000.0)
+    g = build_graph(belief, start, res, 30.0, params=p)
+    vp = np.flatnonzero(g.node_type == VIEWPOINT)
+    assert g.n_fallback == len(vp) > 0 and np.isfinite(g.dist[vp]).all()
+    assert not build_graph(belief, start, res, 30.0, params=GraphParams(vp_min_gain_m2=1000.0,
+                                                                        fallback_viewpoints=False)).n_fallback
+
+
+def _map_file(tmp_path, occ, res, name):
+    gm = GridMap(occ, res, name=name)
+    path = tmp_path / f"{name}.png"
+    save_png(gm, path)
+    return str(path)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                HealthCheck.function_scoped_fixture])
+@given(
+    scene=st.sampled_from(["office", "warehouse", "cave", "partitions", "maze", "pillars"]),
+    map_seed=st.integers(0, 2**31 - 1),
+    side_m=st.floats(12.0, 20.0),
+    res_m=st.sampled_from([0.2, 0.25, 0.4]),
+    decision_hz=st.sampled_from([None, 2.0]),
+    policy_seed=st.integers(0, 2**31 - 1),
+)
+def test_graph_is_connected_at_every_decision_and_episodes_end_only_when_they_should(
+        scene, map_seed, side_m, res_m, decision_hz, policy_seed):
+    env = HetGraphExploreEnv(scene=scene, map_side_m=side_m, res_m=res_m, sensor_range_m=8.0,
+                             decision_hz=decision_hz, max_nodes=512, max_decisions=40)
+    obs, info = env.reset(seed=map_seed)
+    rng = np.random.default_rng(policy_seed)
+    while True:
+        g = env.graph
+        assert_connected(g, env.belief, env.pos, env.res_m)
+        obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
+        if term or trunc:
+            break
+    if term and not info["completed"]:
+        assert info["no_viewpoints"] and unreached_frontier(env) == 0
+
+
+def test_make_scene_names_the_new_families():
+    for scene in ("office", "warehouse", "cave"):
+        gm = make_scene(scene, 0, 20.0, 20.0, 0.2)
+        assert gm.free.any() and gm.start_xy is not None
