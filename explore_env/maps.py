@@ -524,11 +524,16 @@ def random_start(gm: GridMap, rng, clearance_m: float = 0.5) -> tuple[float, flo
     return (float(x), float(y))
 
 
+SEALED_SHARE = 0.1  # a start whose region is under this share of the largest is sealed off
+
+
 def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
     """Raise ValueError, naming `gm.name` and the problem, unless `gm` is explorable:
     a 2-D bool grid, a positive resolution, some free cell where a robot of
-    `robot_radius_m` fits, and a start (if set) inside the map, in free space and with
-    clearance >= `robot_radius_m`."""
+    `robot_radius_m` fits, and a start (if set) inside the map, in free space, with
+    clearance >= `robot_radius_m`, and not sealed off: the places the robot can stand
+    and reach from it (4-connected, clearance >= `robot_radius_m`) are at least
+    ``SEALED_SHARE`` of the largest such region of the map."""
     name = gm.name
     occ = gm.occupied
     if not isinstance(occ, np.ndarray) or occ.dtype != bool or occ.ndim != 2:
@@ -571,6 +576,19 @@ def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
             f"{name}: start ({x:.2f}, {y:.2f}) m has clearance {clearance[r, c]:.2f} m, less "
             f"than the robot radius {robot_radius_m} m: start region too small for the robot"
         )
+    # a start sealed off: the robot can stand in much more of the map than it can reach
+    labels, n = ndimage.label(clearance >= robot_radius_m - 1e-9)
+    if n > 1:
+        sizes = np.bincount(labels.ravel())
+        sizes[0] = 0
+        own, most = int(sizes[labels[r, c]]), int(sizes.max())
+        if own < SEALED_SHARE * most:
+            a = gm.res_m ** 2
+            raise ValueError(
+                f"{name}: start ({x:.2f}, {y:.2f}) m is sealed off: a robot of radius {robot_radius_m} m "
+                f"can reach {own * a:.1f} m^2 from it, against {most * a:.1f} m^2 in the map's largest "
+                "region; move the start or open a door to the rest of the map"
+            )
 
 
 # --------------------------------------------------------------------------- complexity

@@ -30,6 +30,33 @@ def room(h, w, res=0.2, start=None):
     return GridMap(occ, res, start, name="room")
 
 
+def sealed(tmp=None):
+    """A 36 x 5 m hall and a 2.6 m closet beside it, joined by a 0.2 m slit; the start in the closet."""
+    occ = np.zeros((30, 200), bool)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
+    occ[:, 183:185] = True
+    occ[14:15, 183:185] = False  # the slit: no robot passes
+    gm = GridMap(occ, 0.2, (38.3, 3.0), name="sealed")
+    if tmp is None:
+        return gm
+    from explore_env.maps import save_png
+
+    path = os.path.join(tmp, "sealed.png")
+    save_png(gm, path)
+    return path
+
+
+def narrow_png(tmp):
+    """Corridors 0.2 m wide (one cell) and nothing wider."""
+    occ = np.ones((20, 20), bool)
+    occ[2:18:3, 1:19] = False
+    from explore_env.maps import save_png
+
+    path = os.path.join(tmp, "narrow.png")
+    save_png(GridMap(occ, 0.2, name="narrow"), path)
+    return path
+
+
 def write(tmp, name, data):
     path = os.path.join(tmp, name)
     with open(path, "wb") as f:
@@ -56,6 +83,9 @@ MAP_CASES = [
      r"room: start \(-1.00, 2.00\) m is outside the map", "test_maps.py::test_validate_map_rejects_bad_starts"),
     ("start-too-tight", "start region too small for the robot", lambda t: validate_map(room(20, 20, start=(0.3, 2.0))),
      ValueError, r"start region too small for the robot", "test_maps.py::test_validate_map_rejects_bad_starts"),
+    ("start-sealed", "start region sealed off from the rest of the map", lambda t: validate_map(sealed()),
+     ValueError, r"sealed: start \(38.30, 3.00\) m is sealed off: a robot of radius 0.25 m can reach .* m\^2 from it",
+     "test_maps.py::test_validate_map_rejects_a_sealed_off_start"),
     ("no-start-room", "no cell with room for a random start", lambda t: random_start(room(4, 40), 0), ValueError,
      r"no free cell with clearance >= 0.5 m", "test_maps.py::test_random_start_without_room_is_an_error"),
     ("bad-resolution", "map resolution <= 0", lambda t: validate_map(GridMap(np.zeros((5, 5), bool), -0.2)), ValueError,
@@ -78,6 +108,11 @@ MAP_CASES = [
 ]
 
 ENV_CASES = [
+    ("env-sealed-start", "map_path= a PNG whose start block is sealed off",
+     lambda t: HetGraphExploreEnv(map_path=sealed(t)), ValueError, r"sealed\.png: start .* is sealed off", None),
+    ("env-no-room", "map_path= a PNG whose free space is all narrower than the robot",
+     lambda t: HetGraphExploreEnv(map_path=narrow_png(t)), ValueError,
+     r"narrow\.png: no free cell has clearance >= the robot radius 0.25 m", None),
     ("env-unknown-scene", "scene='forest'", lambda t: HetGraphExploreEnv(scene="forest"), ValueError,
      r"scene 'forest' is unknown; choose from pillars, partitions, maze", "test_env.py::test_bad_actions_and_arguments_get_clear_errors"),
     ("env-res", "res_m=0", lambda t: HetGraphExploreEnv(res_m=0), ValueError, r"res_m must be a positive number, got 0",

@@ -500,3 +500,15 @@ if __name__ == "__main__":  # rewrite tests/data/dungeon_rgba.png from its helpe
     DUNGEON_RGBA.parent.mkdir(exist_ok=True)
     Image.fromarray(dungeon_rgba_pixels(), "RGBA").save(DUNGEON_RGBA, optimize=True)
     print(f"wrote {DUNGEON_RGBA}")
+
+
+def test_validate_map_rejects_a_sealed_off_start():
+    occ = np.zeros((30, 200), bool)
+    occ[:2], occ[-2:], occ[:, :2], occ[:, -2:] = True, True, True, True
+    occ[:, 183:185] = True
+    occ[14:15, 183:185] = False  # a 0.2 m slit: the closet on the right is sealed off for the robot
+    with pytest.raises(ValueError, match=r"closet: start \(38.30, 3.00\) m is sealed off"):
+        validate_map(GridMap(occ, 0.2, (38.3, 3.0), name="closet"))
+    validate_map(GridMap(occ, 0.2, (3.0, 3.0), name="hall"))  # the hall is fine
+    occ[10:20, 183:185] = False  # a 2 m door: the closet is part of the map
+    validate_map(GridMap(occ, 0.2, (38.3, 3.0), name="closet"))
