@@ -12,14 +12,20 @@ ESDF clearance ``d`` (m); viewpoint ``[x, y, epsilon]`` with the gain ``epsilon`
 robot ``[x, y]``. They are packed in one row ``[x, y, d, epsilon]`` with zeros where a type
 has no such attribute.
 
-Edges: a Delaunay triangulation over all nodes (``scipy.spatial.Delaunay``, or Shewchuk's
-Triangle when installed: the same triangulation, ~6x faster at 2,700 nodes, see
-``delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every cell the
-straight segment between its two nodes crosses is FREE in the belief (4-connected walk,
-see ``lidar.segment_is_free``). The robot node is additionally offered edges to its
-``robot_knn`` nearest nodes (kept under the same check), so that a robot standing close to
-a wall is not cut off by long, blocked Delaunay edges. Viewpoints that are not reachable
-from the robot along kept edges are never offered as actions.
+Edges: a Delaunay triangulation over all nodes but the robot (``scipy.spatial.Delaunay``,
+or Shewchuk's Triangle when installed: the same triangulation, ~6x faster at 2,700 nodes,
+see ``delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every
+cell the straight segment between its two nodes crosses is FREE in the belief (4-connected
+walk, see ``lidar.segment_is_free``). The robot node joins by edges to its ``robot_knn``
+nearest nodes (kept under the same check). It stays out of the triangulation (unless
+``robot_in_delaunay``): a robot inside it re-cuts the triangles around itself at every
+step, and where two routes to a goal are of nearly equal length they swapped back and
+forth with it, a robot dancing on the spot for thousands of decisions. Then bridges
+(``explore_env.reach``): wherever the straight edges leave a node the robot can stand on
+unreachable, or more than 1.2 x its grid shortest path + 1 m away, a polyline edge along
+the grid's shortest path joins it. Viewpoints that are not reachable from the robot along
+kept edges are never offered as actions; when no viewpoint is reachable, fallback
+viewpoints are placed where the robot can still look at a frontier.
 
 Overflow of ``max_nodes``: the robot, then the viewpoints (highest gain first), then the
 skeleton, frontier and border nodes nearest to the robot are kept, in that order, and the
@@ -62,6 +68,7 @@ class GraphParams:
     vp_rays: int = 60
     vp_coarsen: int = 2
     robot_knn: int = 8
+    robot_in_delaunay: bool = False
     visited_m: float = 0.5
     delaunay_backend: str = "auto"
     robot_radius_m: float = 0.25
@@ -336,7 +343,10 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     and bridges), their lengths, the shortest paths from the robot and the bridges'
     polylines (see ``explore_env.reach``). Adds its stage times to ``tm``."""
     t4 = time.perf_counter()
-    cand = delaunay_edges(pos, p.delaunay_backend)
+    if p.robot_in_delaunay:
+        cand = delaunay_edges(pos, p.delaunay_backend)
+    else:  # the triangulation of the other nodes does not move with the robot
+        cand = delaunay_edges(pos[1:], p.delaunay_backend) + 1
     if len(pos) > 1 and p.robot_knn > 0:
         d2 = np.sum((pos[1:] - pos[0]) ** 2, axis=1)
         k = min(p.robot_knn, len(d2))
