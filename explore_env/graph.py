@@ -16,8 +16,9 @@ Edges: a Delaunay triangulation over all nodes but the robot (``scipy.spatial.De
 or Shewchuk's Triangle when installed: the same triangulation, ~6x faster at 2,700 nodes,
 see ``delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every
 cell the straight segment between its two nodes crosses is FREE in the belief (4-connected
-walk, see ``lidar.segment_is_free``). The robot node joins by edges to its ``robot_knn``
-nearest nodes (kept under the same check). It stays out of the triangulation (unless
+walk, see ``lidar.segment_is_free``). The robot node joins by edges to the corners of the
+triangle it stands in and to its ``robot_knn`` nearest nodes (kept under the same check).
+It stays out of the triangulation (unless
 ``robot_in_delaunay``): a robot inside it re-cuts the triangles around itself at every
 step, and where two routes to a goal are of nearly equal length they swapped back and
 forth with it, a robot dancing on the spot for thousands of decisions. Then bridges
@@ -167,7 +168,7 @@ def _chain(pos: np.ndarray) -> np.ndarray:
     return np.stack([order[:-1], order[1:]], 1)
 
 
-def delaunay_edges(pos: np.ndarray, backend: str = "auto") -> np.ndarray:
+def delaunay_edges(pos: np.ndarray, backend: str = "auto", return_triangles: bool = False):
     """Unique undirected Delaunay edges (E, 2) with i < j.
 
     ``backend``: "scipy" (``scipy.spatial.Delaunay``, Qhull), "triangle" (Shewchuk's
@@ -175,12 +176,13 @@ def delaunay_edges(pos: np.ndarray, backend: str = "auto") -> np.ndarray:
     the Delaunay triangulation (identical for points in general position; co-circular
     ties may be split differently). Duplicate positions are triangulated once and each
     duplicate is joined to its twin; < 3 or collinear points are chained along their
-    main axis.
+    main axis. With ``return_triangles`` also the triangles (T, 3), original indices.
     """
     pos = np.asarray(pos, np.float64)
     n = len(pos)
     if n < 2:
-        return np.zeros((0, 2), np.int64)
+        empty = np.zeros((0, 2), np.int64)
+        return (empty, np.zeros((0, 3), np.int64)) if return_triangles else empty
     uniq, first, inv = np.unique(pos, axis=0, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     twins = np.stack([first[inv], np.arange(n)], 1)
@@ -203,11 +205,30 @@ def delaunay_edges(pos: np.ndarray, backend: str = "auto") -> np.ndarray:
                 simplices = None
     if simplices is None:
         e_u = _chain(uniq)
+        tri = np.zeros((0, 3), np.int64)
     else:
         s_ = np.asarray(simplices, np.int64)
         e_u = np.concatenate([s_[:, [0, 1]], s_[:, [1, 2]], s_[:, [0, 2]]])
+        tri = first[s_]
     e = first[e_u]  # unique-point index -> first original index
-    return unique_edges(np.concatenate([e, twins]), n)
+    edges = unique_edges(np.concatenate([e, twins]), n)
+    return (edges, tri) if return_triangles else edges
+
+
+def containing_triangles(pos: np.ndarray, tri: np.ndarray, p: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Indices of the triangles ``tri`` (T, 3) over ``pos`` that contain point ``p`` (on an
+    edge: both of its triangles)."""
+    if len(tri) == 0:
+        return np.zeros(0, np.int64)
+    a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+
+    def cross(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+
+    d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
+    neg = (d1 < -eps) | (d2 < -eps) | (d3 < -eps)
+    pos_ = (d1 > eps) | (d2 > eps) | (d3 > eps)
+    return np.flatnonzero(~(neg & pos_))
 
 
 def unique_edges(e: np.ndarray, n: int) -> np.ndarray:
@@ -345,14 +366,20 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     t4 = time.perf_counter()
     if p.robot_in_delaunay:
         cand = delaunay_edges(pos, p.delaunay_backend)
-    else:  # the triangulation of the other nodes does not move with the robot
-        cand = delaunay_edges(pos[1:], p.delaunay_backend) + 1
+    else:  # the triangulation of the other nodes does not move with the robot, which
+        # joins the corners of the triangle it stands in (on an edge: both ends, so a robot
+        # halfway along an edge keeps the edge's far end)
+        cand, tri = delaunay_edges(pos[1:], p.delaunay_backend, return_triangles=True)
+        cand, tri = cand + 1, tri + 1
+        inside = np.unique(tri[containing_triangles(pos, tri, pos[0])])
+        cand = np.concatenate([cand, np.stack([np.zeros(len(inside), np.int64), inside], 1)])
     if len(pos) > 1 and p.robot_knn > 0:
         d2 = np.sum((pos[1:] - pos[0]) ** 2, axis=1)
         k = min(p.robot_knn, len(d2))
         nn = 1 + np.argpartition(d2, k - 1)[:k] if k < len(d2) else 1 + np.arange(len(d2))
         extra = np.stack([np.zeros(len(nn), np.int64), nn.astype(np.int64)], 1)
-        cand = unique_edges(np.concatenate([cand, extra]), len(pos))
+        cand = np.concatenate([cand, extra])
+    cand = unique_edges(cand, len(pos))
     t5 = time.perf_counter()
     tm["delaunay"] = tm.get("delaunay", 0.0) + t5 - t4
     edges = free_edges(belief, pos / res_m, cand)

@@ -57,6 +57,7 @@ from scipy.sparse.csgraph import dijkstra
 from .boundaries import frontier_cells, thin_cells
 from .lidar import scan, segment_is_free
 from .maps import FREE, UNKNOWN
+from .reach import true_reach, true_standing
 
 METHODS = ("nearest_frontier", "fael", "tare", "policy")
 LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
@@ -664,26 +665,27 @@ class _TrueMap:
     """The oracle's view of the true map: reachable cells, an 8-connected grid graph
     (no corner cutting), scans as bit sets over the reachable cells."""
 
-    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float):
+    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float, radius_m: float = 0.25):
         self.truth = np.ascontiguousarray(truth, bool)
         self.res_m, self.range_m = float(res_m), float(range_m)
         self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))
-        labels, _ = ndi.label(~self.truth)
-        self.reach = labels == labels[self.start_rc]
+        # coverage over what the env counts; motion where a robot of the radius can stand
+        self.reach = true_reach(self.truth, self.start_rc, res_m, radius_m)
+        self.move = true_standing(self.truth, self.start_rc, res_m, radius_m)
         self.flat = np.flatnonzero(self.reach.ravel())
         self.n_reach = len(self.flat)
         self.known = np.where(self.truth, 2, FREE).astype(np.int8)
         self.scratch = np.zeros(self.truth.shape, np.int8)
         h, w = self.reach.shape
         self.index = np.full((h, w), -1, np.int64)
-        self.cells = np.argwhere(self.reach)
-        self.index[self.reach] = np.arange(len(self.cells))
+        self.cells = np.argwhere(self.move)
+        self.index[self.move] = np.arange(len(self.cells))
         rows, cols, wts = [], [], []
         for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
             c_lo, c_hi = max(0, -dc), w - max(0, dc)
-            ok = self.reach[: h - dr, c_lo:c_hi] & self.reach[dr:, c_lo + dc:c_hi + dc]
+            ok = self.move[: h - dr, c_lo:c_hi] & self.move[dr:, c_lo + dc:c_hi + dc]
             if dr and dc:
-                ok &= self.reach[: h - dr, c_lo + dc:c_hi + dc] & self.reach[dr:, c_lo:c_hi]
+                ok &= self.move[: h - dr, c_lo + dc:c_hi + dc] & self.move[dr:, c_lo:c_hi]
             r, c = np.nonzero(ok)
             c = c + c_lo
             rows.append(self.index[r, c])
@@ -723,7 +725,8 @@ def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float
 
     Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least
     ``min_clearance_m``; each one's set is what a full scan from it sees on the true map.
-    Coverage is counted, as in the env, over the free cells reachable from the start.
+    Coverage is counted, as in the env, over the free cells a robot of radius 0.25 m covers
+    (``reach.true_reach``); the tour runs where that robot can stand (``reach.true_standing``).
     The cover is greedy by cost: each round inserts, at its cheapest place in the tour so
     far, the candidate with the most newly seen cells per metre of that insertion (plus
     ``cost_offset_m``, so a near stop must also see something); what is seen counts the
@@ -741,7 +744,7 @@ def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float
     step = max(1, int(round(spacing_m / res_m)))
     lattice = np.zeros_like(tm.reach)
     lattice[step // 2::step, step // 2::step] = True
-    cand = np.argwhere(lattice & tm.reach & (clear >= min_clearance_m))
+    cand = np.argwhere(lattice & tm.move & (clear >= min_clearance_m))
     start_bits = tm.seen([start_xy])
     vis = np.stack([tm.seen(tm.xy(rc)[None]) for rc in cand]) if len(cand) else np.zeros((0, len(start_bits)), np.uint8)
     node = {-1: int(tm.index[tm.start_rc])}  # tour stop -> grid node; -1 is the start

@@ -453,27 +453,37 @@ def reachable_frontier(belief, fmask, D, scanned_from, res_m, reach_m):
     return fr[ok], np.stack([st[ok] // W, st[ok] % W], 1)
 
 
-def true_reach(occupied: np.ndarray, start_rc, res_m: float, radius_m: float) -> np.ndarray:
-    """(H, W) bool: the free cells a robot of ``radius_m`` can cover in the true map: the
-    cells within ``radius_m`` of a standing cell (clearance >= ``radius_m``, as the ESDF
-    measures it) connected to the start, plus the start's own body. Coverage's denominator."""
+def true_standing(occupied: np.ndarray, start_rc, res_m: float, radius_m: float) -> np.ndarray:
+    """(H, W) bool: where a robot of ``radius_m`` can stand in the true map and reach from
+    the start (clearance >= ``radius_m`` as the ESDF measures it, 4-connected, which is
+    what 8-connected without corner cutting connects), plus the start's own body."""
     from scipy import ndimage as ndi
 
     from .skeleton import esdf
 
     truth_belief = np.where(occupied, 2, FREE).astype(np.int8)
     clear = esdf(truth_belief, res_m)
-    xy = ((start_rc[1] + 0.5) * res_m, (start_rc[0] + 0.5) * res_m)
+    r0, c0 = int(start_rc[0]), int(start_rc[1])
+    xy = ((c0 + 0.5) * res_m, (r0 + 0.5) * res_m)
     stand = standing_mask(truth_belief, clear, xy, res_m, radius_m)
-    labels, _ = ndi.label(stand)  # 4-connected: what 8 without corner cutting connects
-    lab = labels[int(start_rc[0]), int(start_rc[1])]
-    if lab == 0:
+    labels, _ = ndi.label(stand)
+    if labels[r0, c0] == 0:
         comp = np.zeros(occupied.shape, bool)
-        comp[int(start_rc[0]), int(start_rc[1])] = not occupied[int(start_rc[0]), int(start_rc[1])]
-    else:
-        comp = labels == lab
+        comp[r0, c0] = not occupied[r0, c0]
+        return comp
+    return labels == labels[r0, c0]
+
+
+def true_reach(occupied: np.ndarray, start_rc, res_m: float, radius_m: float) -> np.ndarray:
+    """(H, W) bool: the free cells a robot of ``radius_m`` can cover in the true map: the
+    cells within ``radius_m`` of a place it can stand and reach (``true_standing``).
+    Coverage's denominator: every such cell is seen from a place the robot can get to."""
+    from scipy import ndimage as ndi
+
+    comp = true_standing(occupied, start_rc, res_m, radius_m)
     near = ndi.distance_transform_edt(~comp) <= radius_m / res_m + 1e-6
     return near & ~np.asarray(occupied, bool)
 
 
-__all__ = ["standing_mask", "grid_distance", "bridge", "reachable_frontier", "true_reach", "UNKNOWN"]
+__all__ = ["standing_mask", "grid_distance", "graph_dijkstra", "bridge", "reachable_frontier", "true_standing",
+           "true_reach", "UNKNOWN"]
