@@ -77,6 +77,9 @@ class GraphParams:
     bridge_stretch: float = 1.2
     bridge_slack_m: float = 1.0
     bridge_window_m: float = 1.0
+    bridge_near_m: float = 6.0
+    bridge_near_stretch: float = 1.05
+    bridge_near_slack_m: float = 0.3
     fallback_viewpoints: bool = True
 
 
@@ -96,6 +99,11 @@ class HetGraph:
     weights: np.ndarray | None = None  # (E,) float64 edge lengths (m); None: straight
     via: dict = field(default_factory=dict)  # (i, j), i < j -> (K, 2) polyline i..j (m), bridges
     n_fallback: int = 0  # viewpoints placed by the fallback rule (no classical one reachable)
+
+    def __setstate__(self, state):  # graphs pickled before bridges existed (old checkpoints)
+        self.__dict__.update(state)
+        self.__dict__.setdefault("via", {})
+        self.__post_init__()
 
     def __post_init__(self):
         if self.weights is None:
@@ -400,13 +408,19 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
         # the straight-line distance bounds the grid one from below: a node within the
         # bound of it needs no grid search
         euclid = np.linalg.norm(pos - pos[0], axis=1)
-        suspect = stand[cells[:, 0], cells[:, 1]] & (dist > p.bridge_stretch * euclid + p.bridge_slack_m)
+        # a tighter bound near the robot: two goals close by must compare by their true
+        # distances, or a goal bridged from here and not from a step further swaps with
+        # another at every step
+        near = euclid <= p.bridge_near_m
+        stretch = np.where(near, p.bridge_near_stretch, p.bridge_stretch)
+        slack = np.where(near, p.bridge_near_slack_m, p.bridge_slack_m)
+        suspect = stand[cells[:, 0], cells[:, 1]] & (dist > stretch * euclid + slack)
         if suspect.any():
             D, pred_grid = grid_distance(stand, robot_rc, cells[suspect])
             t8 = time.perf_counter()
             tm["reach"] += t8 - t7
             pairs, lengths, polys = bridge(belief, pos, cells, edges, weights, dist.copy(), D, pred_grid, res_m,
-                                           p.bridge_stretch, p.bridge_slack_m, p.bridge_window_m)
+                                           stretch, slack, p.bridge_window_m)
             if len(pairs):
                 have = set((edges[:, 0] * len(pos) + edges[:, 1]).tolist())
                 new_e, new_w = [], []

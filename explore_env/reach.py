@@ -358,7 +358,8 @@ def _path_cells(pred: np.ndarray, from_cell: int, to_cell: int) -> np.ndarray:
 def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretch=1.2, slack_m=1.0,
            window_m=1.0):
     """Bridge edges so that every node standing on the grid search (``D >= 0`` at its
-    cell) is reached in the graph within ``stretch`` x its grid distance + ``slack_m``.
+    cell) is reached in the graph within ``stretch`` x its grid distance + ``slack_m``
+    (scalars, or one value per node).
 
     ``pos`` (N, 2) metres, ``node_cells`` (N, 2) (row, col), ``edges`` (E, 2) and their
     ``weights`` (m), ``dist`` (N,) the graph distances from the robot over them (updated in

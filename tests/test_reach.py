@@ -222,8 +222,8 @@ def _map_file(tmp_path, occ, res, name):
     return str(path)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                HealthCheck.function_scoped_fixture])
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
 @given(
     scene=st.sampled_from(["office", "warehouse", "cave", "partitions", "maze", "pillars"]),
     map_seed=st.integers(0, 2**31 - 1),
@@ -252,3 +252,18 @@ def test_make_scene_names_the_new_families():
     for scene in ("office", "warehouse", "cave"):
         gm = make_scene(scene, 0, 20.0, 20.0, 0.2)
         assert gm.free.any() and gm.start_xy is not None
+
+
+@pytest.mark.parametrize("scene", ["office", "warehouse", "cave", "pillars", "partitions", "maze"])
+def test_every_planner_completes_maps_of_every_family(scene):
+    """No episode ends under the goal: every classical planner reaches 95 % on two 24 m maps
+    of each family (full traversal and 2 Hz), which the graph of straight edges alone did not
+    promise through 0.8 m doors."""
+    from explore_env.planners import make_planner, run_episode
+
+    for seed, hz in ((0, 2.0), (1, None)):
+        env = HetGraphExploreEnv(scene=scene, map_side_m=24.0, sensor_range_m=12.0, decision_hz=hz,
+                                 max_nodes=1024)
+        for method in ("nearest_frontier", "fael", "tare"):
+            rec = run_episode(env, make_planner(method), seed)
+            assert rec["completed"] and not rec["truncated"], (scene, seed, hz, method, rec["coverage"])
