@@ -28,7 +28,8 @@ def _line(img: np.ndarray, r0, c0, r1, c1, colour) -> None:
 
 def draw_frame(truth, belief, graph=None, trajectory=None, res_m: float = 0.2, scale: int = 1,
                show_edges: bool = True) -> np.ndarray:
-    """Ground truth (faint), belief, graph nodes by type, edges and the path so far."""
+    """Ground truth (faint), belief, graph nodes by type, edges (bridges along their
+    polylines) and the path so far."""
     H, W = belief.shape
     img = np.full((H, W, 3), 205, np.uint8)  # unknown: light grey
     img[truth] = (150, 150, 160)  # unseen obstacles, faint
@@ -38,9 +39,15 @@ def draw_frame(truth, belief, graph=None, trajectory=None, res_m: float = 0.2, s
         img = np.repeat(np.repeat(img, scale, 0), scale, 1)
     k = res_m / scale
     if graph is not None and show_edges and len(graph.edges):
+        via = getattr(graph, "via", {})
         for i, j in graph.edges:
-            a, b = graph.pos[i] / k, graph.pos[j] / k
-            _line(img, a[1], a[0], b[1], b[0], (190, 210, 235))
+            legs = via.get((int(i), int(j)))
+            if legs is None:  # a straight edge
+                a, b = graph.pos[i] / k, graph.pos[j] / k
+                _line(img, a[1], a[0], b[1], b[0], (190, 210, 235))
+            else:  # a bridge: along its polyline, in a stronger blue
+                for a, b in zip(legs[:-1] / k, legs[1:] / k):
+                    _line(img, a[1], a[0], b[1], b[0], (120, 160, 230))
     if trajectory is not None and len(trajectory) > 1:
         tr = np.asarray(trajectory) / k
         for q in range(len(tr) - 1):

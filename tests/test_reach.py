@@ -267,3 +267,64 @@ def test_every_planner_completes_maps_of_every_family(scene):
         for method in ("nearest_frontier", "fael", "tare"):
             rec = run_episode(env, make_planner(method), seed)
             assert rec["completed"] and not rec["truncated"], (scene, seed, hz, method, rec["coverage"])
+
+
+def test_reachable_frontier_needs_line_of_sight_and_a_place_to_stand_not_yet_scanned_from():
+    from explore_env.reach import reachable_frontier, standing_mask
+    from explore_env.skeleton import esdf
+
+    res = 0.2
+    belief = np.full((30, 30), FREE, np.int8)
+    belief[:, :2] = belief[:, -2:] = belief[:2] = belief[-2:] = OCCUPIED
+    belief[10:20, 20] = UNKNOWN  # a frontier in the open
+    belief[2:28, 24] = OCCUPIED  # a wall, and a frontier behind it
+    belief[10:20, 26] = UNKNOWN
+    fmask = np.zeros_like(belief, bool)
+    for r, c in np.argwhere(belief == UNKNOWN):
+        for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            if belief[r + dr, c + dc] == FREE:
+                fmask[r + dr, c + dc] = True
+    robot = np.array([3.0, 3.0])
+    stand = standing_mask(belief, esdf(belief, res), robot, res, 0.25)
+    D, _ = grid_distance(stand, (15, 15))
+    fr, st = reachable_frontier(belief, fmask, D, None, res, 1.5)
+    assert len(fr) and (fr[:, 1] < 24).all()  # only the open one: the other is behind the wall
+    assert (D[st[:, 0], st[:, 1]] >= 0).all()
+    blocked = np.ones_like(fmask)
+    assert len(reachable_frontier(belief, fmask, D, blocked, res, 1.5)[0]) == 0  # scanned from everywhere
+
+
+def test_a_bridge_reads_both_ways_and_old_pickled_graphs_load():
+    import pickle
+
+    res = 0.2
+    truth = office_corridor(res, 0.8)
+    start = np.array([2.0, 3.0])
+    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
+    g = build_graph(belief, start, res, 30.0)
+    (i, j), poly = next(iter(g.via.items()))
+    assert i < j and np.allclose(poly[0], g.pos[i]) and np.allclose(poly[-1], g.pos[j])
+    e = int(np.flatnonzero((g.edges[:, 0] == i) & (g.edges[:, 1] == j))[0])
+    assert np.isclose(g.weights[e], np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+    state = dict(g.__dict__)
+    del state["via"]
+    state["weights"] = None  # as pickled before bridges existed
+    old = type(g).__new__(type(g))
+    old.__setstate__(state)
+    assert old.via == {} and len(old.weights) == len(old.edges)
+    assert pickle.loads(pickle.dumps(g)).via.keys() == g.via.keys()
+
+
+def test_frames_draw_bridges_along_their_polylines():
+    from explore_env.render import draw_frame
+
+    res = 0.2
+    truth = office_corridor(res, 0.8)
+    start = np.array([2.0, 3.0])
+    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
+    g = build_graph(belief, start, res, 30.0)
+    img = draw_frame(truth, belief, g, None, res)[::-1]  # back to row 0 at the bottom
+    bridge_px = np.all(img == (120, 160, 230), axis=2)
+    assert bridge_px.any()
+    rc = np.argwhere(bridge_px)
+    assert (belief[rc[:, 0], rc[:, 1]] == FREE).all()  # drawn through the door, not across walls
