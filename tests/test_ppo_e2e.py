@@ -214,3 +214,12 @@ def test_sigkill_at_a_random_moment_then_resume_ends_with_the_same_weights(unint
     assert (b["iteration"], b["global_step"]) == (a["iteration"], a["global_step"])
     for k, v in a["model_state_dict"].items():
         assert torch.equal(v, b["model_state_dict"][k]), k
+
+
+def test_trains_on_the_floor_plan_scenes(tmp_path):
+    """--scenes office warehouse: the new families train like the paper's (0.4 m/cell: doors 2-3 cells)."""
+    ok(run(["--scenes", "office", "warehouse", "--map-side-m", "16", "16", "--res-m", "0.4", "--num-envs", "1",
+            "--num-steps", "16", "--total-timesteps", "32", "--no-async-envs", "--no-progress-bar",
+            "--exp-name", "floor"], str(tmp_path)))
+    tags = scalars(only_run_dir(str(tmp_path), "floor"))
+    assert "losses/value_loss" in tags and "charts/SPS" in tags
