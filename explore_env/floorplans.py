@@ -35,7 +35,7 @@ the middle of its gap has 0.25 m clearance on the grid: with cells over 0.4 and 
 0.5 m no width of 0.8-1.2 m does, and doors are 3 cells (1.2-1.5 m). Output depends only on ``rng``.
 
 ``office_plan`` / ``warehouse_plan`` return the same map with its layout (rooms, doors,
-corridors, openings) for tests and plots. This module does not import ``maps``.
+corridors, openings) for tests and plots. This module does not import ``maps`` (``maps`` imports it).
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+
+from .occupancy import largest_region, two_cells_thick
 
 WALL_M = 0.4
 ROBOT_RADIUS_M = 0.25
@@ -177,25 +179,6 @@ def _clearance(free: np.ndarray, res: float) -> np.ndarray:
     return np.where(free, (edt - 0.5) * res, 0.0)
 
 
-def _two_cells_thick(occ: np.ndarray) -> np.ndarray:
-    """Free every obstacle cell in no 2x2 block of obstacle cells (as ``maps`` does)."""
-    block = occ[:-1, :-1] & occ[1:, :-1] & occ[:-1, 1:] & occ[1:, 1:]
-    covered = np.zeros_like(occ)
-    for dr in (0, 1):
-        for dc in (0, 1):
-            covered[dr:dr + block.shape[0], dc:dc + block.shape[1]] |= block
-    return occ & covered
-
-
-def _largest(mask: np.ndarray) -> np.ndarray:
-    labels, n = ndimage.label(mask)
-    if n <= 1:
-        return mask.copy()
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    return labels == int(np.argmax(sizes))
-
-
 def fill_unreachable(occ: np.ndarray, res: float, radius_m: float = ROBOT_RADIUS_M) -> np.ndarray:
     """Fill (as occupied) every free pocket a robot of `radius_m` cannot reach from the
     main free region: the places where it could stand (clearance >= radius_m) form one
@@ -205,8 +188,8 @@ def fill_unreachable(occ: np.ndarray, res: float, radius_m: float = ROBOT_RADIUS
     occ = occ.copy()
     reach = radius_m + 0.5 * res + 1e-9
     for _ in range(12):
-        occ = _two_cells_thick(occ)
-        occ |= ~_largest(~occ)
+        occ = two_cells_thick(occ)
+        occ |= ~largest_region(~occ)
         free = ~occ
         stand = free & (_clearance(free, res) >= radius_m - 1e-9)
         labels, n = ndimage.label(stand)
@@ -223,12 +206,12 @@ def fill_unreachable(occ: np.ndarray, res: float, radius_m: float = ROBOT_RADIUS
         grown = ndimage.binary_dilation(fill, np.ones((2, 2), bool)) & free & ~main
         occ |= grown
     # Not settled (never seen): drop every standing spot outside the main region.
-    occ = _two_cells_thick(occ)
+    occ = two_cells_thick(occ)
     free = ~occ
     stand = free & (_clearance(free, res) >= radius_m - 1e-9)
-    occ |= ndimage.binary_dilation(stand & ~_largest(stand), np.ones((3, 3), bool)) & free
-    occ = _two_cells_thick(occ)
-    occ |= ~_largest(~occ)
+    occ |= ndimage.binary_dilation(stand & ~largest_region(stand), np.ones((3, 3), bool)) & free
+    occ = two_cells_thick(occ)
+    occ |= ~largest_region(~occ)
     return occ
 
 

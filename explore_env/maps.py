@@ -51,6 +51,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from . import caves, floorplans
+from .occupancy import largest_region, two_cells_thick
 
 try:
     import yaml
@@ -175,17 +176,6 @@ def _border(h: int, w: int, t: int) -> np.ndarray:
     occ = np.zeros((h, w), dtype=bool)
     occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
     return occ
-
-
-def _two_cells_thick(occ: np.ndarray) -> np.ndarray:
-    """Free every obstacle cell that lies in no 2x2 block of obstacle cells (the odd
-    protruding cell of a rasterized disc), so that every obstacle is two cells thick."""
-    block = occ[:-1, :-1] & occ[1:, :-1] & occ[:-1, 1:] & occ[1:, 1:]
-    covered = np.zeros_like(occ)
-    for dr in (0, 1):
-        for dc in (0, 1):
-            covered[dr:dr + block.shape[0], dc:dc + block.shape[1]] |= block
-    return occ & covered
 
 
 def _fill_pockets(occ: np.ndarray) -> np.ndarray:
@@ -481,7 +471,7 @@ def make_scene(
         raise ValueError(f"a {width_m} x {height_m} m map at {res_m} m has {h * w} cells "
                          f"(more than {MAX_CELLS}); use a coarser res_m")
     rng = np.random.default_rng(seed)
-    occ = _fill_pockets(_two_cells_thick(_GENERATORS[scene](rng, h, w, res_m)))
+    occ = _fill_pockets(two_cells_thick(_GENERATORS[scene](rng, h, w, res_m)))
     gm = GridMap(occ, res_m, name=f"{scene}-{seed}",
                  meta={"scene": scene, "seed": int(seed), "extent_m": (width_m, height_m)})
     gm.start_xy = random_start(gm, rng, clearance_m=0.5)
@@ -501,12 +491,7 @@ def clearance_map(gm: GridMap) -> np.ndarray:
 
 def largest_free_component(gm: GridMap) -> np.ndarray:
     """(H, W) bool: the largest 4-connected region of free cells."""
-    labels, n = ndimage.label(gm.free)
-    if n == 0:
-        return np.zeros(gm.shape, dtype=bool)
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    return labels == int(np.argmax(sizes))
+    return largest_region(gm.free)
 
 
 def random_start(gm: GridMap, rng, clearance_m: float = 0.5) -> tuple[float, float]:

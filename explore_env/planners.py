@@ -57,7 +57,7 @@ from scipy.sparse.csgraph import dijkstra
 from .boundaries import frontier_cells, thin_cells
 from .lidar import scan, segment_is_free
 from .maps import FREE, UNKNOWN
-from .reach import true_reach, true_standing
+from .reach import string_pull, true_reach, true_standing
 
 METHODS = ("nearest_frontier", "fael", "tare", "policy")
 LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
@@ -629,26 +629,6 @@ class OracleTour:
     time_s: float
 
 
-@njit(cache=True)
-def _shortcut(cells, known):
-    """String-pull a grid path (K, 2) (row, col): from each kept vertex, jump to the
-    farthest later vertex in line of sight (FREE cells only, ``known`` FREE/OCCUPIED)."""
-    K = cells.shape[0]
-    keep = np.zeros(K, np.bool_)
-    keep[0] = True
-    keep[K - 1] = True
-    i = 0
-    while i < K - 1:
-        j = K - 1
-        while j > i + 1:
-            if segment_is_free(known, cells[i, 1] + 0.5, cells[i, 0] + 0.5, cells[j, 1] + 0.5, cells[j, 0] + 0.5):
-                break
-            j -= 1
-        keep[j] = True
-        i = j
-    return cells[keep]
-
-
 def _along(path_xy: np.ndarray, every_m: float) -> np.ndarray:
     """Points every ``every_m`` along a polyline (M, 2), and its end (the env's scan spots)."""
     seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
@@ -715,7 +695,9 @@ class _TrueMap:
         seq = [b]
         while seq[-1] != a:
             seq.append(int(pred_row[seq[-1]]))
-        return self.xy(_shortcut(self.cells[np.asarray(seq[::-1])], self.known))
+        cells = self.cells[np.asarray(seq[::-1])]
+        pts = np.ascontiguousarray(cells[:, ::-1] + 0.5, np.float64)  # (x, y) cell units
+        return string_pull(self.known, pts) * self.res_m
 
 
 def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,

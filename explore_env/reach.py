@@ -282,7 +282,7 @@ def _relax_from(src, dist, indptr, nbr, wt, ba, bb, bw, nb):
 
 
 @njit(cache=True, nogil=True)
-def _pull(belief, pts):
+def string_pull(belief, pts):
     """String-pull a polyline (K, 2) in cell units (x, y): from each kept vertex, jump to
     the farthest later vertex in line of sight over FREE cells."""
     K = pts.shape[0]
@@ -403,7 +403,7 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
         if j < 0:  # cannot happen while the robot's node sits on the search's source
             continue
         pts = np.concatenate([pos_c[j][None], _path_cells(pred, cell, ci), pos_c[i][None]])
-        pts = _pull(belief, np.ascontiguousarray(pts))
+        pts = string_pull(belief, np.ascontiguousarray(pts))
         length = _polyline_len(pts) * res_m
         if dist[j] + length >= dist[i]:
             continue

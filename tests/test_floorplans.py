@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from explore_env import floorplans, maps
+from explore_env.occupancy import two_cells_thick
 from explore_env.maps import (DEFAULT_EXTENT_M, SCENES, GridMap, clearance_map, make_scene,
                               validate_map)
 
@@ -33,7 +34,7 @@ def assert_reachable_everywhere(gm: GridMap) -> None:
     assert n_regions(gm.free) == 1
     clear = clearance_map(gm)
     assert n_regions(clear >= RADIUS - 1e-9) == 1
-    assert np.array_equal(maps._two_cells_thick(occ), occ)
+    assert np.array_equal(two_cells_thick(occ), occ)
     r, c = gm.xy_to_cell(gm.start_xy)
     assert clear[r, c] >= 0.5 - 1e-9
     validate_map(gm)
