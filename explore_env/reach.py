@@ -356,7 +356,7 @@ def _path_cells(pred: np.ndarray, from_cell: int, to_cell: int) -> np.ndarray:
 
 
 def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretch=1.2, slack_m=1.0,
-           window_m=1.0):
+           window_m=1.0, robot=0):
     """Bridge edges so that every node standing on the grid search (``D >= 0`` at its
     cell) is reached in the graph within ``stretch`` x its grid distance + ``slack_m``
     (scalars, or one value per node).
@@ -366,7 +366,9 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
     place). Nodes are taken by grid distance, nearest first; a node still too far gets one
     bridge: walking its grid path back towards the robot, from the first path cell with a
     node ``j`` near it (``window_m``, line of sight) that makes the bound; the robot's own
-    cell ends every walk, so a bridge is always found. Returns (pairs (B, 2), lengths (B,),
+    cell (node ``robot``, the search's source) ends every walk, and where the string-pulled
+    polyline overshoots the walk's chamfer estimate the robot's own bridge along the whole
+    path is taken, so a bridge within the bound is always found. Returns (pairs (B, 2), lengths (B,),
     polylines: list of (K, 2) metres from the pair's first node to its second).
     """
     n = len(pos)
@@ -393,6 +395,7 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
     polys = []
     pos_c = np.ascontiguousarray(pos / res_m)
     window = max(1, int(round(window_m / res_m)))
+    src = int(rows[robot]) * W + int(cols[robot])  # the grid search's source
     nb = 0
     for i in todo:
         if dist[i] <= limit[i] + 1e-9:
@@ -400,11 +403,18 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
         ci = int(rows[i]) * W + int(cols[i])
         dist_c = dist / res_m
         j, cell = _walk_back(belief, D, pred, node_at, pos_c, dist_c, int(i), ci, window, limit[i] / res_m)
-        if j < 0:  # cannot happen while the robot's node sits on the search's source
-            continue
-        pts = np.concatenate([pos_c[j][None], _path_cells(pred, cell, ci), pos_c[i][None]])
-        pts = string_pull(belief, np.ascontiguousarray(pts))
-        length = _polyline_len(pts) * res_m
+        length = np.inf
+        if j >= 0:
+            pts = np.concatenate([pos_c[j][None], _path_cells(pred, cell, ci), pos_c[i][None]])
+            pts = string_pull(belief, np.ascontiguousarray(pts))
+            length = _polyline_len(pts) * res_m
+        if j < 0 or dist[j] + length > limit[i] + 1e-9:
+            # the walk's estimate (chamfer steps) was a little short: the robot's own bridge
+            # along the whole grid path, never longer than the path itself
+            j = robot
+            pts = np.concatenate([pos_c[j][None], _path_cells(pred, src, ci), pos_c[i][None]])
+            pts = string_pull(belief, np.ascontiguousarray(pts))
+            length = _polyline_len(pts) * res_m
         if dist[j] + length >= dist[i]:
             continue
         ba[nb], bb[nb], bw[nb] = j, i, length
