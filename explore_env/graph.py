@@ -367,6 +367,17 @@ def _nodes(robot_xy, res_m, max_nodes, vcells, vgain, scells, sd, fcells, bcells
     return pos, node_type, attr, dropped
 
 
+def _leg_under(poly: np.ndarray, xy: np.ndarray, tol_m: float = 0.02) -> int:
+    """The index k of the leg poly[k] -> poly[k + 1] that passes within ``tol_m`` of ``xy``
+    (not at its first vertex: a robot standing there is joined to it anyway), or -1."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+    d = np.linalg.norm(a + t[:, None] * ab - xy, axis=1)
+    k = int(np.argmin(d)) if len(d) else -1
+    return k if k >= 0 and d[k] <= tol_m else -1
+
+
 def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     """Edges (straight Delaunay edges that cross only FREE cells, the robot's k nearest,
     and bridges), their lengths, the shortest paths from the robot and the bridges'
@@ -431,6 +442,20 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
                     via[key] = poly if a < b else poly[::-1]
                     new_e.append(key)
                     new_w.append(w_)
+                # a robot halfway along a bridge's leg keeps both of its ends
+                have.update(k[0] * len(pos) + k[1] for k in via)
+                for (a, b), poly in list(via.items()):
+                    k = _leg_under(poly, pos[0])
+                    if k < 0:
+                        continue
+                    for end, legs in ((a, poly[k::-1]), (b, poly[k + 1:])):
+                        if end == 0 or int(end) in have:  # (0, end) has the key 0 * n + end
+                            continue
+                        leg = np.concatenate([pos[:1], legs])
+                        via[(0, int(end))] = leg
+                        have.add(int(end))
+                        new_e.append((0, int(end)))
+                        new_w.append(max(float(np.linalg.norm(np.diff(leg, axis=0), axis=1).sum()), 1e-9))
                 if new_e:  # bridges first: an observation that runs out of edge slots keeps them
                     edges = np.concatenate([np.asarray(new_e, np.int64), edges])
                     weights = np.concatenate([np.asarray(new_w), weights])
