@@ -76,6 +76,22 @@ def assert_connected(g, belief, robot_xy, res_m, radius_m=0.25):
     return n
 
 
+def assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, tol_m=0.02):
+    """A robot stopped halfway along an edge (straight, or a bridge's leg) by the decision
+    period has an edge to both of its ends, or it would walk back to the nearer one first."""
+    joined = {int(j) for i, j in g.edges if i == g.robot} | {int(i) for i, j in g.edges if j == g.robot}
+    p = g.pos[g.robot]
+    for i, j in g.edges:
+        if g.robot in (i, j):
+            continue
+        legs = g.via.get((int(i), int(j)), g.pos[[i, j]])
+        for a, b in zip(legs[:-1], legs[1:]):
+            ab = b - a
+            t = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
+            if 0.0 < t < 1.0 and np.linalg.norm(a + t * ab - p) <= tol_m * 0.5:
+                assert {int(i), int(j)} <= joined, (i, j, joined)
+
+
 def office_corridor(res_m=0.2, door_m=0.8):
     """Two rooms off a corridor, through doors of ``door_m``: Delaunay segments between
     sparse nodes cannot pass them."""
@@ -241,6 +257,7 @@ def test_graph_is_connected_at_every_decision_and_episodes_end_only_when_they_sh
     while True:
         g = env.graph
         assert_connected(g, env.belief, env.pos, env.res_m)
+        assert_robot_keeps_the_ends_of_the_leg_it_is_on(g)
         obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
         if term or trunc:
             break
