@@ -57,7 +57,7 @@ from scipy.sparse.csgraph import dijkstra
 from .boundaries import frontier_cells, thin_cells
 from .lidar import scan, segment_is_free
 from .maps import FREE, UNKNOWN
-from .reach import string_pull, true_reach, true_standing
+from .reach import string_pull, true_reach
 
 METHODS = ("nearest_frontier", "fael", "tare", "policy")
 LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
@@ -649,9 +649,12 @@ class _TrueMap:
         self.truth = np.ascontiguousarray(truth, bool)
         self.res_m, self.range_m = float(res_m), float(range_m)
         self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))
-        # coverage over what the env counts; motion where a robot of the radius can stand
+        # coverage over what the env counts (the space a robot of the radius reaches);
+        # motion over the free cells connected to the start, as the env's robot, whose
+        # edges need FREE cells only, may drive
         self.reach = true_reach(self.truth, self.start_rc, res_m, radius_m)
-        self.move = true_standing(self.truth, self.start_rc, res_m, radius_m)
+        labels, _ = ndi.label(~self.truth)
+        self.move = labels == labels[self.start_rc]
         self.flat = np.flatnonzero(self.reach.ravel())
         self.n_reach = len(self.flat)
         self.known = np.where(self.truth, 2, FREE).astype(np.int8)
@@ -708,7 +711,8 @@ def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float
     Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least
     ``min_clearance_m``; each one's set is what a full scan from it sees on the true map.
     Coverage is counted, as in the env, over the free cells a robot of radius 0.25 m covers
-    (``reach.true_reach``); the tour runs where that robot can stand (``reach.true_standing``).
+    (``reach.true_reach``); the tour runs over the free cells connected to the start, as the
+    env's robot may (its edges need FREE cells only).
     The cover is greedy by cost: each round inserts, at its cheapest place in the tour so
     far, the candidate with the most newly seen cells per metre of that insertion (plus
     ``cost_offset_m``, so a near stop must also see something); what is seen counts the
