@@ -108,8 +108,7 @@ class HetGraph:
     def __post_init__(self):
         if self.weights is None:
             e = self.edges
-            self.weights = np.maximum(np.linalg.norm(self.pos[e[:, 0]] - self.pos[e[:, 1]], axis=1), 1e-9) \
-                if len(e) else np.zeros(0)
+            self.weights = edge_lengths(self.pos, e)
 
     @property
     def n(self) -> int:
@@ -255,6 +254,13 @@ def free_edges(belief: np.ndarray, pos_cells: np.ndarray, edges: np.ndarray) -> 
     return edges[keep]
 
 
+def edge_lengths(pos: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Euclidean lengths (E,) of straight edges, at least 1e-9 (a zero would read as no edge)."""
+    if len(edges) == 0:
+        return np.zeros(0)
+    return np.maximum(np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1), 1e-9)
+
+
 def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.ndarray | None = None):
     """Dijkstra from ``source`` over the edge lengths (Euclidean unless ``weights``):
     (dist (N,), pred (N,))."""
@@ -263,8 +269,8 @@ def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.
         dist = np.full(n, np.inf)
         dist[source] = 0.0
         return dist, np.full(n, -9999, np.int64)
-    w = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1) if weights is None else np.asarray(weights)
-    return graph_dijkstra(n, edges, np.maximum(w, 1e-9), source)
+    w = edge_lengths(pos, edges) if weights is None else np.maximum(np.asarray(weights, np.float64), 1e-9)
+    return graph_dijkstra(n, edges, w, source)
 
 
 def build_graph(
@@ -404,8 +410,7 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     edges = free_edges(belief, pos / res_m, cand)
     t6 = time.perf_counter()
     tm["edge_checks"] = tm.get("edge_checks", 0.0) + t6 - t5
-    weights = np.maximum(np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1), 1e-9) if len(edges) \
-        else np.zeros(0)
+    weights = edge_lengths(pos, edges)
     dist, pred = shortest_paths(pos, edges, 0, weights)
     t7 = time.perf_counter()
     tm["paths"] = tm.get("paths", 0.0) + t7 - t6

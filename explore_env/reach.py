@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from .lidar import segment_is_free
-from .maps import FREE, UNKNOWN
+from .maps import FREE
 
 SIDE, DIAG = 5, 7  # chamfer step costs, fifths of a cell
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], np.int64)
@@ -497,4 +497,4 @@ def true_reach(occupied: np.ndarray, start_rc, res_m: float, radius_m: float) ->
 
 
 __all__ = ["standing_mask", "grid_distance", "graph_dijkstra", "bridge", "reachable_frontier", "true_standing",
-           "true_reach", "UNKNOWN"]
+           "true_reach"]
