@@ -333,17 +333,31 @@ class Planner:
     ``name`` keys results; ``label`` is the table's row name; ``env_kwargs`` are env
     constructor arguments the planner needs (the learned policy's graph settings).
     Subclasses implement ``choose(env, obs, cand)`` over the candidate viewpoints.
+
+    Loop breaking: env and planner are deterministic, so a decision taken from the same
+    robot position, with the same belief and the same previous goal as an earlier one, starts
+    a loop that repeats forever (two goals swapping at each decision, the robot dancing on the
+    spot). When that state recurs, the goal chosen there is kept until it is reached or is no
+    longer a candidate. An episode without such a loop is untouched.
     """
 
     name = "planner"
     label = "Planner"
     env_kwargs: dict = {}
 
-    def __init__(self, min_goal_m: float = 0.5):
+    def __init__(self, min_goal_m: float = 0.5, match_m: float = 1.0):
         self.min_goal_m = float(min_goal_m)
+        self.match_m = float(match_m)
+        self._states: set = set()
+        self._known = -1
+        self._goal_xy: np.ndarray | None = None
+        self._commit_xy: np.ndarray | None = None
+        self.loops_broken = 0
 
     def reset(self, env) -> None:
-        pass
+        self._states, self._known = set(), -1
+        self._goal_xy = self._commit_xy = None
+        self.loops_broken = 0
 
     def candidates(self, env, obs) -> np.ndarray:
         """Valid viewpoints, less those within ``min_goal_m`` of the robot (unless that
@@ -359,7 +373,29 @@ class Planner:
         c = self.candidates(env, obs)
         if len(c) == 0:
             return int(np.flatnonzero(obs["action_mask"])[0])
-        return int(self.choose(env, obs, c))
+        g = env.graph
+        if self._commit_xy is not None:  # a loop was broken: drive to its goal while it stands
+            d = np.linalg.norm(g.pos[c] - self._commit_xy, axis=1)
+            k = int(np.argmin(d))
+            if d[k] <= self.match_m:
+                return self._remember(g, int(c[k]))
+            self._commit_xy = None
+        known = int(np.count_nonzero(env.belief != UNKNOWN))
+        if known != self._known:  # new information: no earlier state can recur
+            self._states.clear()
+            self._known = known
+        prev = b"" if self._goal_xy is None else self._goal_xy.tobytes()
+        key = (np.asarray(env.pos, np.float64).tobytes(), prev)
+        goal = int(self.choose(env, obs, c))
+        if key in self._states:
+            self._commit_xy = g.pos[goal].astype(np.float64)
+            self.loops_broken += 1
+        self._states.add(key)
+        return self._remember(g, goal)
+
+    def _remember(self, g, goal: int) -> int:
+        self._goal_xy = g.pos[goal].astype(np.float64)
+        return goal
 
     def choose(self, env, obs, cand: np.ndarray) -> int:
         raise NotImplementedError

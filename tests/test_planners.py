@@ -238,3 +238,40 @@ def test_fael_without_its_route_takes_the_utility_argmax():
         obs, _, term, trunc, _ = env.step(b)
         done, n = term or trunc, n + 1
     assert differs > 0
+
+
+# --------------------------------------------------------------------------- loop breaking
+
+class _Swing(NearestFrontier):
+    """Goal 1 from x = 0, goal 2 from x = 1: with a robot that steps towards its goal this
+    swings between the two positions for ever."""
+
+    def choose(self, env, obs, cand):
+        return 1 if env.pos[0] < 0.5 else 2
+
+
+def _stub(pos_x, belief):
+    from types import SimpleNamespace as NS
+    g = NS(n=3, robot=0, pos=np.array([[pos_x, 0.0], [-5.0, 0.0], [6.0, 0.0]]),
+           dist=np.array([0.0, 5.0 + pos_x, 6.0 - pos_x]))
+    return NS(graph=g, pos=np.array([pos_x, 0.0]), belief=belief), {"action_mask": np.array([1, 1, 1], np.int8)}
+
+
+@pytest.mark.parametrize("new_information", [False, True])
+def test_a_recurring_state_commits_to_its_goal(new_information):
+    """The same position, belief and previous goal seen twice is a loop: the goal chosen there is
+    kept (the robot leaves the swing); while scans still change the belief nothing is kept."""
+    from explore_env.maps import FREE, UNKNOWN
+    p = _Swing()
+    belief = np.full((4, 4), UNKNOWN, np.int8)
+    p.reset(None)
+    goals = []
+    for k in range(6):
+        if new_information:
+            belief.flat[k] = FREE  # every scan reveals a cell
+        env, obs = _stub(float(k % 2), belief)
+        goals.append(p(env, obs))
+    if new_information:
+        assert goals == [1, 2, 1, 2, 1, 2] and p.loops_broken == 0
+    else:  # (x=0, prev None), (1, goal 1), (0, goal 2), (1, goal 1) recurs: goal 2 is kept from then on
+        assert goals == [1, 2, 1, 2, 2, 2] and p.loops_broken == 1
