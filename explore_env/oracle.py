@@ -1,0 +1,240 @@
+"""The oracle reference of Table I: the true map known in advance.
+
+``oracle_tour``: with the true map known in advance, a greedy, cost-aware set cover of
+the reachable free cells by a lattice of candidate viewpoints (what a scan from each, and
+scans along the tour's legs, see on the true map) until the coverage goal is met, the
+shortest open tour from the start over the chosen ones on geodesic distances, driven and
+cut where the goal is reached: the reference row (a short tour, not a proven optimum).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .lidar import scan
+from .maps import FREE, UNKNOWN
+from .reach import string_pull, true_reach
+from .tours import tour_2opt
+
+@dataclass
+class OracleTour:
+    """The oracle's reference: chosen viewpoints (in tour order, start first), the tour
+    polyline (M, 2) and its length (m), the coverage reached, its compute time (s)."""
+
+    stops_xy: np.ndarray
+    path_xy: np.ndarray
+    length_m: float
+    coverage: float
+    n_candidates: int
+    time_s: float
+
+
+def _along(path_xy: np.ndarray, every_m: float) -> np.ndarray:
+    """Points every ``every_m`` along a polyline (M, 2), and its end (the env's scan spots)."""
+    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] <= 0:
+        return path_xy[:1]
+    s = np.append(np.arange(every_m, cum[-1], every_m), cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    f = np.where(seg[k] > 0, (s - cum[k]) / np.maximum(seg[k], 1e-12), 0.0)
+    return path_xy[k] + f[:, None] * (path_xy[k + 1] - path_xy[k])
+
+
+class _TrueMap:
+    """The oracle's view of the true map: reachable cells, an 8-connected grid graph
+    (no corner cutting), scans as bit sets over the reachable cells."""
+
+    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float, radius_m: float = 0.25):
+        self.truth = np.ascontiguousarray(truth, bool)
+        self.res_m, self.range_m = float(res_m), float(range_m)
+        self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))
+        # coverage over what the env counts (the space a robot of the radius reaches);
+        # motion over the free cells connected to the start, as the env's robot, whose
+        # edges need FREE cells only, may drive
+        self.reach = true_reach(self.truth, self.start_rc, res_m, radius_m)
+        labels, _ = ndi.label(~self.truth)
+        self.move = labels == labels[self.start_rc]
+        self.flat = np.flatnonzero(self.reach.ravel())
+        self.n_reach = len(self.flat)
+        self.known = np.where(self.truth, 2, FREE).astype(np.int8)
+        self.scratch = np.zeros(self.truth.shape, np.int8)
+        h, w = self.reach.shape
+        self.index = np.full((h, w), -1, np.int64)
+        self.cells = np.argwhere(self.move)
+        self.index[self.move] = np.arange(len(self.cells))
+        rows, cols, wts = [], [], []
+        for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
+            c_lo, c_hi = max(0, -dc), w - max(0, dc)
+            ok = self.move[: h - dr, c_lo:c_hi] & self.move[dr:, c_lo + dc:c_hi + dc]
+            if dr and dc:
+                ok &= self.move[: h - dr, c_lo + dc:c_hi + dc] & self.move[dr:, c_lo:c_hi]
+            r, c = np.nonzero(ok)
+            c = c + c_lo
+            rows.append(self.index[r, c])
+            cols.append(self.index[r + dr, c + dc])
+            wts.append(np.full(len(r), cost * res_m))
+        n = len(self.cells)
+        ij = (np.concatenate(rows), np.concatenate(cols))
+        self.grid = coo_matrix((np.concatenate(wts), ij), shape=(n, n)).tocsr()
+
+    def xy(self, rc) -> np.ndarray:
+        rc = np.asarray(rc, np.float64)
+        return np.stack([(rc[..., 1] + 0.5) * self.res_m, (rc[..., 0] + 0.5) * self.res_m], -1)
+
+    def seen(self, points_xy) -> np.ndarray:
+        """Bits (packed) of the reachable cells scans from ``points_xy`` (P, 2) see."""
+        self.scratch[:] = UNKNOWN
+        for p in points_xy:
+            scan(self.truth, self.scratch, p, self.range_m, self.res_m)
+        return np.packbits(self.scratch.ravel()[self.flat] != UNKNOWN)
+
+    def count(self, bits: np.ndarray) -> int:
+        return int(np.bitwise_count(bits).sum())
+
+    def leg(self, pred_row: np.ndarray, a: int, b: int) -> np.ndarray:
+        """The shortest path from grid node ``a`` to ``b`` (xy, shortcut by line of sight),
+        ``pred_row`` the predecessors of a Dijkstra from ``a``."""
+        seq = [b]
+        while seq[-1] != a:
+            seq.append(int(pred_row[seq[-1]]))
+        cells = self.cells[np.asarray(seq[::-1])]
+        pts = np.ascontiguousarray(cells[:, ::-1] + 0.5, np.float64)  # (x, y) cell units
+        return string_pull(self.known, pts) * self.res_m
+
+
+def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,
+                spacing_m: float = 2.0, min_clearance_m: float = 0.4, sense_every_m: float = 0.5,
+                cost_offset_m: float = 2.0) -> OracleTour:
+    """The oracle reference (see module docstring) on the true map ``truth`` (H, W) bool.
+
+    Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least
+    ``min_clearance_m``; each one's set is what a full scan from it sees on the true map.
+    Coverage is counted, as in the env, over the free cells a robot of radius 0.25 m covers
+    (``reach.true_reach``); the tour runs over the free cells connected to the start, as the
+    env's robot may (its edges need FREE cells only).
+    The cover is greedy by cost: each round inserts, at its cheapest place in the tour so
+    far, the candidate with the most newly seen cells per metre of that insertion (plus
+    ``cost_offset_m``, so a near stop must also see something); what is seen counts the
+    scans at the stops and those every ``sense_every_m`` along the tour's legs (the env's
+    robot scans on the move), until ``coverage_goal`` is met. Stops the goal does not need
+    are then pruned, the order polished by 2-opt and Or-opt, and the tour driven (scans
+    every ``sense_every_m``) and cut where the coverage goal is reached.
+    """
+    t0 = time.perf_counter()
+    tm = _TrueMap(truth, start_xy, res_m, sensor_range_m)
+    start_xy = np.asarray(start_xy, np.float64)
+    need = int(math.ceil(coverage_goal * tm.n_reach))
+    edt = ndi.distance_transform_edt(np.pad(~tm.truth, 1, constant_values=False))[1:-1, 1:-1]
+    clear = np.where(edt > 0, (edt - 0.5) * res_m, 0.0)
+    step = max(1, int(round(spacing_m / res_m)))
+    lattice = np.zeros_like(tm.reach)
+    lattice[step // 2::step, step // 2::step] = True
+    cand = np.argwhere(lattice & tm.move & (clear >= min_clearance_m))
+    start_bits = tm.seen([start_xy])
+    vis = np.stack([tm.seen(tm.xy(rc)[None]) for rc in cand]) if len(cand) else np.zeros((0, len(start_bits)), np.uint8)
+    node = {-1: int(tm.index[tm.start_rc])}  # tour stop -> grid node; -1 is the start
+    node.update({k: int(tm.index[r, c]) for k, (r, c) in enumerate(cand)})
+    cand_nodes = np.array([node[k] for k in range(len(cand))], np.int64)
+    dist, pred = {}, {}
+
+    def settle(k: int) -> None:  # Dijkstra from stop k: metres to every candidate, predecessors
+        d, p = dijkstra(tm.grid, directed=False, indices=node[k], return_predecessors=True)
+        dist[k], pred[k] = d[cand_nodes], p
+        dist[k] = np.append(dist[k], d[node[-1]])  # index -1 is the start
+
+    legs: dict = {}
+
+    def leg_bits(a: int, b: int) -> np.ndarray:
+        if (a, b) not in legs:
+            legs[(a, b)] = tm.seen(_along(tm.leg(pred[a], node[a], node[b]), sense_every_m))
+        return legs[(a, b)]
+
+    def seen_by(tour: list) -> np.ndarray:
+        bits = start_bits.copy()
+        for k in tour[1:]:
+            bits |= vis[k]
+        for a, b in zip(tour[:-1], tour[1:]):
+            bits |= leg_bits(a, b)
+        return bits
+
+    settle(-1)
+    tour = [-1]
+    cov = start_bits.copy()
+    while tm.count(cov) < need and len(cand):
+        gain = np.bitwise_count(vis & ~cov).sum(1).astype(np.float64)
+        if gain.max() <= 0:
+            break
+        ins = dist[tour[-1]][:-1].copy()  # appended at the end
+        at = np.full(len(cand), len(tour))
+        for q in range(len(tour) - 1):
+            a, b = tour[q], tour[q + 1]
+            c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
+            better = c < ins
+            ins[better], at[better] = c[better], q + 1
+        score = np.where(gain > 0, gain / (ins + cost_offset_m), -np.inf)
+        k = int(np.argmax(score))
+        tour.insert(int(at[k]), k)
+        settle(k)
+        cov = seen_by(tour)
+    # prune: drop a stop (largest detour first) while the tour still sees the goal
+    changed = True
+    while changed and len(tour) > 1:
+        changed = False
+        def detour(q):
+            a, s_ = tour[q - 1], tour[q]
+            return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
+        for q in sorted(range(1, len(tour)), key=detour, reverse=True):
+            trial = tour[:q] + tour[q + 1:]
+            if tm.count(seen_by(trial)) >= need:
+                tour = trial
+                changed = True
+                break
+    # polish the order (2-opt, Or-opt) and keep whichever drive reaches the goal sooner
+    ids = tour
+    D = np.array([[dist[a][b] for b in ids] for a in ids])
+    D = np.minimum(D, D.T)
+    order = tour_2opt(D)
+    best = None
+    for o in (np.arange(len(ids)), order):
+        stops = [ids[q] for q in o]
+        path = [start_xy[None]] + [tm.leg(pred[a], node[a], node[b])[1:] for a, b in zip(stops[:-1], stops[1:])]
+        path_xy = np.concatenate(path)
+        tm.scratch[:] = UNKNOWN
+        scan(tm.truth, tm.scratch, start_xy, sensor_range_m, res_m)
+        cut, length, c = _drive_until_covered(tm.truth, tm.reach, tm.scratch.copy(), path_xy, res_m,
+                                              sensor_range_m, coverage_goal, sense_every_m)
+        key = (c < coverage_goal, length)
+        if best is None or key < best[0]:
+            stops_xy = np.concatenate([start_xy[None], tm.xy(cand[stops[1:]])]) if len(stops) > 1 else start_xy[None]
+            best = (key, stops_xy, cut, length, c)
+    _, stops_xy, path_xy, length, c = best
+    return OracleTour(stops_xy, path_xy, length, c, len(cand), time.perf_counter() - t0)
+
+
+def _drive_until_covered(truth, reach, belief, path_xy, res_m, range_m, goal, every_m):
+    """Cut a polyline where scans every ``every_m`` along it (into ``belief``, in place)
+    first bring the coverage of ``reach`` to ``goal``: (cut path, its length, coverage)."""
+    n_reach = int(reach.sum())
+    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = float(cum[-1])
+    cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
+    if cov >= goal or total == 0:
+        return path_xy[:1], 0.0, cov
+    for s in np.append(np.arange(every_m, total, every_m), total):
+        k = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
+        f = 0.0 if seg[k] <= 0 else (s - cum[k]) / seg[k]
+        p = path_xy[k] + f * (path_xy[k + 1] - path_xy[k])
+        scan(truth, belief, p, range_m, res_m)
+        cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
+        if cov >= goal:
+            return np.concatenate([path_xy[: k + 1], p[None]]), float(s), cov
+    return path_xy, total, cov
