@@ -188,9 +188,11 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     import torch
 
     import ppo_hetgraph as ph
+    from explore_env.episode import run_episode
 
     torch.set_num_threads(1)
-    agent, targs = ph.load_policy(ckpt)
+    planner = ph.PolicyPlanner(ckpt)
+    targs = planner.args
     if args.eval_max_decisions is not None:
         targs.max_decisions = args.eval_max_decisions
     side = args.eval_map_side_m
@@ -199,15 +201,10 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     env = gym.make(targs.env_id, **{**ph.env_kwargs(targs, side), "decision_hz": args.eval_decision_hz})
     rows = []
     for e in range(args.eval_episodes):
-        obs, info = env.reset(seed=ph.episode_seed(args.eval_seed, e))
-        start_cov, ret, done = info["coverage"], 0.0, False
-        while not done:
-            obs, reward, term, trunc, info = env.step(int(agent.act(obs, greedy=True)))
-            ret += float(reward)
-            done = term or trunc
-        rows.append(dict(return_=ret, travel_distance_m=info["distance_m"], coverage=info["coverage"],
-                         exploration_rate=ph.exploration_rate(info["coverage"] - start_cov, info["distance_m"]),
-                         completed=float(info["completed"]), exploration_time_s=info["exploration_time_s"]))
+        r = run_episode(env, planner, ph.episode_seed(args.eval_seed, e))
+        rows.append(dict(return_=r["return"], travel_distance_m=r["distance_m"], coverage=r["coverage"],
+                         exploration_rate=ph.exploration_rate(r["coverage"] - r["start_coverage"], r["distance_m"]),
+                         completed=float(r["completed"]), exploration_time_s=r["exploration_time_s"]))
     env.close()
     return {k.rstrip("_"): float(np.mean([r[k] for r in rows])) for k in rows[0]}
 

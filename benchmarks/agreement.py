@@ -13,19 +13,18 @@ seeds, for their distances. Prints a table and writes JSON.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+
+from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @dataclass
@@ -62,30 +61,31 @@ def run_job(job: tuple) -> dict:
     kind, scene, seed, args = job
     import torch
 
-    torch.set_num_threads(1)
-    sys.path.insert(0, ROOT)
-    from explore_env.planners import FAEL, make_planner, run_episode
+    from explore_env.episode import run_episode
+    from explore_env.planners import FAEL
 
+    torch.set_num_threads(1)
     env = _env(scene, args)
     if kind != "policy":
         rec = run_episode(env, FAEL(route=kind == "fael"), seed)
         env.close()
         return dict(kind=kind, scene=scene, seed=seed, distance_m=rec["distance_m"], completed=rec["completed"])
-    policy = make_planner("policy", checkpoint=args["checkpoint"])
-    teacher, no_route = FAEL(), FAEL(route=False)
-    obs, info = env.reset(seed=seed)
-    u = env.unwrapped
-    policy.reset(u), teacher.reset(u), no_route.reset(u)
-    agree, on_argmax, done = [], [], False
-    while not done:
-        a, f, g = int(policy(u, obs)), int(teacher(u, obs)), int(no_route(u, obs))
+    from ppo_hetgraph import PolicyPlanner
+
+    policy, teacher, no_route = PolicyPlanner(args["checkpoint"]), FAEL(), FAEL(route=False)
+    agree, on_argmax = [], []
+
+    def label(u, obs, a):  # the two FAEL-like variants' choices at every observation the policy acts on
+        if not agree:
+            teacher.reset(u), no_route.reset(u)
+        f, g = int(teacher(u, obs)), int(no_route(u, obs))
         agree.append(a == f)
         on_argmax.append(f == g)
-        obs, _, term, trunc, info = env.step(a)
-        done = term or trunc
+
+    rec = run_episode(env, policy, seed, on_step=label)
     env.close()
-    return dict(kind=kind, scene=scene, seed=seed, distance_m=float(info["distance_m"]),
-                completed=bool(info["completed"]), agree=agree, on_argmax=on_argmax)
+    return dict(kind=kind, scene=scene, seed=seed, distance_m=rec["distance_m"], completed=rec["completed"],
+                agree=agree, on_argmax=on_argmax)
 
 
 def main(args: Args) -> dict:
@@ -93,8 +93,7 @@ def main(args: Args) -> dict:
         raise SystemExit(f"error: no checkpoint at {args.checkpoint!r}")
     if args.trials < 1 or args.workers < 1:
         raise SystemExit(f"error: --trials and --workers must be at least 1, got {args.trials} and {args.workers}")
-    sys.path.insert(0, ROOT)
-    from explore_env.maps import SCENES
+    from explore_env.scenes import SCENES
 
     bad = [sc for sc in args.scenes if sc not in SCENES]
     if bad or not args.scenes:
@@ -106,7 +105,7 @@ def main(args: Args) -> dict:
     with multiprocessing.get_context().Pool(args.workers) as pool:
         recs = list(tqdm(pool.imap(run_job, jobs), total=len(jobs), desc="agreement", unit="ep", dynamic_ncols=True))
     out = dict(meta=dict(command="benchmarks/agreement.py " + " ".join(sys.argv[1:]), args=vars(args),
-                         machine=dict(cpu=platform.processor() or platform.machine(), cores=os.cpu_count()),
+                         machine=machine_info(),
                          wall_s=time.time() - t0), scenes={})
     print(f"{'scene':<11} {'policy m':>9} {'FAEL m':>8} {'no route m':>10} {'agree':>6} {'on argmax':>9} "
           f"{'agree|argmax':>12} {'agree|route':>11} {'decisions':>9}")
@@ -133,9 +132,7 @@ def main(args: Args) -> dict:
     print("completed: " + ", ".join(f"{sc} policy {v['policy']['completed']}/{args.trials}, FAEL-like "
                                      f"{v['fael']['completed']}, no route {v['fael_no_route']['completed']}"
                                      for sc, v in out["scenes"].items()))
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(out, f, indent=2)
+    write_json(args.out, out, indent=2)
     print(f"wrote {args.out} ({out['meta']['wall_s']:.0f} s)")
     return out
 

@@ -30,9 +30,9 @@ import numpy as np
 import torch
 from scipy.spatial import Delaunay
 
+import ppo_hetgraph as ph
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-import ppo_hetgraph as ph  # noqa: E402
 
 
 def graph_obs(n: int, seed: int = 0) -> dict:
@@ -69,6 +69,22 @@ def rss_kib(field: str) -> int:
             if line.startswith(field + ":"):
                 return int(line.split()[1])
     return 0
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc to keep freed large blocks for reuse instead of unmapping them. A forward over a large graph
+    allocates many (N, 64) float tensors (25 MB each at N = 100,000); by default glibc maps every block over
+    128 KiB fresh and unmaps it on free, so each forward page-faults all of them again. Raising the mmap threshold
+    to 32 MiB and the trim threshold to 1 GiB lets freed blocks be reused (262 -> 188 ms for the hybrid encoder at
+    100,000 nodes when it was measured), at the cost of a resident set that does not shrink. No-op off glibc."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return False
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3
+    ok = libc.mallopt(m_mmap_threshold, 32 * 1024 * 1024) == 1
+    ok = (libc.mallopt(m_trim_threshold, 1 << 30) == 1) and ok
+    return bool((libc.mallopt(m_top_pad, 64 << 20) == 1) and ok)
 
 
 def mmap_every_large_allocation() -> bool:
@@ -161,7 +177,7 @@ def main():
     if a.memory_worker:
         torch.set_num_threads(1)
         return memory_worker(json.loads(a.memory_worker))
-    ph.keep_freed_memory()  # as the training script and load_policy do (see its docstring)
+    keep_freed_memory()
     machine = dict(platform=platform.platform(), cpus=os.cpu_count(), torch=torch.__version__)
     try:
         machine["cpu_model"] = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")

@@ -14,14 +14,14 @@ once on a tiny map first (and cached on disk).
 
 from __future__ import annotations
 
-import json
 import os
-import platform
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+
+from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
@@ -56,8 +56,7 @@ def main(args: Args) -> dict:
     obs, _ = warm.reset(seed=0)
     warm.step(int(np.flatnonzero(obs["action_mask"])[0]))
 
-    results = {"machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
-                           "cores_used": 1 if args.one_core else os.cpu_count()},
+    results = {"machine": machine_info(cores_used=1 if args.one_core else os.cpu_count()),
                "settings": {"res_m": args.res_m, "decision_hz": args.decision_hz, "sensor_range_m": 40.0,
                             "map_size": "paper default"}, "scenes": {}}
     for scene in args.scenes:
@@ -98,9 +97,7 @@ def main(args: Args) -> dict:
         print(row)
     print(f"{'nodes':<12}" + "".join(f"{results['scenes'][s]['median_nodes']:>22.0f}" for s in args.scenes))
     print(f"{'decisions':<12}" + "".join(f"{results['scenes'][s]['decisions']:>22d}" for s in args.scenes))
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(results, f, indent=2)
+    write_json(args.out, results, indent=2)
     print(f"wrote {args.out}")
     return results
 

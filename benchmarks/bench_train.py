@@ -14,9 +14,7 @@ update on all the cores the env workers leave idle while it runs).
 from __future__ import annotations
 
 import glob
-import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -25,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+
+from explore_env.report import machine_info, write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -54,9 +54,8 @@ def training_run(cli: list[str]) -> dict:
     cmd = [sys.executable, os.path.join(ROOT, "ppo_hetgraph.py"), *cli]
     command = "python ppo_hetgraph.py " + " ".join(cli)
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True)
+        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             return dict(command=command, error=proc.stderr[-2000:])
@@ -82,7 +81,7 @@ def main(args: Args) -> dict:
             print(f"repeat {r + 1}/{args.repeats} {setting or '(defaults)'}: {run['wall_s']:.1f} s, "
                   f"{run['sps']:.0f} decisions/s", flush=True)
     result = dict(
-        machine=f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
+        machine=machine_info(),
         train_args=args.train_args, iterations=args.iterations, repeats=args.repeats,
         settings={s or "(defaults)": dict(median_wall_s=float(np.median(v["wall_s"])),
                                           median_decisions_per_s=float(np.median(v["sps"])), **v)
@@ -93,8 +92,7 @@ def main(args: Args) -> dict:
         print(f"| `{s}` | {v['median_wall_s']:.1f} | {v['median_decisions_per_s']:.0f} |")
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+        write_json(args.out, result)
         print(f"wrote {args.out}")
     return result
 

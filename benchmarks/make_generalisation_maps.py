@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import tyro
 
-from explore_env.maps import make_scene, save_png
+from explore_env.mapio import save_png
+from explore_env.scenes import make_scene
 
 
 @dataclass

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import tyro
 
+from explore_env.report import write_json
+
 
 @dataclass
 class Args:
@@ -96,8 +98,7 @@ def main(args: Args) -> dict:
                   f"{s['diff_m']:>+8.1f} {se:>7} {s['diff_pct']:>+7.1f} {s['wins']:>5}"
                   + (f"  ({s['left_out']} left out)" if s["left_out"] else ""))
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(dict(reference=args.reference, results=args.results, methods=result), f, indent=2)
+    write_json(args.out, dict(reference=args.reference, results=args.results, methods=result), indent=2)
     print(f"wrote {args.out}")
     return result
 

@@ -12,19 +12,18 @@ the per-episode record. Never asserts: an exception is reported with the episode
 from __future__ import annotations
 
 import gc
-import json
-import os
-import platform
 import time
 import traceback
 from dataclasses import dataclass
 
 import numpy as np
 import tyro
+
+from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.maps import SCENES
+from explore_env.scenes import SCENES
 
 
 @dataclass
@@ -91,12 +90,9 @@ def main(args: Args) -> dict:
         first_window_median_rss_mib=float(np.median(rss[:w])), last_window_median_rss_mib=float(np.median(rss[-w:])),
         max_rss_mib=float(rss.max()), window=w, decisions=int(sum(r["decisions"] for r in records)),
     )
-    result = dict(machine=dict(cpu=platform.processor() or platform.machine(), python=platform.python_version(),
-                               cores=os.cpu_count()), settings=vars(args), summary=summary, errors=errors,
+    result = dict(machine=machine_info(), settings=vars(args), summary=summary, errors=errors,
                   episodes=records)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=1, default=str)
+    write_json(args.out, result)
     print(f"{'episodes':>9} {'errors':>6} {'decisions':>9} {'wall_s':>7} {'rss first ' + str(w):>14} "
           f"{'rss last ' + str(w):>13} {'rss max':>8}")
     print(f"{summary['episodes']:>9} {summary['errors']:>6} {summary['decisions']:>9} {summary['wall_s']:>7} "

@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import platform
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -41,9 +40,8 @@ from typing import Optional
 import numpy as np
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # ppo_hetgraph.py (the learned policy) lives at the repository root
-    sys.path.insert(0, str(ROOT))
+from explore_env.report import machine_info, write_json
+
 
 
 @dataclass
@@ -134,7 +132,9 @@ def _make_env(task: dict, extra: dict | None = None):
 def run_task(task: dict) -> dict:
     """One task: an episode of one method, or (method "map") the map's statistics and oracle."""
     _init_worker()
-    from explore_env.planners import make_planner, oracle_tour, run_episode
+    from explore_env.episode import run_episode
+    from explore_env.oracle import oracle_tour
+    from explore_env.planners import make_planner
 
     keep = task["trial"] == task["fig_trial"]
     base = {k: task[k] for k in ("scene", "trial", "seed")}
@@ -158,7 +158,12 @@ def run_task(task: dict) -> dict:
             rec["res_m"] = u.res_m
         env.close()
     else:
-        planner = make_planner(task["method"], checkpoint=task.get("checkpoint"))
+        if task["method"] == "policy":
+            from ppo_hetgraph import PolicyPlanner
+
+            planner = PolicyPlanner(task["checkpoint"])
+        else:
+            planner = make_planner(task["method"])
         _init_worker()  # again: the policy has just imported torch
         extra = dict(planner.env_kwargs)
         if task["method"] == "policy" and task.get("policy_max_nodes") is not None:
@@ -273,7 +278,7 @@ def markdown(summary: dict) -> str:
 
 def markdown_progress(summary: dict) -> str:
     """The diagnostics table: median distance to 25/50/75/90/95 % coverage and goal switches per 100 decisions."""
-    from explore_env.planners import COVERAGE_LEVELS
+    from explore_env.episode import COVERAGE_LEVELS
 
     show = (0.25, 0.5, 0.75, 0.9, 0.95)
     idx = [COVERAGE_LEVELS.index(v) for v in show]
@@ -296,7 +301,7 @@ def coverage_figure(png: Path, summary: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from explore_env.planners import COVERAGE_LEVELS
+    from explore_env.episode import COVERAGE_LEVELS
 
     scenes = list(summary)
     fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.4), squeeze=False)
@@ -355,7 +360,7 @@ def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], 
 
 def map_files(folder: str) -> list[str]:
     """Map files of a folder: ROS YAMLs, and images no YAML of the folder names."""
-    from explore_env.maps import IMAGE_EXTS, YAML_EXTS
+    from explore_env.mapio import IMAGE_EXTS, YAML_EXTS
 
     d = Path(folder)
     if not d.is_dir():
@@ -421,9 +426,14 @@ def main(args: Args) -> dict:
         if m not in ("nearest_frontier", "fael", "tare"):
             raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; "
                              "the policy comes with --checkpoint)")
-    for c in args.checkpoint:
-        if not os.path.isfile(c):
-            raise SystemExit(f"table1: checkpoint {c!r} does not exist")
+    if args.checkpoint:
+        from ppo_hetgraph import CheckpointError, load_policy
+
+        for c in args.checkpoint:  # a bad file fails here, with its reason, not in a worker
+            try:
+                load_policy(c)
+            except CheckpointError as e:
+                raise SystemExit(f"table1: {e}") from None
     if args.trials < 1:
         raise SystemExit("table1: --trials must be at least 1")
     for name in ("res_m", "sensor_range_m"):
@@ -440,7 +450,7 @@ def main(args: Args) -> dict:
     if args.map_dir is not None:
         sources = [(Path(p).stem, p) for p in map_files(args.map_dir)]
     else:
-        from explore_env.maps import SCENES
+        from explore_env.scenes import SCENES
 
         bad = [s for s in args.scenes if s not in SCENES]
         if bad:
@@ -499,8 +509,7 @@ def main(args: Args) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = dict(command=" ".join([Path(sys.argv[0]).name] + sys.argv[1:]), args=asdict(args), wall_time_s=wall,
-                machine=dict(cpu=platform.processor() or platform.machine(), cores=os.cpu_count(),
-                             python=platform.python_version(), platform=platform.platform()),
+                machine=machine_info(),
                 runtime_definition="mean wall-clock s per decision: env sensing + graph update + planning",
                 date=time.strftime("%Y-%m-%d %H:%M:%S"))
     if prev is not None:
@@ -511,7 +520,7 @@ def main(args: Args) -> dict:
               episodes=[{k: v for k, v in e.items() if k not in strip} for e in episodes],
               maps=[{k: v for k, v in m.items() if k not in strip} for m in maps],
               summary=summary)
-    (out / "results.json").write_text(json.dumps(js, indent=1, default=float))
+    write_json(out / "results.json", js)
     hz = "full traversal" if args.decision_hz is None else f"{args.decision_hz:g} Hz"
     size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
     table = markdown(summary)

@@ -1,9 +1,10 @@
-"""Cave scene: ``cave`` (registered in ``maps.make_scene``), an unseen family for testing.
+"""Cave scene: ``cave`` (registered in ``scenes.make_scene``), an unseen family for testing.
 
 ``cave(rng, h, w, res)`` has the signature of the other generators: a cellular automaton on
 a 1 m lattice (45 % rock, five smoothing rounds: a cell is rock when 5 of its 3 x 3 block
 are), upsampled to the grid, one-cell specks opened away, and the largest free region
-kept (the rest filled). Organic walls, no straight lines, passages from about 1 m up.
+kept (the rest filled); where nothing is wide enough for a start (a few small maps) one
+chamber in the middle instead. Organic walls, no straight lines, passages from about 1 m up.
 Pockets a robot of radius 0.25 m cannot reach are filled as in ``floorplans``.
 Output depends only on ``rng``.
 """
@@ -18,6 +19,7 @@ from .floorplans import fill_unreachable
 ROCK_P = 0.45
 SMOOTHING_ROUNDS = 5
 LATTICE_M = 1.0
+MIN_CHAMBER_M = 0.6  # a cave whose widest spot is narrower (half-width) becomes one chamber: room for a start
 
 
 def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
@@ -34,10 +36,12 @@ def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     t = max(2, int(round(0.4 / res)))
     occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
     lab, n = ndi.label(~occ)
-    if n == 0:  # all rock: carve one chamber in the middle so the map is explorable
-        occ[h // 4: 3 * h // 4, w // 4: 3 * w // 4] = False
-        occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
-    elif n > 1:
+    if n > 1:
         sizes = ndi.sum(np.ones_like(lab), lab, index=np.arange(1, n + 1))
         occ = lab != (1 + int(np.argmax(sizes)))
+    if n == 0 or ndi.distance_transform_edt(~occ).max() * res < MIN_CHAMBER_M:
+        # all rock, or no spot wide enough for a start (small maps): one chamber in the middle instead
+        occ = np.ones((h, w), bool)
+        occ[h // 4: 3 * h // 4, w // 4: 3 * w // 4] = False
+        occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
     return fill_unreachable(occ, res)

@@ -14,7 +14,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import mapio as mapio_mod
 from . import maps as maps_mod
+from . import scenes as scenes_mod
 from .graph import (NUM_FEATURES, GraphParams, HetGraph, build_graph, dropped_edges, homogeneous, max_edges,
                     observation)
 from .lidar import scan
@@ -124,7 +126,7 @@ class HetGraphExploreEnv(gym.Env):
     ``exploration_time_s`` (simulated seconds, motion and waiting), ``distance_m``,
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
-    decision), ``decision_hz`` (-1 for full traversal), ``dropped_nodes`` and
+    decision), ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and
     ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
     practice 0), ``n_bridges`` and ``n_fallback_viewpoints``. Wall-clock timings stay out
     of ``info`` (it is deterministic, as gymnasium's checker wants): the last decision's
@@ -138,8 +140,8 @@ class HetGraphExploreEnv(gym.Env):
       range drawn at each reset.
     - ``res_m`` (0.2), ``sensor_range_m`` (40), ``v_max_mps`` (2), ``a_max_mps2`` (2.5).
     - ``decision_hz``: None for full traversal, or a frequency in Hz (default 2).
-      ``pending_decision_hz`` (attribute) or ``reset(options={"decision_hz": ...})``
-      changes it from the next reset on (the curriculum's hook).
+      ``reset(options={"decision_hz": ...})`` changes it from that episode on (the
+      curriculum's hook).
     - ``max_nodes`` (2048), ``graph`` ("hetero" / "homo"), ``action_mask`` ("viewpoint" /
       "none"), ``coverage_goal`` (0.95).
     - ``lam`` (0.01 per metre), ``r_f`` (10), ``gamma`` (0.99, only for the reward check),
@@ -178,8 +180,8 @@ class HetGraphExploreEnv(gym.Env):
             if not scenes:
                 raise ValueError("scene: give at least one scene name")
             for s in scenes:
-                if s not in maps_mod.SCENES:
-                    raise ValueError(f"scene {s!r} is unknown; choose from {', '.join(maps_mod.SCENES)}")
+                if s not in scenes_mod.SCENES:
+                    raise ValueError(f"scene {s!r} is unknown; choose from {', '.join(scenes_mod.SCENES)}")
         if graph not in ("hetero", "homo"):
             raise ValueError(f"graph must be 'hetero' or 'homo', got {graph!r}")
         if action_mask not in ("viewpoint", "none"):
@@ -213,7 +215,6 @@ class HetGraphExploreEnv(gym.Env):
         self.res_m = float(res_m)
         self.sensor_range_m = float(sensor_range_m)
         self.decision_hz = decision_hz
-        self.pending_decision_hz = "keep"
         self.max_nodes = int(max_nodes)
         self.max_edges = max_edges(self.max_nodes)
         self.graph_kind = graph
@@ -229,7 +230,7 @@ class HetGraphExploreEnv(gym.Env):
         self.graph_params = graph_params or GraphParams()
         self.check_reward_scale = bool(check_reward_scale)
         self.render_mode = render_mode
-        self._file_map = maps_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
+        self._file_map = mapio_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 
         n = self.max_nodes
         big = np.float32(1e6)
@@ -282,7 +283,7 @@ class HetGraphExploreEnv(gym.Env):
         else:
             lo, hi = self.map_side_m
             side = float(self.np_random.uniform(lo, hi))
-        return maps_mod.make_scene(scene, seed=seed, width_m=side, height_m=side, res_m=self.res_m)
+        return scenes_mod.make_scene(scene, seed=seed, width_m=side, height_m=side, res_m=self.res_m)
 
     def _sense(self, xy) -> None:
         scan(self.truth, self.belief, xy, self.sensor_range_m, self.res_m)
@@ -330,7 +331,7 @@ class HetGraphExploreEnv(gym.Env):
             "completed": coverage >= self.coverage_goal,
             "no_viewpoints": bool(self._no_viewpoints),
             "path_cost_m": float(path_cost),
-            "decision_hz": -1.0 if self.decision_hz is None else float(self.decision_hz),
+            "decision_hz": 0.0 if self.decision_hz is None else float(self.decision_hz),
             "dropped_nodes": int(g.dropped),
             "dropped_edges": dropped_edges(g, self.max_nodes),
             "n_bridges": len(g.via),
@@ -346,9 +347,6 @@ class HetGraphExploreEnv(gym.Env):
         if options and "decision_hz" in options:
             self._check_hz(options["decision_hz"])
             self.decision_hz = options["decision_hz"]
-        elif not (isinstance(self.pending_decision_hz, str) and self.pending_decision_hz == "keep"):
-            self._check_hz(self.pending_decision_hz)
-            self.decision_hz = self.pending_decision_hz
         self.gm = self._new_map()
         self.truth = np.ascontiguousarray(self.gm.occupied, dtype=bool)
         if self.gm.start_xy is not None:

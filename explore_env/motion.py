@@ -113,19 +113,27 @@ def drive(
         v_end = float(max(0.0, v[j] + acc * tau))
         t_end, reached = float(duration_s), False
     marks = np.arange(sense_every_m, s_end, sense_every_m) if sense_every_m > 0 else np.zeros(0)
-    scans = [_point_at(path, cum, float(q)) for q in marks]
-    pos = _point_at(path, cum, s_end)
+    scans = list(points_at(path, cum, marks))
+    pos = points_at(path, cum, np.array([s_end]))[0]
     scans.append(pos.copy())
     tr = s[s < s_end]
-    trace = [_point_at(path, cum, float(q)) for q in tr[:: max(1, int(0.25 / ds_m))]] + [pos.copy()]
+    trace = list(points_at(path, cum, tr[:: max(1, int(0.25 / ds_m))])) + [pos.copy()]
     kk = min(max(int(np.searchsorted(cum, s_end, side="left")) - 1, 0), m - 2)
     new_heading = math.atan2(seg[kk, 1], seg[kk, 0])
     return Drive(pos, v_end, new_heading, float(s_end), t_end, reached, scans, trace)
 
 
-def _point_at(path: np.ndarray, cum: np.ndarray, s: float) -> np.ndarray:
-    k = int(np.searchsorted(cum, s, side="right")) - 1
-    k = min(max(k, 0), len(path) - 2)
+def points_at(path: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """The points (K, 2) at arc lengths ``s`` (K,) along the polyline ``path`` (M, 2), whose
+    cumulative lengths are ``cum`` (M,): the one path sampler of the project (the env's scan
+    spots and the oracle's)."""
+    s = np.asarray(s, np.float64)
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(path) - 2)
     L = cum[k + 1] - cum[k]
-    f = 0.0 if L <= 0 else (s - cum[k]) / L
-    return path[k] + f * (path[k + 1] - path[k])
+    f = np.where(L > 0, (s - cum[k]) / np.where(L > 0, L, 1.0), 0.0)
+    return path[k] + f[:, None] * (path[k + 1] - path[k])
+
+
+def polyline_cum(path: np.ndarray) -> np.ndarray:
+    """Cumulative segment lengths (M,) of a polyline (M, 2), from 0."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])

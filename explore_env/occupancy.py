@@ -1,5 +1,5 @@
 """Small operations on occupancy grids ((H, W) bool, True = occupied) that the scene
-generators of ``maps``, ``floorplans`` and ``caves`` share."""
+generators of ``scenes``, ``floorplans``, ``warehouse`` and ``caves`` share."""
 
 from __future__ import annotations
 

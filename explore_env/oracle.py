@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage as ndi
-from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .lidar import scan
-from .maps import FREE, UNKNOWN
+from .maps import FREE, UNKNOWN, grid_graph
+from .motion import points_at, polyline_cum
 from .reach import string_pull, true_reach
 from .tours import tour_2opt
 
@@ -38,14 +38,10 @@ class OracleTour:
 
 def _along(path_xy: np.ndarray, every_m: float) -> np.ndarray:
     """Points every ``every_m`` along a polyline (M, 2), and its end (the env's scan spots)."""
-    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    cum = polyline_cum(path_xy)
     if cum[-1] <= 0:
         return path_xy[:1]
-    s = np.append(np.arange(every_m, cum[-1], every_m), cum[-1])
-    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    f = np.where(seg[k] > 0, (s - cum[k]) / np.maximum(seg[k], 1e-12), 0.0)
-    return path_xy[k] + f[:, None] * (path_xy[k + 1] - path_xy[k])
+    return points_at(path_xy, cum, np.append(np.arange(every_m, cum[-1], every_m), cum[-1]))
 
 
 class _TrueMap:
@@ -66,24 +62,10 @@ class _TrueMap:
         self.n_reach = len(self.flat)
         self.known = np.where(self.truth, 2, FREE).astype(np.int8)
         self.scratch = np.zeros(self.truth.shape, np.int8)
-        h, w = self.reach.shape
-        self.index = np.full((h, w), -1, np.int64)
-        self.cells = np.argwhere(self.move)
+        graph, self.cells = grid_graph(self.move)  # edge lengths in cells
+        self.grid = graph * self.res_m
+        self.index = np.full(self.reach.shape, -1, np.int64)
         self.index[self.move] = np.arange(len(self.cells))
-        rows, cols, wts = [], [], []
-        for dr, dc, cost in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2)), (1, -1, math.sqrt(2))):
-            c_lo, c_hi = max(0, -dc), w - max(0, dc)
-            ok = self.move[: h - dr, c_lo:c_hi] & self.move[dr:, c_lo + dc:c_hi + dc]
-            if dr and dc:
-                ok &= self.move[: h - dr, c_lo + dc:c_hi + dc] & self.move[dr:, c_lo:c_hi]
-            r, c = np.nonzero(ok)
-            c = c + c_lo
-            rows.append(self.index[r, c])
-            cols.append(self.index[r + dr, c + dc])
-            wts.append(np.full(len(r), cost * res_m))
-        n = len(self.cells)
-        ij = (np.concatenate(rows), np.concatenate(cols))
-        self.grid = coo_matrix((np.concatenate(wts), ij), shape=(n, n)).tocsr()
 
     def xy(self, rc) -> np.ndarray:
         rc = np.asarray(rc, np.float64)
@@ -223,16 +205,14 @@ def _drive_until_covered(truth, reach, belief, path_xy, res_m, range_m, goal, ev
     """Cut a polyline where scans every ``every_m`` along it (into ``belief``, in place)
     first bring the coverage of ``reach`` to ``goal``: (cut path, its length, coverage)."""
     n_reach = int(reach.sum())
-    seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    cum = polyline_cum(path_xy)
     total = float(cum[-1])
     cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
     if cov >= goal or total == 0:
         return path_xy[:1], 0.0, cov
     for s in np.append(np.arange(every_m, total, every_m), total):
-        k = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
-        f = 0.0 if seg[k] <= 0 else (s - cum[k]) / seg[k]
-        p = path_xy[k] + f * (path_xy[k + 1] - path_xy[k])
+        k = min(int(np.searchsorted(cum, s, side="right")) - 1, len(path_xy) - 2)
+        p = points_at(path_xy, cum, np.array([s]))[0]
         scan(truth, belief, p, range_m, res_m)
         cov = np.count_nonzero(belief[reach] != UNKNOWN) / n_reach
         if cov >= goal:

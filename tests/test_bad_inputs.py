@@ -16,12 +16,14 @@ import pytest
 import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 SCRIPT = os.path.join(ROOT, "ppo_hetgraph.py")
+IMITATE = os.path.join(ROOT, "ppo_hetgraph_imitate.py")
 FORMAT1 = os.path.join(ROOT, "tests", "data", "checkpoint_format1.pt")
 
-from explore_env.env import HetGraphExploreEnv  # noqa: E402
-from explore_env.maps import GridMap, load_map, make_scene, random_start, validate_map  # noqa: E402
+from explore_env.env import HetGraphExploreEnv
+from explore_env.mapio import load_map
+from explore_env.maps import GridMap, random_start, validate_map
+from explore_env.scenes import make_scene
 
 
 def room(h, w, res=0.2, start=None):
@@ -39,7 +41,7 @@ def sealed(tmp=None):
     gm = GridMap(occ, 0.2, (38.3, 3.0), name="sealed")
     if tmp is None:
         return gm
-    from explore_env.maps import save_png
+    from explore_env.mapio import save_png
 
     path = os.path.join(tmp, "sealed.png")
     save_png(gm, path)
@@ -50,7 +52,7 @@ def narrow_png(tmp):
     """Corridors 0.2 m wide (one cell) and nothing wider."""
     occ = np.ones((20, 20), bool)
     occ[2:18:3, 1:19] = False
-    from explore_env.maps import save_png
+    from explore_env.mapio import save_png
 
     path = os.path.join(tmp, "narrow.png")
     save_png(GridMap(occ, 0.2, name="narrow"), path)
@@ -159,17 +161,15 @@ CLI_CASES = [
      r"ppo_hetgraph: --num-minibatches 100 is more than the 4 transitions of a rank's rollout", None),
     ("cli-update-threads", "--update-threads 0", lambda t: ["--update-threads", "0"],
      r"ppo_hetgraph: --update-threads must be at least 1, got 0", None),
-    ("cli-imitate-init", "--imitate fael with --init-from", lambda t: ["--imitate", "fael", "--init-from", "x.pt"],
-     r"ppo_hetgraph: give --imitate \(start from a planner's behaviour\) or --init-from", None),
-    ("cli-imitate-episodes", "--imitate-episodes 0", lambda t: ["--imitate", "fael", "--imitate-episodes", "0"],
-     r"ppo_hetgraph: --imitate-episodes must be at least 1, got 0", None),
-    ("cli-imitate-hz", "--imitate-hz 0", lambda t: ["--imitate", "fael", "--imitate-hz", "0"],
-     r"ppo_hetgraph: --imitate-hz must be a positive frequency or None, got 0.0", None),
-    ("cli-imitate-dagger", "--imitate-dagger-rounds -1",
-     lambda t: ["--imitate", "fael", "--imitate-dagger-rounds", "-1"],
-     r"ppo_hetgraph: --imitate-dagger-rounds must be at least 0, got -1", None),
-    ("cli-anchor-coef", "--anchor-coef 0", lambda t: ["--anchor", "fael", "--anchor-coef", "0"],
-     r"ppo_hetgraph: --anchor-coef must be a positive finite weight, got 0.0", None),
+    ("cli-imitate-init", "ppo_hetgraph_imitate.py --init-from x.pt", lambda t: [IMITATE, "--init-from", "x.pt"],
+     r"ppo_hetgraph_imitate: --init-from and --resume are ppo_hetgraph.py's", None),
+    ("cli-imitate-episodes", "ppo_hetgraph_imitate.py --episodes 0", lambda t: [IMITATE, "--episodes", "0"],
+     r"ppo_hetgraph_imitate: --episodes must be at least 1, got 0", None),
+    ("cli-imitate-hz", "ppo_hetgraph_imitate.py --decision-hz 0", lambda t: [IMITATE, "--decision-hz", "0"],
+     r"ppo_hetgraph_imitate: --decision-hz must be a positive frequency or None, got 0.0", None),
+    ("cli-imitate-dagger", "ppo_hetgraph_imitate.py --dagger-rounds -1",
+     lambda t: [IMITATE, "--dagger-rounds", "-1"],
+     r"ppo_hetgraph_imitate: --dagger-rounds must be at least 0, got -1", None),
     ("cli-gamma", "--gamma 1.5", lambda t: ["--gamma", "1.5"],
      r"ppo_hetgraph: --gamma must be in \(0, 1\] and --gae-lambda in \[0, 1\], got 1.5 and 0.95", None),
     ("cli-res", "--res-m 0 (any argument the env rejects)", lambda t: ["--res-m", "0"],
@@ -196,6 +196,8 @@ def bad_checkpoint(t, kind):
     elif kind == "policy-only":
         torch.save({k: ckpt[k] for k in ("format", "model_state_dict", "args", "global_step", "iteration")},
                    os.path.join(t, "checkpoint.pt"))
+    elif kind == "metric":
+        torch.save({**ckpt, "args": {**ckpt["args"], "metric_features": True}}, os.path.join(t, "checkpoint.pt"))
     elif kind == "wrong-optimiser":
         torch.save({**ckpt, "optimizer_state_dict": {"state": {}, "param_groups": []}}, os.path.join(t, "checkpoint.pt"))
     return os.path.join(t, "checkpoint.pt")
@@ -203,18 +205,18 @@ def bad_checkpoint(t, kind):
 
 # (id, what, flag, kind or None for a missing file, message regex, existing test)
 CKPT_CASES = [
-    ("ckpt-missing", "a path that does not exist", "--eval-checkpoint", None, r"checkpoint '.*' does not exist", None),
+    ("ckpt-missing", "a path that does not exist", "--init-from", None, r"checkpoint '.*' does not exist", None),
     ("ckpt-garbage", "garbage bytes", "--resume", "garbage", r"is corrupt or not a ppo_hetgraph checkpoint",
      "test_ppo_e2e.py::test_corrupt_checkpoint_fails_clearly"),
-    ("ckpt-truncated", "a truncated file (killed mid-copy)", "--eval-checkpoint", "truncated",
+    ("ckpt-truncated", "a truncated file (killed mid-copy)", "--init-from", "truncated",
      r"is corrupt or not a ppo_hetgraph checkpoint", None),
-    ("ckpt-foreign", "another program's torch file", "--eval-checkpoint", "foreign",
+    ("ckpt-foreign", "another program's torch file", "--init-from", "foreign",
      r"is not a ppo_hetgraph/1 checkpoint", None),
-    ("ckpt-lacks-keys", "a ppo_hetgraph checkpoint without its args", "--eval-checkpoint", "lacks-args",
+    ("ckpt-lacks-keys", "a ppo_hetgraph checkpoint without its args", "--init-from", "lacks-args",
      r"lacks \['args'\]", None),
-    ("ckpt-unknown-args", "args this script does not know", "--eval-checkpoint", "unknown-args",
+    ("ckpt-unknown-args", "args this script does not know", "--init-from", "unknown-args",
      r"checkpoint args have fields this script does not know: \['warp_drive'\]", None),
-    ("ckpt-wrong-network", "weights that do not fit the args' network", "--eval-checkpoint", "wrong-network",
+    ("ckpt-wrong-network", "weights that do not fit the args' network", "--init-from", "wrong-network",
      r"does not match the network its args describe", None),
     ("ckpt-policy-only", "--resume of a policy-only checkpoint", "--resume", "policy-only",
      r"holds a policy but not a run to resume", "test_ppo_e2e.py::test_resuming_a_policy_only_checkpoint_fails_clearly"),
@@ -226,8 +228,8 @@ CKPT_CASES = [
     ("ckpt-init-other-network", "--init-from a checkpoint of another network (--encoder mha)",
      "--init-from --encoder mha", "as-is", r"holds another network:\n  --encoder: checkpoint 'hybrid', command line "
      r"'mha'", "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
-    ("ckpt-init-metric", "--init-from a checkpoint trained without --metric-features", "--init-from --metric-features",
-     "as-is", r"holds another network:\n(  .*\n)*  --metric-features: checkpoint False, command line True", None),
+    ("ckpt-init-metric", "--init-from a checkpoint trained with --metric-features (since removed)", "--init-from",
+     "metric", r"this checkpoint was trained with --metric-features, which this version removed", None),
     ("ckpt-init-and-resume", "--init-from together with --resume", "--init-from --resume x.pt", "as-is",
      r"give --resume \(continue a run\) or --init-from \(a new run from its weights\), not both",
      "test_ppo_e2e.py::test_init_from_another_network_or_with_resume_fails_clearly"),
@@ -235,11 +237,18 @@ CKPT_CASES = [
 
 
 def run_script(argv, cwd):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    """ppo_hetgraph.py with argv, or the script argv names first (ppo_hetgraph_imitate.py) with the rest."""
+    env = dict(os.environ)
     for k in ("WANDB_API_KEY", "WORLD_SIZE", "RANK", "LOCAL_RANK"):
         env.pop(k, None)
-    return subprocess.run([sys.executable, SCRIPT, *argv], cwd=cwd, env=env, capture_output=True, text=True,
+    script, argv = (argv[0], argv[1:]) if argv and argv[0].endswith(".py") else (SCRIPT, argv)
+    return subprocess.run([sys.executable, script, *argv], cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=120)
+
+
+def cli_argv(a):
+    """TINY settings, then the case's flags (after the script's path when the case names one)."""
+    return [a[0], *TINY, *a[1:]] if a and a[0].endswith(".py") else [*TINY, *a]
 
 
 def ckpt_argv(t, flag, kind):
@@ -258,7 +267,7 @@ def test_bad_map_or_env_argument_gets_its_error(case, tmp_path):
 @pytest.mark.parametrize("case", CLI_CASES, ids=[c[0] for c in CLI_CASES])
 def test_bad_command_line_gets_its_error(case, tmp_path):
     _, _, argv, match, _ = case
-    proc = run_script([*TINY, *argv(str(tmp_path))], tmp_path)
+    proc = run_script(cli_argv(argv(str(tmp_path))), tmp_path)
     assert proc.returncode != 0, proc.stdout[-2000:]
     assert re.search(match, re.sub(r"[│╭╮╰╯─\s]+", " ", proc.stderr)) if "invalid choice" in match or "two" in \
         case[1] else re.search(match, proc.stderr), proc.stderr[-2000:]
@@ -281,7 +290,7 @@ def test_load_policy_raises_checkpoint_error_for_each_bad_checkpoint(tmp_path):
     for _, _, _, kind, match, _ in CKPT_CASES:
         if kind in ("policy-only", "wrong-optimiser", "as-is"):  # fine as policies: only --resume rejects them
             continue
-        path = ckpt_argv(str(tmp_path), "--eval-checkpoint", kind)[1]
+        path = ckpt_argv(str(tmp_path), "--init-from", kind)[1]
         with pytest.raises(CheckpointError, match=match):
             load_policy(path)
 
@@ -304,7 +313,7 @@ if __name__ == "__main__":  # print the table's rows with today's messages
             print(f"| {group} | {cell(what)} | `{cell(msg)}` | {cover} |")
     for cid, what, argv, _, also in CLI_CASES:
         with tempfile.TemporaryDirectory() as t:
-            err = run_script([*TINY, *argv(t)], t).stderr.strip()
+            err = run_script(cli_argv(argv(t)), t).stderr.strip()
         err = re.sub(r"[│╭╮╰╯─]+", " ", err)
         err = " ".join(err.split())
         print(f"| CLI | `{cell(what)}` | `{cell(err)}` | `test_bad_command_line_gets_its_error[{cid}]` |")

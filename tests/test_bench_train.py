@@ -2,12 +2,10 @@
 
 import json
 import os
-import sys
+
+from benchmarks import bench_train
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-
-import bench_train  # noqa: E402
 
 
 def repo_runs() -> set:

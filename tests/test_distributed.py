@@ -12,14 +12,13 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "ppo_hetgraph.py")
-sys.path.insert(0, ROOT)
 FORMAT1 = os.path.join(ROOT, "tests", "data", "checkpoint_format1.pt")  # written by the pre-torchrun script
 TINY = ["--map-side-m", "16", "16", "--res-m", "0.4", "--num-steps", "16", "--num-minibatches", "2",
         "--update-epochs", "2", "--no-progress-bar", "--no-async-envs", "--seed", "3"]
 
 
 def run(cmd, cwd, timeout=180):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ)
     for k in ("WANDB_API_KEY", "WORLD_SIZE", "RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT"):
         env.pop(k, None)
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)

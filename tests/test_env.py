@@ -107,9 +107,10 @@ def test_reward_is_path_cost_plus_completion():
 def test_curriculum_hook_changes_the_period_at_reset():
     env = HetGraphExploreEnv(scene="pillars", decision_hz=2.0, **SMALL)
     env.reset(seed=0)
-    env.pending_decision_hz = None
-    _, info = env.reset(seed=0)
-    assert env.decision_hz is None and info["decision_hz"] == -1.0
+    _, info = env.reset(seed=0, options={"decision_hz": None})
+    assert env.decision_hz is None and info["decision_hz"] == 0.0
+    _, info = env.reset(seed=1)  # without the option the last frequency stays
+    assert env.decision_hz is None
     obs, info = env.reset(seed=0, options={"decision_hz": 0.5})
     assert env.decision_hz == 0.5
     obs, _, _, _, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))

@@ -1,4 +1,4 @@
-"""`python -m explore_env.explore` on a small map writes its GIF, PNG and summary."""
+"""`python explore.py` on a small map writes its GIF, PNG and summary."""
 
 import json
 import subprocess
@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from explore_env.explore import DEFAULT_CHECKPOINT
-from explore_env.maps import make_scene, save_png
+from explore import DEFAULT_CHECKPOINT
+from explore_env.mapio import save_png
+from explore_env.scenes import make_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -20,7 +21,7 @@ def small_map(tmp_path):
 
 
 def run(args, tmp_path):
-    return subprocess.run([sys.executable, "-m", "explore_env.explore", *args], cwd=tmp_path,
+    return subprocess.run([sys.executable, str(ROOT / "explore.py"), *args], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)
 
 

@@ -1,6 +1,6 @@
-"""Tests for explore_env.floorplans: the "office" and "warehouse" scenes, checked on the
-grid by independent code (clearances, connected regions, free runs), not only on the
-generators' own layout records."""
+"""Tests for explore_env.office, warehouse and floorplans: the "office" and "warehouse"
+scenes, checked on the grid by independent code (clearances, connected regions, free
+runs), not only on the generators' own layout records."""
 
 import numpy as np
 import pytest
@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from explore_env import floorplans, maps
+from explore_env import floorplans, office, scenes, warehouse
 from explore_env.occupancy import two_cells_thick
-from explore_env.maps import (DEFAULT_EXTENT_M, SCENES, GridMap, clearance_map, make_scene,
-                              validate_map)
+from explore_env.maps import GridMap, clearance_map, validate_map
+from explore_env.scenes import DEFAULT_EXTENT_M, SCENES, make_scene
 
 FLOORPLANS = ("office", "warehouse")
 RADIUS = 0.25  # the robot
@@ -19,7 +19,8 @@ RADIUS = 0.25  # the robot
 
 def plan(kind: str, seed: int, width_m: float, height_m: float, res: float = 0.2):
     h, w = int(round(height_m / res)), int(round(width_m / res))
-    return getattr(floorplans, f"{kind}_plan")(np.random.default_rng(seed), h, w, res)
+    make = {"office": office.office_plan, "warehouse": warehouse.warehouse_plan}[kind]
+    return make(np.random.default_rng(seed), h, w, res)
 
 
 def n_regions(mask: np.ndarray) -> int:
@@ -89,8 +90,8 @@ def longest_flanked_run(occ: np.ndarray, res: float, flank_m: float = 3.0) -> fl
 # ----------------------------------------------------------------- scenes
 
 def test_floor_plans_are_scenes():
-    assert set(FLOORPLANS) <= set(SCENES) and set(FLOORPLANS).isdisjoint(maps.PAPER_SCENES)
-    assert set(FLOORPLANS).isdisjoint(maps.PAPER_TARGETS)
+    assert set(FLOORPLANS) <= set(SCENES) and set(FLOORPLANS).isdisjoint(scenes.PAPER_SCENES)
+    assert set(FLOORPLANS).isdisjoint(scenes.PAPER_TARGETS)
     assert all(DEFAULT_EXTENT_M[k] == (80.0, 60.0) for k in FLOORPLANS)
 
 

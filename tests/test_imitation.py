@@ -1,4 +1,4 @@
-"""--imitate: behaviour cloning of a classical planner before PPO."""
+"""ppo_hetgraph_imitate.py: behaviour cloning of a classical planner, a warm start for ppo_hetgraph.py."""
 
 import os
 
@@ -6,25 +6,28 @@ import numpy as np
 import torch
 
 import ppo_hetgraph as P
-from test_ppo_e2e import TINY, ok, only_run_dir, run, scalars
+import ppo_hetgraph_imitate as I
+from test_ppo_e2e import ROOT, TINY, ok, only_run_dir, run, scalars
+
+IMITATE = os.path.join(ROOT, "ppo_hetgraph_imitate.py")
 
 
 def small_args(**kw):
-    a = P.Args(map_side_m=(24.0, 24.0), res_m=0.4, sensor_range_m=6.0, max_nodes=256, imitate="fael", imitate_episodes=3,
-               imitate_epochs=8, seed=5, **kw)
+    a = I.Args(map_side_m=(24.0, 24.0), res_m=0.4, sensor_range_m=6.0, max_nodes=256, planner="fael", episodes=3,
+               epochs=8, seed=5, **kw)
     a.local_num_envs, a.local_minibatch_size = 2, 16
     return a
 
 
 def expert_data(a):
-    kw = {**P.env_kwargs(a, a.map_side_m[0]), "decision_hz": a.imitate_hz}
-    return [s for k in range(a.imitate_episodes)
-            for s in P.expert_episode((a.env_id, kw, a.imitate, P.imitation_seed(a.seed, k), None))[0]]
+    kw = {**P.env_kwargs(a, a.map_side_m[0]), "decision_hz": a.decision_hz}
+    return [s for k in range(a.episodes)
+            for s in I.expert_episode((a.env_id, kw, a.planner, I.imitation_seed(a.seed, k), None))[0]]
 
 
 def agreement(agent, samples):
     with torch.no_grad():
-        logits, _, _, _ = agent.policy(P.pad_observations(samples))
+        logits, _, _, _ = agent.policy(I.pad_observations(samples))
     return float((logits.argmax(-1).numpy() == np.array([s["action"] for s in samples])).mean())
 
 
@@ -46,60 +49,59 @@ def test_imitation_fits_the_planners_choices_and_is_deterministic():
     torch.manual_seed(0)
     agent = P.Agent(a)
     before = agreement(agent, samples)
-    summary = P.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    summary = I.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
     after = agreement(agent, samples)
     assert summary["decisions"] == len(samples) and summary["episodes"] == 3
     assert after > before + 0.2 and after > 0.6, (before, after)
     torch.set_num_threads(1)
     torch.manual_seed(0)
     again = P.Agent(a)
-    P.imitate(a, again, kw, "cpu", P.NullWriter(), 1, False)
+    I.imitate(a, again, kw, "cpu", P.NullWriter(), 1, False)
     for (k, v), w in zip(agent.state_dict().items(), again.state_dict().values()):
         assert torch.equal(v, w), k
 
 
-def test_imitate_then_ppo_logs_both_phases_and_resume_does_not_imitate_again(tmp_path):
-    proc = ok(run(["--imitate", "fael", "--imitate-episodes", "2", "--imitate-epochs", "1", "--total-timesteps", "32",
-                   "--save-model", "--exp-name", "bc", *TINY], tmp_path))
+def test_imitate_writes_a_checkpoint_that_ppo_starts_from(tmp_path):
+    proc = ok(run(["--planner", "fael", "--episodes", "2", "--epochs", "1", "--exp-name", "bc", *TINY], tmp_path,
+                  script=IMITATE))
     assert "imitated fael" in proc.stderr
     d = only_run_dir(tmp_path, "bc")
     tags = scalars(d)
-    for tag in ("imitation/cross_entropy", "imitation/accuracy", "imitation/expert_travel_distance",
-                "charts/episodic_return", "losses/policy_loss"):
+    for tag in ("imitation/cross_entropy", "imitation/accuracy", "imitation/expert_travel_distance"):
         assert tag in tags, tag
     import json
-    import sys
 
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-    import plot_curves
+    from benchmarks import plot_curves
 
     png = tmp_path / "curves.png"
     plot_curves.main(plot_curves.Args(run_dir=d, out=str(png), window=5))
     drawn = json.loads((tmp_path / "curves.json").read_text())
     assert png.stat().st_size > 0 and drawn["imitation/accuracy"]["minibatches"] >= 1  # the fourth panel
     assert drawn["imitation/expert_travel_distance"]["episodes"] == 2
-    cloned = torch.load(os.path.join(d, "imitation.pt"), weights_only=True)  # the policy before PPO
-    assert cloned["global_step"] == 0 and cloned["args"]["imitate"] == "fael"
-    ckpt = os.path.join(d, "checkpoint.pt")
-    assert torch.load(ckpt, weights_only=True)["args"]["imitate"] == "fael"
-    proc = ok(run(["--resume", ckpt, "--total-timesteps", "64", "--no-progress-bar"], tmp_path))
-    assert "imitated" not in proc.stderr
-    assert torch.load(ckpt, weights_only=True)["global_step"] == 64
+    cloned_path = os.path.join(d, "imitation.pt")
+    cloned = torch.load(cloned_path, weights_only=True)  # the cloned policy, before any PPO
+    assert cloned["global_step"] == 0 and "planner" not in cloned["args"]
+    # PPO from the clone with learning rate 0 ends with the clone's weights: --init-from read them
+    ok(run(["--init-from", cloned_path, "--learning-rate", "0", "--total-timesteps", "32", "--save-model",
+            "--exp-name", "ft", *TINY], tmp_path))
+    ft = torch.load(os.path.join(only_run_dir(tmp_path, "ft"), "checkpoint.pt"), weights_only=True)
+    for k, v in cloned["model_state_dict"].items():
+        assert torch.equal(v, ft["model_state_dict"][k]), k
 
 
 def test_dagger_round_adds_network_driven_episodes_labelled_by_the_planner():
-    a = small_args(imitate_dagger_rounds=1, imitate_dagger_episodes=2)
-    a.imitate_epochs = 2
+    a = small_args(dagger_rounds=1, dagger_episodes=2)
+    a.epochs = 2
     kw = P.env_kwargs(a, a.map_side_m[0])
     torch.set_num_threads(1)
     torch.manual_seed(0)
     agent = P.Agent(a)
     expert_only = len(expert_data(a))
-    summary = P.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    summary = I.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
     assert summary["student_episodes"] == 2 and summary["episodes"] == 3
     assert summary["decisions"] > expert_only  # the student's decisions were added
     # the network drives a DAgger episode; the planner labels each of its decisions with a valid action
-    driver = (P.asdict(a), agent.state_dict())
-    steps, distance, _ = P.expert_episode((a.env_id, {**kw, "decision_hz": a.imitate_hz}, a.imitate,
-                                           P.imitation_seed(a.seed, 3), driver))
+    driver = (I.policy_args(a), agent.state_dict())
+    steps, distance, _ = I.expert_episode((a.env_id, {**kw, "decision_hz": a.decision_hz}, a.planner,
+                                           I.imitation_seed(a.seed, 3), driver))
     assert distance > 0 and all(s["action_mask"][s["action"]] for s in steps)

@@ -10,21 +10,10 @@ from hypothesis import strategies as st
 from PIL import Image
 from scipy import ndimage
 
-from explore_env import maps
-from explore_env.maps import (
-    PAPER_SCENES,
-    PAPER_TARGETS,
-    SCENES,
-    GridMap,
-    clearance_map,
-    complexity,
-    load_map,
-    make_scene,
-    random_start,
-    save_png,
-    save_ros,
-    validate_map,
-)
+from explore_env import mapio
+from explore_env.mapio import load_map, save_png, save_ros
+from explore_env.maps import GridMap, clearance_map, complexity, random_start, validate_map
+from explore_env.scenes import PAPER_SCENES, PAPER_TARGETS, SCENES, make_scene
 
 
 # ----------------------------------------------------------------- independent checks
@@ -332,8 +321,8 @@ def test_dungeon_rgba_png_is_read_by_luminance_with_its_start_block():
     # Image rows 18-25 are grid rows 30 - 1 - 25 = 4 to 11.
     assert 4 <= r <= 11 and 28 <= c <= 35
     assert 6 <= r <= 8 and 30 <= c <= 32  # at the block's centre
-    assert maps._read_grey(DUNGEON_RGBA, colour="luminance")[20, 30] == 208
-    assert maps._read_grey(DUNGEON_RGBA, colour="luminance")[5, 5] == 194
+    assert mapio._read_grey(DUNGEON_RGBA, colour="luminance")[20, 30] == 208
+    assert mapio._read_grey(DUNGEON_RGBA, colour="luminance")[5, 5] == 194
 
 
 def test_colour_png_whose_mean_is_not_its_luminance_is_read_by_luminance(tmp_path):
@@ -353,7 +342,7 @@ def test_colour_png_whose_mean_is_not_its_luminance_is_read_by_luminance(tmp_pat
     assert np.array_equal(gm.occupied, walls)
     r, c = gm.xy_to_cell(gm.start_xy)
     assert 30 - 1 - 23 <= r <= 30 - 1 - 20 and 30 <= c <= 33
-    grey = maps._read_grey(path)  # the default, the ROS path's: the mean
+    grey = mapio._read_grey(path)  # the default, the ROS path's: the mean
     assert grey[5, 5] == 85 and grey[0, 0] == 170
     (tmp_path / "colour.yaml").write_text("image: colour.png\nresolution: 0.2\norigin: [0, 0, 0]\n"
                                           "free_thresh: 0.5\noccupied_thresh: 0.6\n")
@@ -381,18 +370,6 @@ def test_ros_round_trip_keeps_map_origin_resolution_and_start(tmp_path):
     assert back.res_m == 0.25 and back.origin_m == (-12.5, 3.0)
     assert back.start_xy == pytest.approx(gm.start_xy)
     assert np.asarray(Image.open(tmp_path / "m.pgm"))[0, 0] == 0  # occupied is black
-
-
-def test_ros_yaml_reads_without_pyyaml(tmp_path, monkeypatch):
-    gm = make_scene("pillars", 1, 20.0, 20.0)
-    gm.origin_m = (0.5, -1.25)
-    save_ros(gm, tmp_path / "m.yml")
-    with_yaml = load_map(tmp_path / "m.yml")
-    monkeypatch.setattr(maps, "yaml", None)
-    without = load_map(tmp_path / "m.yml")
-    assert np.array_equal(with_yaml.occupied, without.occupied)
-    assert (without.origin_m, without.res_m, without.start_xy) == (
-        with_yaml.origin_m, with_yaml.res_m, with_yaml.start_xy)
 
 
 def write_ros(tmp_path, values, pad, **keys):

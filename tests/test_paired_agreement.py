@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from benchmarks import paired
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-import paired  # noqa: E402
 
 PROTOCOL = dict(decision_hz=2.0, coverage_goal=0.95, map_side_m=None, map_dir=None, max_decisions=None)
 

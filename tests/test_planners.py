@@ -9,19 +9,10 @@ import numpy as np
 import pytest
 
 import explore_env  # noqa: F401
-from explore_env.planners import (
-    FAEL,
-    TARE,
-    NearestFrontier,
-    _discounted,
-    greedy_set_cover,
-    make_planner,
-    oracle_tour,
-    route_discounted,
-    run_episode,
-    tour_2opt,
-    tour_length,
-)
+from explore_env.episode import run_episode
+from explore_env.oracle import oracle_tour
+from explore_env.planners import FAEL, TARE, NearestFrontier, make_planner
+from explore_env.tours import _discounted, greedy_set_cover, route_discounted, tour_2opt, tour_length
 
 SCENES = ("pillars", "partitions", "maze")
 PLANNERS = ("nearest_frontier", "fael", "tare")
@@ -214,7 +205,7 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
         path = tmp_path / f"{encoder}.pt"
         ppo.save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
                                         "args": asdict(args), "global_step": 0, "iteration": 0})
-        planner = make_planner("policy", checkpoint=str(path))
+        planner = ppo.PolicyPlanner(str(path))
         assert planner.label == label and planner.trained_max_nodes == 256 and "max_nodes" not in planner.env_kwargs
         env = make_env("maze", max_decisions=8, **planner.env_kwargs)
         rec = run_episode(env, planner, SEED)

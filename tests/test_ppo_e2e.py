@@ -1,7 +1,7 @@
 """End-to-end runs of ppo_hetgraph.py in a subprocess, as CleanRL's own tests do, on tiny maps.
 
 Each run trains for a few iterations on 16 m maps at 0.4 m resolution, in a temporary working directory, and the
-test reads what it left behind: TensorBoard events, checkpoints, the printed evaluation table.
+test reads what it left behind: TensorBoard events, checkpoints, the evaluation table (benchmarks/table1.py).
 """
 
 import glob
@@ -15,6 +15,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "ppo_hetgraph.py")
+TABLE1 = os.path.join(ROOT, "benchmarks", "table1.py")
 TINY = ["--map-side-m", "16", "16", "--res-m", "0.4", "--num-envs", "2", "--num-steps", "16", "--num-minibatches",
         "2", "--update-epochs", "2", "--no-progress-bar", "--seed", "3"]
 METRICS = [
@@ -25,10 +26,10 @@ METRICS = [
 ]
 
 
-def run(args, cwd, timeout=120):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def run(args, cwd, timeout=120, script=SCRIPT):
+    env = dict(os.environ)
     env.pop("WANDB_API_KEY", None)
-    proc = subprocess.run([sys.executable, SCRIPT, *args], cwd=cwd, env=env, capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, script, *args], cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=timeout)
     return proc
 
@@ -67,7 +68,7 @@ def test_curriculum_run_writes_cleanrl_and_paper_metrics(uninterrupted):
     for name in METRICS:
         assert name in tags, f"{name} missing from TensorBoard events"
     assert {1.0, 4.0} <= set(tags["charts/curriculum_stage"])  # the run passed from stage 1 to stage 4
-    assert -1.0 in tags["charts/decision_hz"]  # full-traversal episodes happened
+    assert 0.0 in tags["charts/decision_hz"]  # full-traversal episodes happened
     assert all(0.0 <= c <= 1.0 for c in tags["charts/coverage"])
 
 
@@ -155,10 +156,14 @@ def test_init_from_another_network_or_with_resume_fails_clearly(uninterrupted, t
 def test_corrupt_checkpoint_fails_clearly(tmp_path):
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"\x00garbage, not a checkpoint")
-    for flag in ("--resume", "--eval-checkpoint", "--init-from"):
+    for flag in ("--resume", "--init-from"):
         proc = run([flag, str(bad)], tmp_path)
         assert proc.returncode != 0 and "corrupt" in proc.stderr, proc.stderr[-2000:]
         assert "Traceback" not in proc.stderr
+    proc = run(["--checkpoint", str(bad), "--methods", "--quick", "--no-oracle", "--workers", "1", "--out",
+                str(tmp_path / "t1")], tmp_path, script=TABLE1)
+    assert proc.returncode != 0 and "corrupt" in proc.stderr, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
 
 
 def test_resuming_a_policy_only_checkpoint_fails_clearly(uninterrupted, tmp_path):
@@ -169,12 +174,15 @@ def test_resuming_a_policy_only_checkpoint_fails_clearly(uninterrupted, tmp_path
     assert proc.returncode != 0 and "not a run to resume" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_eval_checkpoint_prints_the_papers_metrics(uninterrupted, tmp_path):
-    proc = ok(run(["--eval-checkpoint", os.path.join(uninterrupted, "checkpoint.pt"), "--eval-episodes", "1",
-                   "--scenes", "pillars", "maze", "--eval-map-side-m", "16", "--res-m", "0.4", "--eval-decision-hz",
-                   "None"], tmp_path))
-    for word in ("runtime_s", "expl_time_s", "distance_m", "velocity", "pillars", "maze"):
-        assert word in proc.stdout, proc.stdout
+def test_table1_evaluates_a_trained_checkpoint_with_the_papers_metrics(uninterrupted, tmp_path):
+    out = tmp_path / "t1"
+    ok(run(["--checkpoint", os.path.join(uninterrupted, "checkpoint.pt"), "--methods", "--trials", "1",
+            "--scenes", "pillars", "maze", "--map-side-m", "16", "--decision-hz", "None", "--no-oracle",
+            "--workers", "1", "--out", str(out)], tmp_path, script=TABLE1))
+    table = (out / "table1.md").read_text()
+    for word in ("Runtime (s)", "Expl. time avg (s)", "Distance avg (m)", "Velocity (m/s)", "Pillars", "Maze",
+                 "Proposed"):
+        assert word in table, table
 
 
 def test_non_finite_updates_stop_the_run_with_a_clear_message(tmp_path):
@@ -193,9 +201,8 @@ def test_sigkill_at_a_random_moment_then_resume_ends_with_the_same_weights(unint
     import signal
     import time
 
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, SCRIPT, "--curriculum", "--total-timesteps", "96", "--save-model",
-                             "--save-every", "1", "--exp-name", "full", *TINY], cwd=tmp_path, env=env,
+                             "--save-every", "1", "--exp-name", "full", *TINY], cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while not glob.glob(os.path.join(tmp_path, "runs", "*", "checkpoint.pt")) and time.time() < deadline:

@@ -6,7 +6,6 @@ observation contract says (see explore_env.env.HetGraphExploreEnv).
 
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -17,8 +16,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Delaunay
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import ppo_hetgraph as ph  # noqa: E402
+import ppo_hetgraph as ph
 
 torch.set_num_threads(1)
 
@@ -180,30 +178,17 @@ def test_node_input_features_are_local_and_min_max_normalised():
         assert torch.all(x[b, n:] == 0)
 
 
-def test_metric_features_keep_the_metre_scale_and_leave_the_papers_six_unchanged():
+def test_the_papers_six_inputs_do_not_change_when_the_graph_is_drawn_at_twice_the_scale():
     rng = np.random.default_rng(4)
     obs = batch([random_graph_obs(rng, 40, 64), random_graph_obs(rng, 12, 64)])
     t = ph.obs_to_tensors(obs)
-    args = (t["node_features"], t["node_type"], t["node_mask"], t["node_dist"], t["robot_index"])
-    x6, x8 = ph.node_input_features(*args), ph.node_input_features(*args, metric=True)
-    assert x8.shape == (2, 64, 8)
-    torch.testing.assert_close(x8[..., :6], x6)
-    for b, n in enumerate((40, 12)):
-        d, eps = obs["node_dist"][b, :n], obs["node_features"][b, :n, 3]
-        np.testing.assert_allclose(x8[b, :n, 6].numpy(), np.where(d >= 0, np.minimum(d / 20.0, 5.0), 5.0), rtol=1e-5)
-        np.testing.assert_allclose(x8[b, :n, 7].numpy(), np.log1p(np.maximum(eps, 0)) / 8.0, rtol=1e-5, atol=1e-7)
-        assert torch.all(x8[b, n:] == 0)
-    # the same graph drawn at twice the scale: the paper's six inputs do not change, the metric ones do
+    x6 = ph.node_input_features(t["node_features"], t["node_type"], t["node_mask"], t["node_dist"], t["robot_index"])
     big = {k: v.clone() for k, v in t.items()}
     big["node_features"][..., :2] *= 2
     big["node_dist"] = torch.where(t["node_dist"] >= 0, 2 * t["node_dist"], t["node_dist"])
-    y8 = ph.node_input_features(big["node_features"], t["node_type"], t["node_mask"], big["node_dist"],
-                                t["robot_index"], metric=True)
-    torch.testing.assert_close(y8[..., :6], x6)
-    assert not torch.allclose(y8[..., 6], x8[..., 6])
-    agent = ph.Agent(ph.Args(metric_features=True, embed_dim=16))
-    logits, logp, _, _ = agent.policy(t)  # the network reads the 8-d input
-    assert logits.shape == (2, 64) and torch.isfinite(logp[t["action_mask"].bool()]).all()
+    y6 = ph.node_input_features(big["node_features"], t["node_type"], t["node_mask"], big["node_dist"],
+                                t["robot_index"])
+    torch.testing.assert_close(y6, x6)
 
 
 def test_type_encoder_sends_each_node_through_its_own_types_mlp():

@@ -20,8 +20,10 @@ from scipy.sparse.csgraph import dijkstra
 from explore_env.env import HetGraphExploreEnv
 from explore_env.graph import VIEWPOINT, GraphParams, build_graph
 from explore_env.lidar import scan
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN, GridMap, make_scene, save_png
+from explore_env.mapio import save_png
+from explore_env.maps import FREE, OCCUPIED, UNKNOWN, GridMap
 from explore_env.reach import grid_distance, true_reach
+from explore_env.scenes import make_scene
 
 STRETCH, SLACK_M = 1.2, 1.0
 
@@ -276,7 +278,8 @@ def test_every_planner_completes_maps_of_every_family(scene):
     """No episode ends under the goal: every classical planner reaches 95 % on two 24 m maps
     of each family (full traversal and 2 Hz), which the graph of straight edges alone did not
     promise through 0.8 m doors."""
-    from explore_env.planners import make_planner, run_episode
+    from explore_env.episode import run_episode
+    from explore_env.planners import make_planner
 
     for seed, hz in ((0, 2.0), (1, None)):
         env = HetGraphExploreEnv(scene=scene, map_side_m=24.0, sensor_range_m=12.0, decision_hz=hz,

@@ -6,7 +6,8 @@ import gymnasium as gym
 import pytest
 
 import explore_env  # noqa: F401
-from explore_env.planners import make_planner, run_episode
+from explore_env.episode import run_episode
+from ppo_hetgraph import PolicyPlanner
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = {  # file under checkpoints/ -> its Table I row label
@@ -19,7 +20,7 @@ SHIPPED = {  # file under checkpoints/ -> its Table I row label
 @pytest.mark.parametrize("scene", ["pillars", "partitions", "maze"])
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_policy_completes_an_episode(name, scene):
-    planner = make_planner("policy", checkpoint=os.path.join(ROOT, "checkpoints", name))
+    planner = PolicyPlanner(os.path.join(ROOT, "checkpoints", name))
     assert planner.label == SHIPPED[name]
     env = gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=20.0, sensor_range_m=10.0,
                    **planner.env_kwargs)

@@ -1,8 +1,10 @@
 """Explore one map with a shipped policy (or a classical planner) and keep the pictures.
 
-    python -m explore_env.explore --map my_map.yaml            # the shipped policy
-    python -m explore_env.explore --map my_map.png --planner tare
-    python -m explore_env.explore --map my_map.png --checkpoint runs/<run>/checkpoint.pt
+    python explore.py --map my_map.yaml            # the shipped policy (checkpoints/proposed.pt)
+    python explore.py --map my_map.png --planner tare
+    python explore.py --map my_map.png --checkpoint runs/<run>/checkpoint.pt
+
+(``pip install .`` installs it as the ``explore`` command; give it ``--checkpoint`` there.)
 
 In:  a map file (PNG in the DungeonMaps convention, or a ROS map_server YAML + PGM).
 Out: under ``--out`` (default ``results/explore/<map name>``): ``run.gif`` (the
@@ -15,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Optional
@@ -25,7 +26,7 @@ import tyro
 from tqdm import tqdm
 
 #: The policy used when no --checkpoint is given (trained with ppo_hetgraph.py; see README).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt"
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposed.pt"
 
 
 @dataclass
@@ -64,25 +65,28 @@ def main(args: Args) -> dict:
     import matplotlib.pyplot as plt
 
     import explore_env  # noqa: F401
+    from explore_env.episode import run_episode
+    from explore_env.mapio import load_map
     from explore_env.planners import make_planner
     from explore_env.render import draw_frame, plot_trajectory, save_gif
 
     if not os.path.exists(args.map):
         raise SystemExit(f"error: map file not found: {args.map}")
-    planner_kw = {}
-    if args.planner == "policy":
-        ckpt = args.checkpoint or str(DEFAULT_CHECKPOINT)
-        if not os.path.exists(ckpt):
-            raise SystemExit(f"error: no policy checkpoint at {ckpt}; pass --checkpoint PATH or --planner tare")
-        planner_kw["checkpoint"] = ckpt
+    ckpt = None
     try:
-        planner = make_planner(args.planner, **planner_kw)
-        if args.res_m is None:
-            from explore_env.maps import load_map
+        if args.planner == "policy":
+            ckpt = args.checkpoint or str(DEFAULT_CHECKPOINT)
+            if not os.path.exists(ckpt):
+                raise SystemExit(f"error: no policy checkpoint at {ckpt}; pass --checkpoint PATH or --planner tare")
+            from ppo_hetgraph import CheckpointError, PolicyPlanner
 
-            res_m = load_map(args.map).res_m  # the YAML's resolution, or the PNG default (0.2 m)
+            try:
+                planner = PolicyPlanner(ckpt)
+            except CheckpointError as e:
+                raise SystemExit(f"error: {e}") from None
         else:
-            res_m = args.res_m
+            planner = make_planner(args.planner)
+        res_m = load_map(args.map).res_m if args.res_m is None else args.res_m  # the YAML's, or 0.2 m for a PNG
         env_kw = dict(map_path=args.map, res_m=res_m, sensor_range_m=args.sensor_range_m,
                       decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, max_decisions=args.max_decisions)
         env_kw.update(getattr(planner, "env_kwargs", {}))
@@ -93,23 +97,25 @@ def main(args: Args) -> dict:
     name = Path(args.map).stem
     out = Path(args.out or os.path.join("results", "explore", name))
     out.mkdir(parents=True, exist_ok=True)
-    obs, info = env.reset(seed=args.seed)
-    planner.reset(env)
-    frames = [draw_frame(env.truth, env.belief, env.graph, np.asarray(env.trajectory), env.res_m, args.frame_scale)]
+    frames, runtime = [], []
     bar = tqdm(total=env.max_decisions, desc=f"exploring {name}", unit="decision")
-    runtime = []
-    while True:
-        a = planner(env, obs)
-        obs, _, term, trunc, info = env.step(a)
-        runtime.append(env.last_compute_s)
-        bar.update(1)
-        bar.set_postfix(coverage=f"{info['coverage']:.2f}", t=f"{info['exploration_time_s']:.0f}s",
-                        d=f"{info['distance_m']:.0f}m")
-        if info["decisions"] % max(1, args.frame_every) == 0 or term or trunc:
-            frames.append(draw_frame(env.truth, env.belief, env.graph, np.asarray(env.trajectory), env.res_m,
-                                     args.frame_scale))
-        if term or trunc:
-            break
+
+    def frame(u):
+        frames.append(draw_frame(u.truth, u.belief, u.graph, np.asarray(u.trajectory), u.res_m, args.frame_scale))
+
+    def on_step(u, obs, action):  # before each step; decision n's state is the one after step n
+        n = len(runtime)
+        if n % max(1, args.frame_every) == 0:
+            frame(u)
+        if n:
+            bar.update(1)
+            bar.set_postfix(coverage=f"{u._coverage():.2f}", d=f"{u.odometer_m:.0f}m")
+        runtime.append(u.last_compute_s)
+
+    rec = run_episode(env, planner, seed=args.seed, on_step=on_step)
+    runtime = runtime[1:] + [env.last_compute_s]  # each decision's own sensing and graph update
+    frame(env)  # the final state
+    bar.update(1)
     bar.close()
     save_gif(frames, out / "run.gif", fps=8)
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -118,18 +124,22 @@ def main(args: Args) -> dict:
     fig.savefig(out / "final.png", dpi=120)
     plt.close(fig)
     summary = {
-        "map": args.map, "planner": args.planner, "checkpoint": planner_kw.get("checkpoint"),
-        "coverage": info["coverage"], "completed": bool(info["completed"]),
-        "exploration_time_s": info["exploration_time_s"], "distance_m": info["distance_m"],
-        "decisions": info["decisions"], "median_compute_s": float(np.median(runtime)),
+        "map": args.map, "planner": args.planner, "checkpoint": ckpt,
+        "coverage": rec["coverage"], "completed": rec["completed"],
+        "exploration_time_s": rec["exploration_time_s"], "distance_m": rec["distance_m"],
+        "decisions": rec["decisions"], "median_compute_s": float(np.median(runtime)),
     }
     with open(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=2)
-    print(f"{name}: coverage {info['coverage']:.1%}{' (goal reached)' if info['completed'] else ''}, "
-          f"exploration time {info['exploration_time_s']:.1f} s, distance {info['distance_m']:.1f} m, "
-          f"{info['decisions']} decisions -> {out}/run.gif, final.png, summary.json")
+    print(f"{name}: coverage {rec['coverage']:.1%}{' (goal reached)' if rec['completed'] else ''}, "
+          f"exploration time {rec['exploration_time_s']:.1f} s, distance {rec['distance_m']:.1f} m, "
+          f"{rec['decisions']} decisions -> {out}/run.gif, final.png, summary.json")
     return summary
 
 
-if __name__ == "__main__":
+def cli() -> None:
     main(tyro.cli(Args))
+
+
+if __name__ == "__main__":
+    cli()
