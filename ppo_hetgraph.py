@@ -370,22 +370,6 @@ class Agent(nn.Module):
         return action if np.ndim(obs["node_mask"]) == 2 else action[0]
 
 
-def masked_categorical(logits, action_mask):
-    """Log-probabilities and entropy over valid actions only: masked logits get the dtype's minimum, so their
-    probability is exactly 0 and they add nothing to the entropy."""
-    logits = logits.masked_fill(~action_mask, torch.finfo(logits.dtype).min)
-    logp = logits.log_softmax(-1)
-    entropy = -torch.where(action_mask, logp.exp() * logp, 0.0).sum(-1)
-    return logits, logp, entropy
-
-
-def obs_to_tensors(obs: dict, device="cpu") -> dict:
-    """A numpy observation dict (one env's, or batched) to a batched dict of tensors."""
-    batched = np.ndim(obs["node_mask"]) == 2
-    return {k: torch.as_tensor(np.asarray(v) if batched else np.asarray(v)[None], device=device)
-            for k, v in obs.items()}
-
-
 # ------------------------------------------------------------------------------------------------ curriculum
 # Algorithm 1: stage k's share of the episodes and its decision frequency in Hz (None: full traversal).
 CURRICULUM = ((0.625, None), (0.125, 0.125), (0.125, 0.5), (0.125, 2.0))
@@ -435,38 +419,14 @@ def main(args: Args) -> None:
     # torchrun sets WORLD_SIZE, RANK and LOCAL_RANK; without them this is one process
     world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    args, resume, state, init_weights = prepare_run(args, world_size)
+    args, resume, state, init_weights = prepare_run(args, world_size)  # checked, runtime fields filled
     kw = env_kwargs(args, args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m))
-    try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
-        gym.make(args.env_id, **kw).close()
-    except ValueError as e:
-        sys.exit(f"ppo_hetgraph: bad environment argument: {e}")
-    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
-    if args.resume:
-        ckpt_path, run_dir = args.resume, os.path.dirname(os.path.abspath(args.resume))
-        run_name = os.path.basename(run_dir)
-    else:
-        run_name = f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
-        run_dir = os.path.join("runs", run_name)
-        ckpt_path = os.path.join(run_dir, "checkpoint.pt")
+    run_name, run_dir, ckpt_path = run_paths(args)
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda
     if world_size > 1:
-        dist.init_process_group(backend=args.backend or ("nccl" if use_cuda else "gloo"))
-        if use_cuda:
-            torch.cuda.set_device(local_rank)
-        print(f"ppo_hetgraph: rank {rank} of {world_size}, {args.local_num_envs} envs, {dist.get_backend()}",
-              file=sys.stderr)
-    if args.track and is_main_process:
-        import wandb
-
-        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
-                   name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode)
-    writer = SummaryWriter(run_dir) if is_main_process else NullWriter()
-    writer.add_text(
-        "hyperparameters",
-        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
-    )
+        init_distributed(args, rank, local_rank, use_cuda)
+    writer = make_writer(args, run_name, run_dir, is_main_process)
 
     # TRY NOT TO MODIFY: seeding
     random.seed(args.seed)
@@ -499,16 +459,9 @@ def main(args: Args) -> None:
         np.random.seed(env_seed % 2**32)
         torch.manual_seed(env_seed)
 
-    # ALGO Logic: Storage setup (the action masks are part of the stored observations)
-    obs_space, shape = envs.single_observation_space, (args.num_steps, args.local_num_envs)
-    obs_buf = {k: torch.zeros(shape + obs_space[k].shape, dtype=torch.from_numpy(np.zeros(0, obs_space[k].dtype)).dtype,
-                              device=device) for k in obs_space.keys()}
-    actions = torch.zeros(shape, dtype=torch.long, device=device)
-    logprobs = torch.zeros(shape, device=device)
-    rewards = torch.zeros(shape, device=device)
-    ends = torch.zeros(shape, device=device)  # this transition ended its episode
-    bootstrap = torch.zeros(shape, device=device)  # V(s') at an end: 0, or V(final obs) if truncated
-    values = torch.zeros(shape, device=device)
+    # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
+    # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
+    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -728,6 +681,25 @@ def main(args: Args) -> None:
         sys.exit(1)
 
 
+def run_paths(args: Args):
+    """(run name, run folder, checkpoint path): a resumed run writes back to its own checkpoint."""
+    if args.resume:
+        run_dir = os.path.dirname(os.path.abspath(args.resume))
+        return os.path.basename(run_dir), run_dir, args.resume
+    run_name = f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    return run_name, os.path.join("runs", run_name), os.path.join("runs", run_name, "checkpoint.pt")
+
+
+def rollout_storage(args: Args, envs, device):
+    """The rollout buffers: observations (a dict of (T, E, ...) tensors), then actions, log-probabilities,
+    rewards, ends, bootstrap values and values (T, E)."""
+    space, shape = envs.single_observation_space, (args.num_steps, args.local_num_envs)
+    obs = {k: torch.zeros(shape + space[k].shape, dtype=torch.from_numpy(np.zeros(0, space[k].dtype)).dtype,
+                          device=device) for k in space.keys()}
+    return obs, [torch.zeros(shape, dtype=torch.long, device=device)] + [torch.zeros(shape, device=device)
+                                                                         for _ in range(5)]
+
+
 # ------------------------------------------------------------------------------------------------ PPO update
 def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_lambda: float):
     """Advantages (T, E) by GAE. ends[t] = 1 where transition t ended its episode; its successor's value is then
@@ -800,6 +772,21 @@ def log_episode(writer, global_step: int, ret: float, length: int, start_coverag
     writer.add_scalar("charts/decision_hz", info["decision_hz"], global_step)
 
 
+def make_writer(args: Args, run_name: str, run_dir: str, is_main_process: bool):
+    """TensorBoard (mirrored to wandb with --track) on rank 0; a writer that drops everything elsewhere."""
+    if args.track and is_main_process:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
+                   name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode)
+    writer = SummaryWriter(run_dir) if is_main_process else NullWriter()
+    writer.add_text(
+        "hyperparameters",
+        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
+    )
+    return writer
+
+
 class NullWriter:
     """The SummaryWriter of the ranks other than 0: only rank 0 logs."""
 
@@ -810,6 +797,22 @@ class NullWriter:
 
 
 # ------------------------------------------------------------------------------------------------ network ops
+def masked_categorical(logits, action_mask):
+    """Log-probabilities and entropy over valid actions only: masked logits get the dtype's minimum, so their
+    probability is exactly 0 and they add nothing to the entropy."""
+    logits = logits.masked_fill(~action_mask, torch.finfo(logits.dtype).min)
+    logp = logits.log_softmax(-1)
+    entropy = -torch.where(action_mask, logp.exp() * logp, 0.0).sum(-1)
+    return logits, logp, entropy
+
+
+def obs_to_tensors(obs: dict, device="cpu") -> dict:
+    """A numpy observation dict (one env's, or batched) to a batched dict of tensors."""
+    batched = np.ndim(obs["node_mask"]) == 2
+    return {k: torch.as_tensor(np.asarray(v) if batched else np.asarray(v)[None], device=device)
+            for k, v in obs.items()}
+
+
 def node_input_features(node_features, node_type, node_mask, node_dist, robot_index):
     """The 6-d input of every node (paper V-A), (B, N, 6); zeros for padding. The extent is
     max(x_max - x_min, y_max - y_min) over real nodes (at least 1 m).
@@ -1017,6 +1020,11 @@ def prepare_run(args: Args, world_size: int):
     if args.local_minibatch_size < 1:
         fail(f"--num-minibatches {args.num_minibatches} is more than the {args.local_batch_size} transitions of a "
              "rank's rollout")
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
+        gym.make(args.env_id, **env_kwargs(args, args.map_side_m[0])).close()
+    except ValueError as e:
+        fail(f"bad environment argument: {e}")
     return args, resume, state, init_weights
 
 
@@ -1037,6 +1045,14 @@ def weights_are_finite(agent: nn.Module) -> bool:
 # Under torchrun (WORLD_SIZE > 1) each rank steps local_num_envs envs seeded from seed + rank * RANK_SEED_OFFSET,
 # starts from rank 0's weights and averages gradients with one all-reduce per minibatch; a non-finite loss on any
 # rank skips the step on all. Only rank 0 logs, tracks and saves.
+def init_distributed(args: Args, rank: int, local_rank: int, use_cuda: bool) -> None:
+    dist.init_process_group(backend=args.backend or ("nccl" if use_cuda else "gloo"))
+    if use_cuda:
+        torch.cuda.set_device(local_rank)
+    print(f"ppo_hetgraph: rank {rank} of {args.world_size}, {args.local_num_envs} envs, {dist.get_backend()}",
+          file=sys.stderr)
+
+
 def default_update_threads() -> int:
     """This process's share of its cores: all of them over the processes torchrun started here."""
     try:
