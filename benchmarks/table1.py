@@ -57,10 +57,10 @@ class Args:
     map_dir: Optional[str] = None
     """run on every map file (PNG or ROS YAML) in this folder instead of the generated scenes"""
     res_m: Optional[float] = None
-    """with --map-dir: the grid resolution (m per pixel) the map files are read at; None is the env's default
-    (0.2 m; it also overrides a ROS YAML's resolution, as the env does)"""
+    """grid resolution in metres per cell (generated scenes) or per pixel (map files; it also overrides a ROS
+    YAML's resolution, as the env does); None is the env's default (0.2 m)"""
     sensor_range_m: Optional[float] = None
-    """with --map-dir: the LiDAR range in metres; None is the env's default (40 m)"""
+    """the LiDAR range in metres; None is the env's default (40 m)"""
     checkpoint: list[str] = field(default_factory=list)
     """ppo_hetgraph.py checkpoints to add as rows (hybrid encoder: "Proposed", mha: "DRLE-like")"""
     seed: int = 0
@@ -120,9 +120,9 @@ def _make_env(task: dict, extra: dict | None = None):
     kw = dict(decision_hz=task["decision_hz"], coverage_goal=task["coverage_goal"])
     if task["map_path"] is not None:
         kw["map_path"] = task["map_path"]
-        kw.update({k: task[k] for k in ("res_m", "sensor_range_m") if task.get(k) is not None})
     else:
         kw.update(scene=task["scene"], map_side_m=task["map_side_m"])
+    kw.update({k: task[k] for k in ("res_m", "sensor_range_m") if task.get(k) is not None})
     if task["max_decisions"] is not None:
         kw["max_decisions"] = task["max_decisions"]
     kw.update(extra or {})
@@ -438,8 +438,6 @@ def main(args: Args) -> dict:
         raise SystemExit("table1: --trials must be at least 1")
     for name in ("res_m", "sensor_range_m"):
         v = getattr(args, name)
-        if v is not None and args.map_dir is None:
-            raise SystemExit(f"table1: --{name.replace('_', '-')} applies to --map-dir runs only")
         if v is not None and not (np.isfinite(v) and v > 0):
             raise SystemExit(f"table1: --{name.replace('_', '-')} must be a positive number, got {v!r}")
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
@@ -524,7 +522,9 @@ def main(args: Args) -> dict:
     hz = "full traversal" if args.decision_hz is None else f"{args.decision_hz:g} Hz"
     size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
     table = markdown(summary)
-    note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}, stop at {args.coverage_goal:.0%} coverage, "
+    grid = "".join(f", {v:g} {u}" for v, u in ((args.res_m, "m/cell"), (args.sensor_range_m, "m LiDAR")) if v is not None)
+    note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}{grid}, stop at {args.coverage_goal:.0%} "
+            "coverage, "
             f"seeds {args.seed}..{args.seed + args.trials - 1}. Wall time {wall:.0f} s with {args.workers} "
             "worker(s) on "
             f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"

@@ -67,7 +67,7 @@ class HetGraphExploreEnv(gym.Env):
     edges that cross no occupied or unknown cell, and by bridges (polylines along the
     grid's shortest path) wherever those leave a place the robot can stand unreachable or
     too far round: through a door it fits, every such node is reachable (see
-    ``explore_env.reach``). The agent picks a node; the robot
+    ``explore_env.bridges``). The agent picks a node; the robot
     drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
     sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
     full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).

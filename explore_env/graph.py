@@ -1,5 +1,6 @@
-"""The heterogeneous graph (paper III-B): nodes, Delaunay edges, shortest paths, and the
-fixed-shape observation made from it.
+"""The heterogeneous graph (paper III-B): nodes, edges, shortest paths, and the fixed-shape
+observation made from it. The edges' geometry (Delaunay triangulation, collision check,
+lengths) is in ``explore_env.edges``, the bridges in ``explore_env.bridges``.
 
 In:  ``belief`` (H, W) int8, the robot position (map-frame metres), resolution, sensor range.
 Out: a :class:`HetGraph` (node positions in metres, types, attributes, collision-free
@@ -14,7 +15,7 @@ has no such attribute.
 
 Edges: a Delaunay triangulation over all nodes but the robot (``scipy.spatial.Delaunay``,
 or Shewchuk's Triangle when installed: the same triangulation, ~6x faster at 2,700 nodes,
-see ``delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every
+see ``edges.delaunay_edges`` and ``benchmarks/bench_env.py``); an edge is kept only when every
 cell the straight segment between its two nodes crosses is FREE in the belief (4-connected
 walk, see ``lidar.segment_is_free``). The robot node joins by edges to the corners of the
 triangle it stands in and to its ``robot_knn`` nearest nodes (kept under the same check).
@@ -22,7 +23,7 @@ It stays out of the triangulation (unless
 ``robot_in_delaunay``): a robot inside it re-cuts the triangles around itself at every
 step, and where two routes to a goal are of nearly equal length they swapped back and
 forth with it, a robot dancing on the spot for thousands of decisions. Then bridges
-(``explore_env.reach``): wherever the straight edges leave a node the robot can stand on
+(``explore_env.bridges``): wherever the straight edges leave a node the robot can stand on
 unreachable, or more than 1.2 x its grid shortest path + 1 m away, a polyline edge along
 the grid's shortest path joins it. Viewpoints that are not reachable from the robot along
 kept edges are never offered as actions; when no viewpoint is reachable, fallback
@@ -39,12 +40,11 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
-from scipy.spatial import Delaunay, QhullError
 
 from .boundaries import border_cells, frontier_cells, thin_cells
-from .lidar import segment_is_free
-from .reach import bridge, graph_dijkstra, grid_distance, reachable_frontier, standing_mask
+from .bridges import bridge, graph_dijkstra
+from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
+from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import esdf, skeleton_nodes
 from .viewpoints import extract_viewpoints, gain_m2, nms
 
@@ -150,115 +150,6 @@ class HetGraph:
             else:
                 out.append((leg if a < b else leg[::-1])[1:])
         return np.concatenate(out)
-
-
-@njit(cache=True, nogil=True)
-def _filter_edges(belief, pc, edges):
-    keep = np.zeros(edges.shape[0], np.bool_)
-    for k in range(edges.shape[0]):
-        i = edges[k, 0]
-        j = edges[k, 1]
-        keep[k] = segment_is_free(belief, pc[i, 0], pc[i, 1], pc[j, 0], pc[j, 1])
-    return keep
-
-
-try:  # Shewchuk's Triangle: the same Delaunay triangulation, ~6x faster than Qhull here
-    import triangle as _triangle
-except ImportError:  # pragma: no cover - scipy is the reference backend
-    _triangle = None
-
-
-def _chain(pos: np.ndarray) -> np.ndarray:
-    """Degenerate case (collinear or < 3 points): join the points along their main axis."""
-    axis = int(np.argmax(np.ptp(pos, axis=0))) if len(pos) else 0
-    order = np.argsort(pos[:, axis], kind="stable")
-    return np.stack([order[:-1], order[1:]], 1)
-
-
-def delaunay_edges(pos: np.ndarray, backend: str = "auto", return_triangles: bool = False):
-    """Unique undirected Delaunay edges (E, 2) with i < j.
-
-    ``backend``: "scipy" (``scipy.spatial.Delaunay``, Qhull), "triangle" (Shewchuk's
-    Triangle, when installed) or "auto" (Triangle if installed, else scipy); both give
-    the Delaunay triangulation (identical for points in general position; co-circular
-    ties may be split differently). Duplicate positions are triangulated once and each
-    duplicate is joined to its twin; < 3 or collinear points are chained along their
-    main axis. With ``return_triangles`` also the triangles (T, 3), original indices.
-    """
-    pos = np.asarray(pos, np.float64)
-    n = len(pos)
-    if n < 2:
-        empty = np.zeros((0, 2), np.int64)
-        return (empty, np.zeros((0, 3), np.int64)) if return_triangles else empty
-    uniq, first, inv = np.unique(pos, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    twins = np.stack([first[inv], np.arange(n)], 1)
-    twins = twins[twins[:, 0] != twins[:, 1]]
-    use_triangle = backend == "triangle" or (backend == "auto" and _triangle is not None)
-    if backend == "triangle" and _triangle is None:
-        raise ValueError("delaunay backend 'triangle' is not installed (pip install triangle)")
-    if backend not in ("auto", "scipy", "triangle"):
-        raise ValueError(f"delaunay backend must be 'auto', 'scipy' or 'triangle', got {backend!r}")
-    simplices = None
-    if len(uniq) >= 3:
-        if use_triangle:
-            out = _triangle.triangulate({"vertices": uniq}, "Q")
-            if "triangles" in out and len(out["triangles"]):
-                simplices = out["triangles"]
-        else:
-            try:
-                simplices = Delaunay(uniq).simplices
-            except (QhullError, ValueError):
-                simplices = None
-    if simplices is None:
-        e_u = _chain(uniq)
-        tri = np.zeros((0, 3), np.int64)
-    else:
-        s_ = np.asarray(simplices, np.int64)
-        e_u = np.concatenate([s_[:, [0, 1]], s_[:, [1, 2]], s_[:, [0, 2]]])
-        tri = first[s_]
-    e = first[e_u]  # unique-point index -> first original index
-    edges = unique_edges(np.concatenate([e, twins]), n)
-    return (edges, tri) if return_triangles else edges
-
-
-def containing_triangles(pos: np.ndarray, tri: np.ndarray, p: np.ndarray, eps: float = 1e-9) -> np.ndarray:
-    """Indices of the triangles ``tri`` (T, 3) over ``pos`` that contain point ``p`` (on an
-    edge: both of its triangles)."""
-    if len(tri) == 0:
-        return np.zeros(0, np.int64)
-    a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
-
-    def cross(u, v, w):
-        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
-
-    d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
-    neg = (d1 < -eps) | (d2 < -eps) | (d3 < -eps)
-    pos_ = (d1 > eps) | (d2 > eps) | (d3 > eps)
-    return np.flatnonzero(~(neg & pos_))
-
-
-def unique_edges(e: np.ndarray, n: int) -> np.ndarray:
-    """Sorted unique undirected edges (i < j) of an (E, 2) array over ``n`` nodes."""
-    e = np.sort(np.asarray(e, np.int64), 1)
-    e = e[e[:, 0] != e[:, 1]]
-    key = np.unique(e[:, 0] * n + e[:, 1])
-    return np.stack([key // n, key % n], 1)
-
-
-def free_edges(belief: np.ndarray, pos_cells: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """The edges whose segment crosses only FREE cells. ``pos_cells`` in cell units (x=col, y=row)."""
-    if len(edges) == 0:
-        return edges
-    keep = _filter_edges(belief, np.ascontiguousarray(pos_cells, np.float64), np.ascontiguousarray(edges))
-    return edges[keep]
-
-
-def edge_lengths(pos: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Euclidean lengths (E,) of straight edges, at least 1e-9 (a zero would read as no edge)."""
-    if len(edges) == 0:
-        return np.zeros(0)
-    return np.maximum(np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1), 1e-9)
 
 
 def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.ndarray | None = None):
@@ -387,7 +278,7 @@ def _leg_under(poly: np.ndarray, xy: np.ndarray, tol_m: float = 0.02) -> int:
 def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     """Edges (straight Delaunay edges that cross only FREE cells, the robot's k nearest,
     and bridges), their lengths, the shortest paths from the robot and the bridges'
-    polylines (see ``explore_env.reach``). Adds its stage times to ``tm``."""
+    polylines (see ``explore_env.bridges``). Adds its stage times to ``tm``."""
     t4 = time.perf_counter()
     if p.robot_in_delaunay:
         cand = delaunay_edges(pos, p.delaunay_backend)

@@ -17,10 +17,11 @@ import numpy as np
 from scipy import ndimage as ndi
 from scipy.sparse.csgraph import dijkstra
 
+from .bridges import string_pull
 from .lidar import scan
 from .maps import FREE, UNKNOWN, grid_graph
 from .motion import points_at, polyline_cum
-from .reach import string_pull, true_reach
+from .reach import true_reach
 from .tours import tour_2opt
 
 @dataclass

@@ -6,11 +6,11 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from explore_env.edges import delaunay_edges
 from explore_env.graph import (
     ROBOT,
     VIEWPOINT,
     build_graph,
-    delaunay_edges,
     dropped_edges,
     homogeneous,
     max_edges,

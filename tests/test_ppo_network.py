@@ -383,3 +383,34 @@ def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
 def test_exploration_rate_is_percent_of_map_per_metre():
     assert math.isclose(ph.exploration_rate(0.5, 100.0), 0.5)
     assert ph.exploration_rate(0.5, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("kind", ["paper", "kernel"])
+def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch(kind):
+    """A chain of 80 nodes: nodes 50-79 are more than two GCN hops from node 5, so only the global branch can
+    carry a change there to node 5's embedding. The paper's branch (Frobenius-normalised, 1/N) carries a small
+    fraction of it; the kernel branch (elu+1 feature map, per-node normalisation) carries a large one."""
+    n = 80
+    rng = np.random.default_rng(0)
+    xy = np.stack([np.arange(n) * 1.0, np.zeros(n)], 1).astype(np.float32)
+    obs = dict(node_features=np.concatenate([xy, rng.uniform(0, 1, (n, 2)).astype(np.float32)], 1),
+               node_type=rng.integers(0, 4, n), node_mask=np.ones(n, np.int8),
+               node_dist=np.arange(n, dtype=np.float32), edge_index=np.stack([np.arange(n - 1), np.arange(1, n)]),
+               edge_mask=np.ones(n - 1, np.int8), action_mask=np.ones(n, np.int8), robot_index=np.int64(0))
+    obs["node_type"][50:] = 2  # skeleton nodes far away: their clearance d changes below, nothing global does
+    obs["node_features"][:, 3] = 0.0
+    far = dict(obs, node_features=obs["node_features"].copy())
+    far["node_features"][50:, 2] = rng.uniform(2.0, 8.0, n - 50)
+    torch.manual_seed(0)
+    agent = ph.Agent(ph.Args(global_attention=kind))
+    with torch.no_grad():
+        a, b = agent.encode(ph.obs_to_tensors(obs))[0][0, 5], agent.encode(ph.obs_to_tensors(far))[0][0, 5]
+        x = [ph.node_input_features(*(ph.obs_to_tensors(o)[k] for k in
+                                      ("node_features", "node_type", "node_mask", "node_dist", "robot_index")))
+             for o in (obs, far)]
+    assert torch.equal(x[0][0, :50], x[1][0, :50])  # the near nodes' inputs are the same in both graphs
+    change = float((a - b).norm() / a.norm())
+    if kind == "paper":
+        assert change < 0.01, change  # at most ~1/N of the values reach a node
+    else:
+        assert change > 0.05, change

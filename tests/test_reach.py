@@ -1,4 +1,4 @@
-"""The graph stays connected through doors and clutter (explore_env.reach).
+"""The graph stays connected through doors and clutter (explore_env.bridges, explore_env.reach).
 
 The invariant, checked at every decision of whole episodes against obvious brute-force code
 (scipy's distance transform and Dijkstra over an 8-connected grid with sqrt(2) diagonals,
@@ -78,19 +78,26 @@ def assert_connected(g, belief, robot_xy, res_m, radius_m=0.25):
     return n
 
 
-def assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, tol_m=0.02):
+def assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, came_from=None, tol_m=0.02):
     """A robot stopped halfway along an edge (straight, or a bridge's leg) by the decision
-    period has an edge to both of its ends, or it would walk back to the nearer one first."""
+    period has an edge to both of its ends, or it would walk back to the nearer one first.
+    ``came_from`` (a point of its trajectory just before it stopped) picks the legs it was
+    driving along; without it every leg through the robot's position counts."""
     joined = {int(j) for i, j in g.edges if i == g.robot} | {int(i) for i, j in g.edges if j == g.robot}
     p = g.pos[g.robot]
+
+    def on(q, a, ab):
+        t = np.clip(np.dot(q - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
+        return t, np.linalg.norm(a + t * ab - q) <= tol_m * 0.5
+
     for i, j in g.edges:
         if g.robot in (i, j):
             continue
         legs = g.via.get((int(i), int(j)), g.pos[[i, j]])
         for a, b in zip(legs[:-1], legs[1:]):
             ab = b - a
-            t = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
-            if 0.0 < t < 1.0 and np.linalg.norm(a + t * ab - p) <= tol_m * 0.5:
+            t, near = on(p, a, ab)
+            if 0.0 < t < 1.0 and near and (came_from is None or on(came_from, a, ab)[1]):
                 assert {int(i), int(j)} <= joined, (i, j, joined)
 
 
@@ -259,7 +266,10 @@ def test_graph_is_connected_at_every_decision_and_episodes_end_only_when_they_sh
     while True:
         g = env.graph
         assert_connected(g, env.belief, env.pos, env.res_m)
-        assert_robot_keeps_the_ends_of_the_leg_it_is_on(g)
+        # the legs it drove along to stop here (a leg that merely passes within a centimetre of a goal it
+        # arrived at, from another direction, is not one it is halfway along)
+        came_from = np.asarray(env.trajectory[-2]) if len(env.trajectory) > 1 else None
+        assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, came_from)
         obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
         if term or trunc:
             break
