@@ -63,6 +63,13 @@ def graph_obs(n: int, seed: int = 0) -> dict:
     return ph.obs_to_tensors(obs)
 
 
+def encoder_args(name: str):
+    """ppo_hetgraph Args of an encoder name: hybrid, gcn, mha, or hybrid-kernel (--global-attention kernel)."""
+    if name == "hybrid-kernel":
+        return ph.Args(encoder="hybrid", global_attention="kernel")
+    return ph.Args(encoder=name)
+
+
 def rss_kib(field: str) -> int:
     with open("/proc/self/status") as f:
         for line in f:
@@ -148,7 +155,7 @@ def memory_worker(todo):
     for enc, n in todo:
         obs = graph_obs(n)
         torch.manual_seed(0)
-        agent = ph.Agent(ph.Args(encoder=enc)).eval()
+        agent = ph.Agent(encoder_args(enc)).eval()
         with torch.no_grad():
             agent.policy(obs)  # warm-up: one-time allocations are not the forward's
         out.append((enc, n, peak_forward_mib(agent, obs) if mapped else None))
@@ -160,7 +167,8 @@ def memory_worker(todo):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000, 30000, 100000])
-    p.add_argument("--encoders", nargs="+", default=["hybrid", "gcn", "mha"])
+    p.add_argument("--encoders", nargs="+", default=["hybrid", "hybrid-kernel", "gcn", "mha"],
+                   help="hybrid-kernel: the hybrid encoder with --global-attention kernel")
     p.add_argument("--threads", type=int, nargs="+", default=[1],
                    help="torch thread counts to time (1 is the training learner's default; more threads are only "
                         "meaningful on an otherwise idle machine: a busy core stalls every parallel region)")
@@ -198,7 +206,7 @@ def main():
                 else:
                     torch.set_num_threads(threads)
                     torch.manual_seed(0)
-                    row["forward_ms"] = time_forward_ms(ph.Agent(ph.Args(encoder=enc)).eval(), obs,
+                    row["forward_ms"] = time_forward_ms(ph.Agent(encoder_args(enc)).eval(), obs,
                                                         a.min_repeats, a.budget_s)
                 rows.append(row)
                 print(f"  timed {enc} N={n} threads={threads}: {row['forward_ms'] or 'skipped'}", file=sys.stderr,
@@ -224,7 +232,7 @@ def main():
             r0 = at[(enc, n, th[0])]
             times = " ".join(f"{'skipped':>10}" if c is None else f"{c:10.2f}" for c in cells)
             mem = "" if r0["peak_mib"] is None else f"{r0['peak_mib']:9.1f}"
-            print(f"{enc:<8} {n:>8} {r0['edges']:>8} {times} {mem:>9}")
+            print(f"{enc:<13} {n:>8} {r0['edges']:>8} {times} {mem:>9}")
 
     summary = {}
     for enc in a.encoders:
