@@ -901,8 +901,22 @@ def gcn_propagate(h, op):
     """A_hat h for h (B, N, d) and op = gcn_operator(...) over the same B * N nodes."""
     B, N, d = h.shape
     adj, self_w = op
-    hf = h.reshape(B * N, d)
-    return torch.addmm(hf * self_w.to(hf.dtype).unsqueeze(-1), adj.to(hf.dtype), hf).view(B, N, d)
+    return _SymmetricPropagate.apply(h.reshape(B * N, d), adj.to(h.dtype), self_w.to(h.dtype)).view(B, N, d)
+
+
+class _SymmetricPropagate(torch.autograd.Function):
+    """y = A_hat x with the sparse part of A_hat symmetric: the gradient is A_hat g, so the backward needs no
+    transposed copy of the sparse matrix (autograd's default sorts one on every backward)."""
+
+    @staticmethod
+    def forward(ctx, x, adj, self_w):
+        ctx.save_for_backward(adj, self_w)
+        return torch.addmm(x * self_w.unsqueeze(-1), adj, x)
+
+    @staticmethod
+    def backward(ctx, g):
+        adj, self_w = ctx.saved_tensors
+        return torch.addmm(g * self_w.unsqueeze(-1), adj, g), None, None
 
 
 def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):

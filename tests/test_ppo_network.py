@@ -137,6 +137,24 @@ def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
         torch.testing.assert_close(out[b], dinv @ a_hat @ dinv @ h[b])
 
 
+def test_gcn_propagate_backpropagates_through_the_transposed_operator():
+    """The custom backward (A_hat g, using A_hat's symmetry) equals autograd through the dense A_hat h."""
+    rng = np.random.default_rng(3)
+    obs = batch([random_graph_obs(rng, 25, 32), random_graph_obs(rng, 9, 32)])
+    t = ph.obs_to_tensors(obs)
+    h = torch.randn(2, 32, 4, dtype=torch.float64, requires_grad=True)
+    w = torch.randn(2, 32, 4, dtype=torch.float64)
+    (ph.gcn_propagate(h, ph.gcn_operator(t["edge_index"], t["edge_mask"], 32)) * w).sum().backward()
+    for b in range(2):
+        a = torch.zeros(32, 32, dtype=torch.float64)
+        e = t["edge_index"][b][:, t["edge_mask"][b].bool()]
+        a[e[0], e[1]] = 1.0
+        a[e[1], e[0]] = 1.0
+        a_hat = a + torch.eye(32, dtype=torch.float64)
+        dinv = torch.diag(a_hat.sum(1).rsqrt())
+        torch.testing.assert_close(h.grad[b], (dinv @ a_hat @ dinv).T @ w[b])
+
+
 def test_decoder_equals_standard_multi_head_attention_with_the_robot_as_query():
     g = torch.Generator().manual_seed(12)
     torch.manual_seed(0)
