@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 import tyro
 
-from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
+from explore_env.report import machine_info, write_json
 from explore_env.scenes import SCENES
+from ppo_hetgraph import STAGE_HZ
 
 
 @dataclass
@@ -63,7 +64,7 @@ def main(args: Args) -> dict:
             scene=SCENES[e % len(SCENES)], map_side_m=round(float(rng.uniform(*args.map_side_m)), 1),
             res_m=round(float(rng.uniform(*args.res_m)), 2),
             sensor_range_m=round(float(rng.uniform(*args.sensor_range_m)), 1),
-            decision_hz=[None, 0.125, 0.5, 2.0][int(rng.integers(4))],
+            decision_hz=STAGE_HZ[int(rng.integers(len(STAGE_HZ)))],  # the curriculum's frequencies
         )
         decisions, ended, ok, env = 0, False, True, None
         try:
