@@ -21,10 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
-
-from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
+from explore_env.report import machine_info, write_json
 
 
 @dataclass

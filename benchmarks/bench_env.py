@@ -20,11 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
-
-from explore_env.report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
+from explore_env.report import machine_info, write_json
 
 STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "reach", "delaunay", "edge_checks", "paths", "bridges",
           "decision")
