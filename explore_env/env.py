@@ -17,15 +17,22 @@ from gymnasium import spaces
 from . import mapio as mapio_mod
 from . import maps as maps_mod
 from . import scenes as scenes_mod
-from .graph import (NUM_FEATURES, GraphParams, HetGraph, build_graph, dropped_edges, homogeneous, max_edges,
-                    observation)
+from .graph import (
+    NUM_FEATURES,
+    GraphParams,
+    HetGraph,
+    build_graph,
+    dropped_edges,
+    homogeneous,
+    max_edges,
+    observation,
+)
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive
 from .reach import true_reach
+from .skeleton import ESDFCache
 
-#: Decision periods of the paper's curriculum (Algorithm 1): None = full traversal.
-CURRICULUM_HZ = (None, 0.125, 0.5, 2.0)
 
 
 def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cost_m: float) -> bool:
@@ -300,8 +307,10 @@ class HetGraphExploreEnv(gym.Env):
         return float(np.count_nonzero(self.belief[self._reach] != UNKNOWN)) / self._n_reach
 
     def _rebuild(self) -> None:
+        if getattr(self, "_esdf", None) is None or self._esdf.res_m != self.res_m:  # (envs pickled before it)
+            self._esdf = ESDFCache(self.res_m)
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
-                        self.scanned_from)
+                        self.scanned_from, self._esdf)
         self.graph = g
         mask = np.zeros(g.n, np.int8)
         if self.mask_kind == "viewpoint":
@@ -357,6 +366,7 @@ class HetGraphExploreEnv(gym.Env):
         self._reach = true_reach(self.truth, (r, c), self.res_m, self.graph_params.robot_radius_m)
         self._n_reach = int(self._reach.sum())
         self.belief = np.zeros(self.truth.shape, np.int8)
+        self._esdf = ESDFCache(self.res_m)  # a new map: the first decision computes it all
         self.scanned_from = np.zeros(self.truth.shape, bool)
         self.pos = start
         self.speed = 0.0

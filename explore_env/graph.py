@@ -45,7 +45,7 @@ from .boundaries import border_cells, frontier_cells, thin_cells
 from .bridges import bridge, graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
 from .reach import grid_distance, reachable_frontier, standing_mask
-from .skeleton import esdf, skeleton_nodes
+from .skeleton import ESDFCache, esdf, skeleton_nodes
 from .viewpoints import extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
@@ -172,11 +172,14 @@ def build_graph(
     max_nodes: int = 2048,
     params: GraphParams | None = None,
     scanned_from: np.ndarray | None = None,
+    esdf_cache: ESDFCache | None = None,
 ) -> HetGraph:
     """Build the heterogeneous graph of the current belief (see module docstring).
 
     ``scanned_from`` (H, W) bool marks cells near past scan positions, where no viewpoint
-    is placed (see ``explore_env.viewpoints``)."""
+    is placed (see ``explore_env.viewpoints``). ``esdf_cache`` (the env's, kept between
+    decisions) recomputes the clearance only where the free space changed; the result is
+    the same as without it."""
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -186,7 +189,7 @@ def build_graph(
     bcells, _ = thin_cells(bmask & ~fmask, int(round(p.border_spacing_m / res_m)))
     t1 = time.perf_counter()
     tm["boundaries"] = t1 - t0
-    clearance = esdf(belief, res_m)
+    clearance = esdf(belief, res_m) if esdf_cache is None else esdf_cache.update(belief)
     scells, sd = skeleton_nodes(
         belief, clearance, res_m, int(round(p.skeleton_spacing_m / res_m)),
         p.skeleton_min_clearance_m, p.skeleton_coarsen,

@@ -149,6 +149,62 @@ def esdf(belief: np.ndarray, res_m: float) -> np.ndarray:
     return _edt(free) * np.float32(res_m)
 
 
+class ESDFCache:
+    """The ESDF of the belief kept between decisions and recomputed only where the free space changed.
+
+    Exactness: a cell's distance to the nearest non-FREE cell can change only if a changed cell (one that
+    became FREE or stopped being FREE) lies within its old distance; so every affected cell lies within
+    ``R = max old distance`` of the changed cells' bounding box, the window S. The new distances on S come
+    from an exact transform of S grown by a margin M in which the cells beyond the margin count as non-FREE:
+    that can only shorten a distance, and only past M, so wherever it returns at most M it is the true
+    distance. When some cell of S comes out above M the margin doubles (up to the whole map). The result is
+    bit for bit ``esdf(belief, res_m)`` (integer squared distances, the same transform); a test compares
+    the two at every decision of whole episodes."""
+
+    def __init__(self, res_m: float):
+        self.res_m = float(res_m)
+        self.free: np.ndarray | None = None
+        self.cells: np.ndarray | None = None  # distance in cells (float32), 0 off free space
+        self.last_window_share = 1.0  # share of the grid the last update recomputed (diagnostic)
+
+    def update(self, belief: np.ndarray) -> np.ndarray:
+        """The ESDF (m) of ``belief``, float32 (H, W)."""
+        free = np.ascontiguousarray(belief == FREE)
+        H, W = free.shape
+        if self.free is None or self.free.shape != free.shape:
+            self._full(free)
+            return self.cells * np.float32(self.res_m)
+        changed = free != self.free
+        if changed.any():
+            rows, cols = np.flatnonzero(changed.any(1)), np.flatnonzero(changed.any(0))
+            r_old = int(np.ceil(float(self.cells.max()))) + 1
+            s = (max(rows[0] - r_old, 0), min(rows[-1] + r_old + 1, H), max(cols[0] - r_old, 0),
+                 min(cols[-1] + r_old + 1, W))
+            margin = r_old
+            while True:
+                p = (max(s[0] - margin, 0), min(s[1] + margin, H), max(s[2] - margin, 0), min(s[3] + margin, W))
+                if p == (0, H, 0, W):
+                    self._full(free)
+                    break
+                win = _edt(free[p[0]:p[1], p[2]:p[3]]) if free[p[0]:p[1], p[2]:p[3]].any() else \
+                    np.zeros((p[1] - p[0], p[3] - p[2]), np.float32)
+                inner = win[s[0] - p[0]:s[1] - p[0], s[2] - p[2]:s[3] - p[2]]
+                if float(inner.max(initial=0.0)) <= margin:
+                    self.cells[s[0]:s[1], s[2]:s[3]] = inner
+                    self.free = free
+                    self.last_window_share = (p[1] - p[0]) * (p[3] - p[2]) / float(H * W)
+                    break
+                margin *= 2
+        else:
+            self.last_window_share = 0.0
+        return self.cells * np.float32(self.res_m)
+
+    def _full(self, free: np.ndarray) -> None:
+        self.free = free
+        self.cells = _edt(free) if free.any() else np.zeros(free.shape, np.float32)
+        self.last_window_share = 1.0
+
+
 def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | None = None) -> np.ndarray:
     """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid.
 
