@@ -29,7 +29,7 @@ from .graph import (
 )
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
-from .motion import drive
+from .motion import drive, polyline_cum
 from .reach import true_reach
 from .skeleton import ESDFCache
 
@@ -375,6 +375,7 @@ class HetGraphExploreEnv(gym.Env):
         self.odometer_m = 0.0
         self.decisions = 0
         self.trajectory = [start.copy()]
+        self._route = None  # (goal xy, what is left of the polyline being driven to it)
         self._done_reward_given = False
         t0 = time.perf_counter()
         self._sense(self.pos)
@@ -413,11 +414,13 @@ class HetGraphExploreEnv(gym.Env):
             # period, nothing is driven
             cost = 0.0
             self.speed = 0.0
+            self._route = None
             self.clock_s += period or 0.0
             sense_s = 0.0
         else:
-            path = self.graph.path_xy(a)
+            path = self._route_to(a)
             d = drive(path, self.speed, self.heading, self.v_max, self.a_max, period, self.sense_every_m)
+            self._keep_route(a, path, d)
             ts = time.perf_counter()
             for p in d.scans:
                 self._sense(p)
@@ -441,6 +444,28 @@ class HetGraphExploreEnv(gym.Env):
             reward += self.r_f
             self._done_reward_given = True
         return self._obs(), float(reward), terminated, truncated, self._info(coverage, cost, compute)
+
+    def _route_to(self, a: int) -> np.ndarray:
+        """The polyline to drive to node ``a``: the graph's shortest path, or, when ``a`` is the goal the robot
+        was already driving to and what is left of that route is shorter, the rest of the route. The graph is
+        rebuilt at every decision and its path to the same goal can swap between two near-equal routes as the
+        robot moves (a bridge built from one spot but not from the next), which sent the robot back and forth
+        for ever; a robot keeps the shorter of the two. The kept route stays drivable: cells it crosses were
+        FREE and FREE cells stay FREE."""
+        path = self.graph.path_xy(a)
+        route = getattr(self, "_route", None)  # (envs pickled before it)
+        if route is not None and np.array_equal(route[0], self.graph.pos[a]) and \
+                polyline_cum(route[1])[-1] < polyline_cum(path)[-1] - 1e-9:
+            return route[1]
+        return path
+
+    def _keep_route(self, a: int, path: np.ndarray, d) -> None:
+        if d.reached:
+            self._route = None
+            return
+        cum = polyline_cum(path)
+        k = min(max(int(np.searchsorted(cum, d.distance_m, side="right")) - 1, 0), len(path) - 2)
+        self._route = (self.graph.pos[a].astype(np.float64), np.concatenate([d.pos[None], path[k + 1:]]))
 
     def render(self):
         if self.render_mode != "rgb_array":

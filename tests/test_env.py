@@ -167,3 +167,35 @@ def test_bad_actions_and_arguments_get_clear_errors():
         HetGraphExploreEnv(max_decisions=0)
     with pytest.raises(RuntimeError, match="reset"):
         HetGraphExploreEnv().step(0)
+
+
+def test_the_robot_keeps_the_shorter_of_its_route_and_the_graphs_new_path_to_an_unchanged_goal():
+    """Driving to the same goal decision after decision, what is left to drive never exceeds what was left
+    before minus what was driven: a rebuilt graph whose path to that goal is longer (a bridge built from one
+    spot but not the next) does not send the robot round the other way."""
+    from explore_env.motion import polyline_cum
+
+    longer = 0
+    for scene, seed in (("office", 1), ("maze", 2), ("partitions", 3)):
+        env = HetGraphExploreEnv(scene=scene, map_side_m=24.0, sensor_range_m=8.0, decision_hz=2.0, res_m=0.4)
+        obs, _ = env.reset(seed=seed)
+        goal = None
+        for _ in range(120):
+            valid = np.flatnonzero(obs["action_mask"])
+            keep = [a for a in valid if goal is not None and np.array_equal(env.graph.pos[a], goal)]
+            a = int(keep[0]) if keep else int(valid[np.argmax(env.graph.dist[valid])])  # far goals, kept
+            left_before = polyline_cum(env._route[1])[-1] if keep and env._route is not None else None
+            graph_len = float(env.graph.dist[a])
+            goal = env.graph.pos[a].copy()
+            odo = env.odometer_m
+            obs, _, term, trunc, _ = env.step(a)
+            if left_before is not None and env._route is not None:
+                driven = env.odometer_m - odo
+                left = polyline_cum(env._route[1])[-1]
+                assert left <= min(left_before, graph_len) - driven + 1e-6
+                longer += graph_len > left_before + 1e-6
+            if env._route is None:
+                goal = None
+            if term or trunc:
+                break
+    assert longer > 0  # the graph did offer a longer path to a kept goal, and the robot did not take it
