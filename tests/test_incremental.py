@@ -43,3 +43,15 @@ def test_the_kept_esdf_follows_cells_that_close_and_open_anywhere():
         h, w = rng.integers(1, 12, 2)
         belief[r:r + h, c:c + w] = rng.choice([FREE, OCCUPIED, UNKNOWN], p=[0.6, 0.2, 0.2])
         assert np.array_equal(cache.update(belief), esdf(belief, 0.2)), k
+
+
+def test_bench_incremental_times_both_and_writes_json(tmp_path):
+    import json
+
+    from benchmarks import bench_incremental
+
+    out = tmp_path / "b.json"
+    res = bench_incremental.main(bench_incremental.Args(scenes=["maze"], decisions=4, out=str(out)))
+    r = json.loads(out.read_text())["scenes"]["maze"]
+    assert r["decisions"] == 4 and r["esdf_fresh_ms"]["median"] > 0 and r["esdf_kept_ms"]["median"] > 0
+    assert res["scenes"]["maze"]["window_share"]["median"] <= 1.0

@@ -1,0 +1,88 @@
+"""The graph stages kept between decisions against their from-scratch versions, on the beliefs of real episodes.
+
+    python benchmarks/bench_incremental.py                       # paper-size Pillars, Partitions, Maze
+    python benchmarks/bench_incremental.py --scenes office --decisions 200
+
+One core (the process pins itself). An episode of the nearest-frontier planner at 2 Hz records its beliefs; then
+for each belief in turn the fresh ESDF (``skeleton.esdf``) and the kept one (``skeleton.ESDFCache.update``) are
+timed one after the other, so a busy machine slows both alike, and checked equal. Prints medians and p90 (ms) and
+the share of the grid the kept ESDF recomputed; writes JSON with ``--out``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import tyro
+from tqdm import tqdm
+
+from explore_env.env import HetGraphExploreEnv
+from explore_env.planners import make_planner
+from explore_env.report import machine_info, write_json
+from explore_env.skeleton import ESDFCache, esdf
+
+
+@dataclass
+class Args:
+    scenes: list[str] = field(default_factory=lambda: ["pillars", "partitions", "maze"])
+    """scenes, at the paper's size"""
+    decisions: int = 400
+    """decisions recorded per scene (fewer where the episode ends first)"""
+    seed: int = 0
+    """episode seed"""
+    out: str = ""
+    """write the results as JSON here as well"""
+
+
+def run(scene: str, args: Args) -> dict:
+    env = HetGraphExploreEnv(scene=scene, decision_hz=2.0)
+    planner = make_planner("nearest_frontier")
+    obs, _ = env.reset(seed=args.seed)
+    planner.reset(env)
+    beliefs = [env.belief.copy()]
+    for _ in tqdm(range(args.decisions), desc=f"{scene}: episode", unit="decision", leave=False):
+        obs, _, term, trunc, _ = env.step(planner(env, obs))
+        beliefs.append(env.belief.copy())
+        if term or trunc:
+            break
+    cache, fresh, kept, share = ESDFCache(env.res_m), [], [], []
+    for b in beliefs:
+        t0 = time.perf_counter()
+        e1 = esdf(b, env.res_m)
+        t1 = time.perf_counter()
+        e2 = cache.update(b)
+        t2 = time.perf_counter()
+        if not np.array_equal(e1, e2):
+            raise SystemExit(f"bench_incremental: {scene}: the kept ESDF differs from the fresh one")
+        fresh.append(1e3 * (t1 - t0))
+        kept.append(1e3 * (t2 - t1))
+        share.append(cache.last_window_share)
+    stat = lambda v: dict(median=float(np.median(v)), p90=float(np.percentile(v, 90)))  # noqa: E731
+    return dict(grid=list(env.belief.shape), decisions=len(beliefs) - 1, esdf_fresh_ms=stat(fresh),
+                esdf_kept_ms=stat(kept), window_share=stat(share))
+
+
+def main(args: Args) -> dict:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    out = dict(machine=machine_info(cores_used=1, loadavg_at_start=os.getloadavg()[0]), settings=vars(args),
+               scenes={})
+    print(f"{'scene':<12} {'grid':>9} {'decisions':>9} {'fresh ESDF ms':>16} {'kept ESDF ms':>16} {'window share':>14}")
+    for scene in args.scenes:
+        r = out["scenes"][scene] = run(scene, args)
+        print(f"{scene:<12} {r['grid'][0]:>4}x{r['grid'][1]:<4} {r['decisions']:>9} "
+              f"{r['esdf_fresh_ms']['median']:>7.2f} ({r['esdf_fresh_ms']['p90']:5.2f}) "
+              f"{r['esdf_kept_ms']['median']:>7.2f} ({r['esdf_kept_ms']['p90']:5.2f}) "
+              f"{r['window_share']['median']:>7.3f} ({r['window_share']['p90']:.2f})")
+    out["machine"]["loadavg_at_end"] = os.getloadavg()[0]
+    if args.out:
+        write_json(args.out, out, indent=2)
+        print(f"wrote {args.out}")
+    return out
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
