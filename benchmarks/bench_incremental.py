@@ -35,6 +35,8 @@ class Args:
     """episode seed"""
     out: str = ""
     """write the results as JSON here as well"""
+    pin: bool = True
+    """pin this process to one core"""
 
 
 def run(scene: str, args: Args) -> dict:
@@ -66,7 +68,7 @@ def run(scene: str, args: Args) -> dict:
 
 
 def main(args: Args) -> dict:
-    if hasattr(os, "sched_setaffinity"):
+    if args.pin and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     out = dict(machine=machine_info(cores_used=1, loadavg_at_start=os.getloadavg()[0]), settings=vars(args),
                scenes={})

@@ -51,7 +51,7 @@ def test_bench_incremental_times_both_and_writes_json(tmp_path):
     from benchmarks import bench_incremental
 
     out = tmp_path / "b.json"
-    res = bench_incremental.main(bench_incremental.Args(scenes=["maze"], decisions=4, out=str(out)))
+    res = bench_incremental.main(bench_incremental.Args(scenes=["maze"], decisions=4, out=str(out), pin=False))
     r = json.loads(out.read_text())["scenes"]["maze"]
     assert r["decisions"] == 4 and r["esdf_fresh_ms"]["median"] > 0 and r["esdf_kept_ms"]["median"] > 0
     assert res["scenes"]["maze"]["window_share"]["median"] <= 1.0
