@@ -78,7 +78,8 @@ class HetGraphExploreEnv(gym.Env):
     drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
     sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
     full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).
-    No viewpoint is placed within ``graph_params.visited_m`` (0.5 m) of a place the LiDAR
+    Picking again the goal it is driving to, the robot keeps the rest of its route when the
+    rebuilt graph's path there is longer. No viewpoint is placed within ``graph_params.visited_m`` (0.5 m) of a place the LiDAR
     already scanned from: in a static world it would reveal nothing new.
 
     ## Action Space
