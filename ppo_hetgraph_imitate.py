@@ -50,7 +50,7 @@ def policy_args(args: Args) -> dict:
     return {f.name: getattr(args, f.name) for f in fields(ph.Args)}
 
 
-IMITATION_KEYS = ("node_features", "node_type", "node_dist", "action_mask")
+IMITATION_KEYS = ("node_features", "node_type", "node_dist", "action_mask", "prev_goal")
 
 
 def imitation_seed(seed: int, k: int) -> int:
@@ -99,7 +99,8 @@ def pad_observations(samples: list, device="cpu") -> dict:
     o = dict(node_features=np.zeros((B, n, 4), np.float32), node_type=np.zeros((B, n), np.int64),
              node_mask=np.zeros((B, n), np.int8), node_dist=np.full((B, n), -1.0, np.float32),
              edge_index=np.zeros((B, 2, e), np.int64), edge_mask=np.zeros((B, e), np.int8),
-             action_mask=np.zeros((B, n), np.int8), robot_index=np.zeros(B, np.int64))
+             action_mask=np.zeros((B, n), np.int8), prev_goal=np.zeros((B, n), np.int8),
+             robot_index=np.zeros(B, np.int64))
     for i, s in enumerate(samples):
         k, m = len(s["node_type"]), s["edge_index"].shape[1]
         for key in IMITATION_KEYS:

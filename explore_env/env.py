@@ -33,6 +33,7 @@ from .motion import drive, polyline_cum
 from .reach import true_reach
 from .skeleton import ESDFCache
 
+PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
 
 
 def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cost_m: float) -> bool:
@@ -104,6 +105,7 @@ class HetGraphExploreEnv(gym.Env):
     | edge_mask | (max_edges,) | int8 | 1 for real edges |
     | action_mask | (max_nodes,) | int8 | 1 for valid actions |
     | robot_index | () | int64 | the robot's node |
+    | prev_goal | (max_nodes,) | int8 | 1 on the valid node within ``PREV_GOAL_M`` (1 m) of the goal the robot is still driving to (none after it arrived or stayed put) |
 
     Nodes beyond ``max_nodes`` are dropped by the rule in ``explore_env.graph`` (robot,
     viewpoints, then the nodes nearest the robot are kept); ``info["dropped_nodes"]``.
@@ -252,6 +254,7 @@ class HetGraphExploreEnv(gym.Env):
                 "edge_mask": spaces.Box(0, 1, (self.max_edges,), np.int8),
                 "action_mask": spaces.Box(0, 1, (n,), np.int8),
                 "robot_index": spaces.Discrete(n),
+                "prev_goal": spaces.Box(0, 1, (n,), np.int8),
             }
         )
         self.action_space = MaskedDiscrete(n)
@@ -329,7 +332,23 @@ class HetGraphExploreEnv(gym.Env):
 
     def _obs(self) -> dict:
         g = homogeneous(self.graph) if self.graph_kind == "homo" else self.graph
-        return observation(g, self.max_nodes, self._mask, homo=self.graph_kind == "homo")
+        obs = observation(g, self.max_nodes, self._mask, homo=self.graph_kind == "homo")
+        obs["prev_goal"] = np.zeros(self.max_nodes, np.int8)
+        k = self._prev_goal_node()
+        if k >= 0:
+            obs["prev_goal"][k] = 1
+        return obs
+
+    def _prev_goal_node(self) -> int:
+        """The valid node nearest the goal the robot is still driving to, if within PREV_GOAL_M of it; else -1.
+        (The graph is rebuilt at every decision: the goal's viewpoint may move a little or vanish.)"""
+        route = getattr(self, "_route", None)  # (envs pickled before it)
+        valid = np.flatnonzero(self._mask)
+        if route is None or valid.size == 0:
+            return -1
+        d = np.hypot(*(self.graph.pos[valid] - route[0]).T)
+        i = int(np.argmin(d))
+        return int(valid[i]) if d[i] <= PREV_GOAL_M else -1
 
     def _info(self, coverage: float, path_cost: float, compute_s: float) -> dict:
         g = self.graph
