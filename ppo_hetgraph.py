@@ -167,6 +167,8 @@ class Args:
     """coefficient of the value function"""
     max_grad_norm: float = 0.5
     """the maximum norm for the gradient clipping"""
+    chunk_minibatches: bool = True
+    """run each minibatch as chunks of graphs of similar size (less padding; equal up to float rounding)"""
     target_kl: Optional[float] = None
     """the target KL divergence threshold"""
 
@@ -346,8 +348,16 @@ class Agent(nn.Module):
     def get_value(self, obs: dict):
         return self.critic(self.encode(obs)[1])
 
-    def policy(self, obs: dict):
-        """Masked logits (B, max_nodes), log-probabilities, entropy and value."""
+    def policy(self, obs: dict, chunked: bool = False):
+        """Masked logits (B, max_nodes), log-probabilities, entropy and value. chunked: run the batch as chunks
+        of graphs of similar size (size_chunks), so that small graphs are not padded to the largest one's size;
+        the same outputs up to float rounding."""
+        if chunked:
+            chunks = size_chunks(obs["node_mask"])
+            if len(chunks) > 1:
+                parts = [self.policy({k: v[idx] for k, v in obs.items()}) for idx in chunks]
+                inverse = torch.argsort(torch.cat(chunks))
+                return tuple(torch.cat(p)[inverse] for p in zip(*parts))
         h_o, h_agg = self.encode(obs)
         B, n, d = h_o.shape
         # eq. (7): logits(v) = h_agg^T h_o[v], through a learned bilinear map (single-head attention scores)
@@ -623,7 +633,8 @@ def main(args: Args) -> None:
                 end = start + args.local_minibatch_size
                 mb_inds = torch.as_tensor(b_inds[start:end], device=device)
 
-                _, logp_all, entropy, newvalue = agent.policy({k: v[mb_inds] for k, v in b_obs.items()})
+                mb_obs = {k: v[mb_inds] for k, v in b_obs.items()}
+                _, logp_all, entropy, newvalue = agent.policy(mb_obs, chunked=args.chunk_minibatches)
                 newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
                 loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
                                        newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
@@ -813,6 +824,27 @@ def masked_categorical(logits, action_mask):
     return logits, logp, entropy
 
 
+def size_chunks(node_mask, overhead_nodes: int = 256) -> list:
+    """Split a batch of graphs into chunks of similar size: a batch is padded to its largest graph, so a chunk
+    costs about len(chunk) x its largest graph's node count, plus a fixed overhead per forward pass (measured:
+    about as much as 256 node rows). Returns index tensors covering the batch, the partition of the
+    size-sorted batch of least total cost (an exact dynamic programme over the split points)."""
+    B, N = node_mask.shape
+    sizes = (node_mask.bool() * torch.arange(1, N + 1, device=node_mask.device)).amax(1).clamp_min(1)
+    order = torch.argsort(sizes, stable=True)
+    s = sizes[order].cpu().numpy().astype(np.float64)
+    cost, split = np.zeros(B + 1), np.zeros(B + 1, np.int64)
+    for j in range(1, B + 1):  # cost[j]: the cheapest partition of the j smallest graphs
+        cand = cost[:j] + (j - np.arange(j)) * s[j - 1] + overhead_nodes
+        split[j] = int(np.argmin(cand))
+        cost[j] = cand[split[j]]
+    bounds, j = [], B
+    while j > 0:
+        bounds.append((int(split[j]), j))
+        j = int(split[j])
+    return [order[a:b] for a, b in reversed(bounds)]
+
+
 def obs_to_tensors(obs: dict, device="cpu") -> dict:
     """A numpy observation dict (one env's, or batched) to a batched dict of tensors."""
     batched = np.ndim(obs["node_mask"]) == 2
@@ -947,7 +979,7 @@ CHECKPOINT_FORMAT = "ppo_hetgraph/1"
 # On --resume: per-invocation fields come from the command line; run-control fields from it when given there;
 # every other field is the checkpoint's and must not be contradicted.
 INVOCATION_FIELDS = {"resume", "exit_after_iterations", "progress_bar", "torch_threads", "update_threads",
-                     "async_envs", "cuda", "backend", "rank_checksum_dir"}
+                     "async_envs", "cuda", "backend", "rank_checksum_dir", "chunk_minibatches"}
 RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skipped_updates", "track",
                       "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}

@@ -432,3 +432,44 @@ def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch(kind):
         assert change < 0.01, change  # at most ~1/N of the values reach a node
     else:
         assert change > 0.05, change
+
+
+def test_size_chunks_partition_the_batch_and_cost_no_more_than_one_padded_batch():
+    rng = np.random.default_rng(0)
+    sizes = rng.integers(5, 400, 37)
+    mask = torch.zeros(37, 512, dtype=torch.int8)
+    for i, s in enumerate(sizes):
+        mask[i, :s] = 1
+    chunks = ph.size_chunks(mask)
+    assert sorted(torch.cat(chunks).tolist()) == list(range(37))
+    cost = sum(len(c) * int(sizes[c.numpy()].max()) + 256 for c in chunks)
+    assert 1 < len(chunks) < 37 and cost < 37 * int(sizes.max()) + 256
+    for a, b in zip(chunks[:-1], chunks[1:]):  # chunks of sorted sizes: no graph of a chunk above the next's
+        assert sizes[a.numpy()].max() <= sizes[b.numpy()].min()
+    same = torch.zeros(8, 512, dtype=torch.int8)
+    same[:, :100] = 1
+    assert len(ph.size_chunks(same)) == 1  # equal sizes: nothing to gain from splitting
+
+
+@pytest.mark.parametrize("encoder", ["hybrid", "gcn", "mha"])
+def test_chunked_policy_equals_the_padded_batch(encoder):
+    rng = np.random.default_rng(1)
+    obs = batch([random_graph_obs(rng, int(n), 256) for n in rng.integers(6, 200, 24)])
+    torch.manual_seed(0)
+    agent = ph.Agent(ph.Args(encoder=encoder, embed_dim=32))
+    t = ph.obs_to_tensors(obs)
+    assert len(ph.size_chunks(t["node_mask"])) > 1
+    ref, got = agent.policy(t), agent.policy(t, chunked=True)
+    valid = t["action_mask"].bool()
+    torch.testing.assert_close(got[1][valid], ref[1][valid], rtol=1e-5, atol=1e-5)  # log-probabilities
+    torch.testing.assert_close(got[2], ref[2], rtol=1e-5, atol=1e-5)  # entropy
+    torch.testing.assert_close(got[3], ref[3], rtol=1e-5, atol=1e-5)  # value
+    # and the gradient through it
+    for out in (ref, got):
+        agent.zero_grad()
+        (out[1][valid].sum() + out[3].sum()).backward()
+        out_grad = [p.grad.clone() for p in agent.parameters() if p.grad is not None]
+        if out is ref:
+            ref_grad = out_grad
+    for a, b in zip(ref_grad, out_grad):
+        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
