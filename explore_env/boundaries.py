@@ -30,6 +30,43 @@ def _free_next_to(belief, value):
     return out
 
 
+@njit(cache=True, nogil=True)
+def _boundaries(belief):
+    """Both masks of one pass: FREE cells with a 4-neighbour UNKNOWN, and with one OCCUPIED."""
+    H, W = belief.shape
+    front = np.zeros((H, W), np.bool_)
+    border = np.zeros((H, W), np.bool_)
+    for r in range(H):
+        for c in range(W):
+            if belief[r, c] != FREE:
+                continue
+            u = o = False
+            if r > 0:
+                v = belief[r - 1, c]
+                u |= v == UNKNOWN
+                o |= v == OCCUPIED
+            if r < H - 1:
+                v = belief[r + 1, c]
+                u |= v == UNKNOWN
+                o |= v == OCCUPIED
+            if c > 0:
+                v = belief[r, c - 1]
+                u |= v == UNKNOWN
+                o |= v == OCCUPIED
+            if c < W - 1:
+                v = belief[r, c + 1]
+                u |= v == UNKNOWN
+                o |= v == OCCUPIED
+            front[r, c] = u
+            border[r, c] = o
+    return front, border
+
+
+def boundary_masks(belief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(frontier_cells(belief), border_cells(belief))`` in one pass over the grid."""
+    return _boundaries(np.ascontiguousarray(belief))
+
+
 def frontier_cells(belief: np.ndarray) -> np.ndarray:
     """Free cells with at least one 4-connected UNKNOWN neighbour."""
     return _free_next_to(np.ascontiguousarray(belief), UNKNOWN)
@@ -41,33 +78,33 @@ def border_cells(belief: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _thin(mask, s):
-    H, W = mask.shape
+def _thin(rows, cols, H, W, s):
+    """rows, cols: the mask's cells in row-major order (np.nonzero's)."""
     bh = (H + s - 1) // s
     bw = (W + s - 1) // s
     cnt = np.zeros((bh, bw), np.int64)
     sr = np.zeros((bh, bw), np.float64)
     sc = np.zeros((bh, bw), np.float64)
-    for r in range(H):
-        for c in range(W):
-            if mask[r, c]:
-                cnt[r // s, c // s] += 1
-                sr[r // s, c // s] += r
-                sc[r // s, c // s] += c
+    for q in range(rows.size):
+        r = rows[q]
+        c = cols[q]
+        cnt[r // s, c // s] += 1
+        sr[r // s, c // s] += r
+        sc[r // s, c // s] += c
     best = np.full((bh, bw), 1e30)
     br = np.zeros((bh, bw), np.int64)
     bc = np.zeros((bh, bw), np.int64)
-    for r in range(H):
-        for c in range(W):
-            if mask[r, c]:
-                i = r // s
-                j = c // s
-                n = cnt[i, j]
-                d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
-                if d < best[i, j]:  # strict: the first cell (row-major) wins ties
-                    best[i, j] = d
-                    br[i, j] = r
-                    bc[i, j] = c
+    for q in range(rows.size):
+        r = rows[q]
+        c = cols[q]
+        i = r // s
+        j = c // s
+        n = cnt[i, j]
+        d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
+        if d < best[i, j]:  # strict: the first cell (row-major) wins ties
+            best[i, j] = d
+            br[i, j] = r
+            bc[i, j] = c
     k = 0
     for i in range(bh):
         for j in range(bw):
@@ -95,4 +132,6 @@ def thin_cells(mask: np.ndarray, spacing_cells: int) -> tuple[np.ndarray, np.nda
     mask cells of the block. Order is by block (row-major), hence deterministic.
     """
     s = max(1, int(spacing_cells))
-    return _thin(np.ascontiguousarray(mask, dtype=np.bool_), s)
+    mask = np.asarray(mask, dtype=np.bool_)
+    rows, cols = np.nonzero(mask)  # row-major: the same sums, in the same order, as a scan of the grid
+    return _thin(rows.astype(np.int64), cols.astype(np.int64), mask.shape[0], mask.shape[1], s)

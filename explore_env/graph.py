@@ -41,12 +41,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .boundaries import border_cells, frontier_cells, thin_cells
+from .boundaries import boundary_masks, thin_cells
 from .bridges import bridge, graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
-from .viewpoints import extract_viewpoints, gain_m2, nms
+from .viewpoints import coarse_belief, extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
 NODE_TYPES = ("frontier", "border", "skeleton", "viewpoint", "robot")
@@ -183,23 +183,23 @@ def build_graph(
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
-    fmask = frontier_cells(belief)
-    bmask = border_cells(belief)
+    fmask, bmask = boundary_masks(belief)
     fcells, _ = thin_cells(fmask, int(round(p.frontier_spacing_m / res_m)))
     bcells, _ = thin_cells(bmask & ~fmask, int(round(p.border_spacing_m / res_m)))
     t1 = time.perf_counter()
     tm["boundaries"] = t1 - t0
     clearance = esdf(belief, res_m) if esdf_cache is None else esdf_cache.update(belief)
+    coarse = coarse_belief(belief, p.vp_coarsen)  # shared by the skeleton (at the same factor) and the gains
     scells, sd = skeleton_nodes(
         belief, clearance, res_m, int(round(p.skeleton_spacing_m / res_m)),
-        p.skeleton_min_clearance_m, p.skeleton_coarsen,
+        p.skeleton_min_clearance_m, p.skeleton_coarsen, coarse if p.skeleton_coarsen == p.vp_coarsen else None,
     )
     t2 = time.perf_counter()
     tm["skeleton"] = t2 - t1
     vcells, vgain = extract_viewpoints(
         belief, clearance, fcells, res_m, sensor_range_m,
         p.vp_search_m, p.vp_min_clearance_m, p.vp_min_gain_m2, p.vp_nms_m, p.vp_rays, p.vp_coarsen,
-        scanned_from,
+        scanned_from, coarse,
     )
     t3 = time.perf_counter()
     tm["viewpoints"] = t3 - t2
@@ -219,7 +219,7 @@ def build_graph(
         _, stands = reachable_frontier(belief, fmask, D, scanned_from, res_m, p.vp_search_m)
         if len(stands):
             stands = np.unique(stands, axis=0)
-            g_ = gain_m2(belief, stands, sensor_range_m, res_m, p.vp_rays, p.vp_coarsen)
+            g_ = gain_m2(belief, stands, sensor_range_m, res_m, p.vp_rays, p.vp_coarsen, coarse)
             keep = nms(stands, g_, p.vp_nms_m / res_m)
             vcells = np.concatenate([vcells.reshape(-1, 2), stands[keep]]).astype(np.int64)
             vgain = np.concatenate([np.asarray(vgain, np.float64).reshape(-1), g_[keep]])

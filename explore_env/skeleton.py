@@ -205,7 +205,8 @@ class ESDFCache:
         self.last_window_share = 1.0
 
 
-def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | None = None) -> np.ndarray:
+def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | None = None,
+                  coarse: np.ndarray | None = None) -> np.ndarray:
     """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid.
 
     Each coarse skeleton cell maps back to one free fine cell of its block (the block's
@@ -217,7 +218,7 @@ def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | Non
     k = max(1, int(coarsen))
     if k == 1:
         return medial_axis(free)
-    coarse_free = coarse_belief(belief, k) == FREE  # a coarse cell is free if all its cells are
+    coarse_free = (coarse_belief(belief, k) if coarse is None else coarse) == FREE  # free if all its cells are
     Hc, Wc = coarse_free.shape
     dist = None
     if esdf_m is not None:
@@ -243,14 +244,16 @@ def skeleton_nodes(
     spacing_cells: int,
     min_clearance_m: float = 0.3,
     coarsen: int = 2,
+    coarse: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Skeleton node cells (K, 2) and their clearance d (K,) in metres.
+    """Skeleton node cells (K, 2) and their clearance d (K,) in metres (``coarse``: the ``coarsen``-times
+    coarser belief, ``viewpoints.coarse_belief``, when the caller has it).
 
     Skeleton cells with clearance below ``min_clearance_m`` (the spurs the medial axis
     sends into corners) are dropped before thinning.
     """
     res = float(res_m) * max(1, int(coarsen))
-    mask = skeleton_mask(belief, coarsen, esdf_m / res) & (esdf_m >= min_clearance_m)
+    mask = skeleton_mask(belief, coarsen, esdf_m / res, coarse) & (esdf_m >= min_clearance_m)
     cells, _ = thin_cells(mask, spacing_cells)
     d = esdf_m[cells[:, 0], cells[:, 1]] if cells.size else np.zeros(0, np.float32)
     return cells, d.astype(np.float32)

@@ -30,6 +30,8 @@ from numba import njit
 from .lidar import axis_step
 from .maps import FREE, OCCUPIED, UNKNOWN
 
+assert (UNKNOWN, FREE, OCCUPIED) == (0, 1, 2), "_coarse ranks the cell codes by x ^ 1"
+
 
 @njit(cache=True, nogil=True)
 def _candidates(belief, esdf_m, fcells, search_cells, min_clear_m, blocked):
@@ -111,16 +113,25 @@ def _gain(belief, cells, range_cells, n_rays):
 
 @njit(cache=True, nogil=True)
 def _coarse(belief, k):
+    # UNKNOWN, FREE, OCCUPIED = 0, 1, 2: x ^ 1 ranks them FREE 0 < UNKNOWN 1 < OCCUPIED 3, so a block's
+    # coarse value is the largest rank among its cells (branch-free), mapped back by ^ 1
     H, W = belief.shape
     Hc = (H + k - 1) // k
     Wc = (W + k - 1) // k
-    out = np.full((Hc, Wc), FREE, np.int8)
-    for r in range(Hc * k):
-        for c in range(Wc * k):
-            v = belief[r, c] if (r < H and c < W) else OCCUPIED
-            o = out[r // k, c // k]
-            if v == OCCUPIED or (v == UNKNOWN and o == FREE):
-                out[r // k, c // k] = v
+    out = np.empty((Hc, Wc), np.int8)
+    for R in range(Hc):
+        if (R + 1) * k > H:
+            out[R, :] = OCCUPIED  # the block runs off the map
+            continue
+        for C in range(Wc):
+            if (C + 1) * k > W:
+                out[R, C] = OCCUPIED
+                continue
+            m = 0
+            for r in range(R * k, R * k + k):
+                for c in range(C * k, C * k + k):
+                    m = max(m, belief[r, c] ^ 1)
+            out[R, C] = m ^ 1
     return out
 
 
@@ -134,14 +145,15 @@ def coarse_belief(belief: np.ndarray, k: int) -> np.ndarray:
 
 
 def gain_m2(belief: np.ndarray, cells: np.ndarray, range_m: float, res_m: float, n_rays: int = 60,
-            coarsen: int = 2):
+            coarsen: int = 2, coarse: np.ndarray | None = None):
     """Optimistic visible unknown area (m^2) from each of ``cells`` (K, 2) (fine-grid cells).
 
-    Rays are cast on the ``coarsen``-times coarser belief (see ``coarse_belief``)."""
+    Rays are cast on the ``coarsen``-times coarser belief (see ``coarse_belief``; ``coarse``: that belief,
+    when the caller has it)."""
     if len(cells) == 0:
         return np.zeros(0, np.float64)
     k = max(1, int(coarsen))
-    cb = coarse_belief(belief, k)
+    cb = coarse_belief(belief, k) if coarse is None else coarse
     g = _gain(cb, np.ascontiguousarray(np.asarray(cells, np.int64) // k), range_m / (res_m * k), n_rays)
     return g * (res_m * k) ** 2
 
@@ -185,8 +197,10 @@ def extract_viewpoints(
     n_rays: int = 60,
     coarsen: int = 2,
     scanned_from: np.ndarray | None = None,
+    coarse: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Viewpoint cells (V, 2) int64 and gains (V,) float64 in m^2 (see module docstring)."""
+    """Viewpoint cells (V, 2) int64 and gains (V,) float64 in m^2 (see module docstring); ``coarse``: the
+    ``coarsen``-times coarser belief, when the caller has it."""
     if len(frontier_nodes) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
     blocked = np.zeros(belief.shape, np.bool_) if scanned_from is None else np.ascontiguousarray(scanned_from, np.bool_)
@@ -202,7 +216,7 @@ def extract_viewpoints(
     if len(cand) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
     cand = np.unique(cand, axis=0)
-    g = gain_m2(belief, cand, sensor_range_m, res_m, n_rays, coarsen)
+    g = gain_m2(belief, cand, sensor_range_m, res_m, n_rays, coarsen, coarse)
     good = g >= min_gain_m2
     cand, g = cand[good], g[good]
     if len(cand) == 0:
