@@ -1015,12 +1015,15 @@ def load_policy(path: str, device="cpu"):
 
 class PolicyPlanner(Planner):
     """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and explore.py.
-    Build the env with its `env_kwargs` (the graph kind and action mask it was trained on)."""
+    Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
+    (the default) a decision from a state seen before keeps that state's goal, as every classical planner does
+    (explore_env.planners.Planner); without it the network's action stands alone."""
 
     name = "policy"
 
-    def __init__(self, checkpoint: str, device: str = "cpu"):
+    def __init__(self, checkpoint: str, device: str = "cpu", loop_breaker: bool = True):
         super().__init__()
+        self.loop_breaker = loop_breaker
         self.agent, self.args = load_policy(checkpoint, device=device)
         self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}[self.args.encoder]
         self.env_kwargs = dict(graph=self.args.graph, action_mask=self.args.action_mask)
@@ -1028,6 +1031,9 @@ class PolicyPlanner(Planner):
         self.checkpoint = checkpoint
 
     def __call__(self, env, obs) -> int:
+        return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
+
+    def choose(self, env, obs, cand) -> int:
         return int(self.agent.act(obs, greedy=True))
 
 

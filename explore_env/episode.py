@@ -21,11 +21,11 @@ def run_episode(env, planner, seed: int, keep_trajectory: bool = False, on_step=
     (the distance driven when coverage first reached 5 %, 10 %, ... 95 %; None for a level
     never reached), ``goal_switches`` (decisions whose goal lies more than 1 m from the
     previous decision's goal while that goal was still more than 1 m away: a change of
-    mind, not an arrival); ``return`` (the sum of rewards), ``start_coverage``; and
-    ``trajectory`` (M, 2) when asked. ``planner`` is anything with ``reset(env)`` and
-    ``planner(env, obs) -> action``; ``on_step(env, obs, action)``, when given, is called
-    before every step (the observation the action was chosen from). Raises ``ValueError``
-    if the planner picks a masked action."""
+    mind, not an arrival); ``return`` (the sum of rewards), ``start_coverage``, ``loops_broken`` (how often
+    the planner's loop breaker acted, see explore_env.planners.Planner); and ``trajectory`` (M, 2) when
+    asked. ``planner`` is anything with ``reset(env)`` and ``planner(env, obs) -> action``;
+    ``on_step(env, obs, action)``, when given, is called before every step (the observation the action was
+    chosen from). Raises ``ValueError`` if the planner picks a masked action."""
     obs, info = env.reset(seed=seed)
     u = env.unwrapped
     start = [float(v) for v in u.pos]
@@ -73,6 +73,7 @@ def run_episode(env, planner, seed: int, keep_trajectory: bool = False, on_step=
         "goal_switches": switches,
         "return": ret,
         "start_coverage": start_coverage,
+        "loops_broken": int(getattr(planner, "loops_broken", 0)),
     }
     if keep_trajectory:
         rec["trajectory"] = np.asarray(u.trajectory, np.float64)

@@ -2,6 +2,7 @@
 and the oracle as a reference below every planner."""
 
 import itertools
+import os
 import warnings
 
 import gymnasium as gym
@@ -266,3 +267,30 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
         assert goals == [1, 2, 1, 2, 1, 2] and p.loops_broken == 0
     else:  # (x=0, prev None), (1, goal 1), (0, goal 2), (1, goal 1) recurs: goal 2 is kept from then on
         assert goals == [1, 2, 1, 2, 2, 2] and p.loops_broken == 1
+
+
+@pytest.mark.parametrize("loop_breaker", [True, False])
+def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
+    """A checkpoint as a planner gets the classical planners' loop breaker (unless told not to): a network that
+    swings between two goals from two positions, with nothing new to see, is held to one goal."""
+    import ppo_hetgraph as ppo
+    from explore_env.maps import UNKNOWN
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    p = ppo.PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt"), loop_breaker=loop_breaker)
+    where = {}
+
+    class SwingingNetwork:
+        def act(self, obs, greedy=True):
+            return 1 if where["x"] < 0.5 else 2
+
+    p.agent = SwingingNetwork()
+    belief = np.full((4, 4), UNKNOWN, np.int8)
+    p.reset(None)
+    goals = []
+    for k in range(6):
+        where["x"] = float(k % 2)
+        env, obs = _stub(where["x"], belief)
+        goals.append(p(env, obs))
+    assert goals == ([1, 2, 1, 2, 2, 2] if loop_breaker else [1, 2, 1, 2, 1, 2])
+    assert p.loops_broken == int(loop_breaker)
