@@ -37,6 +37,8 @@ class Args:
     """who chooses the viewpoints: the learned policy or a classical planner"""
     checkpoint: Optional[str] = None
     """policy checkpoint (default: the shipped checkpoints/proposed.pt)"""
+    loop_breaker: bool = True
+    """the policy keeps its goal when a state recurs (as the classical planners do), so it never dances in place"""
     res_m: Optional[float] = None
     """map resolution in metres per cell (default: the YAML's, or 0.2 for a PNG)"""
     sensor_range_m: float = 40.0
@@ -81,7 +83,7 @@ def main(args: Args) -> dict:
             from ppo_hetgraph import CheckpointError, PolicyPlanner
 
             try:
-                planner = PolicyPlanner(ckpt)
+                planner = PolicyPlanner(ckpt, loop_breaker=args.loop_breaker)
             except CheckpointError as e:
                 raise SystemExit(f"error: {e}") from None
         else:

@@ -1016,12 +1016,12 @@ def load_policy(path: str, device="cpu"):
 class PolicyPlanner(Planner):
     """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and explore.py.
     Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
-    (the default) a decision from a state seen before keeps that state's goal, as every classical planner does
-    (explore_env.planners.Planner); without it the network's action stands alone."""
+    (explore.py's default) a decision from a state seen before keeps that state's goal, as every classical
+    planner does (explore_env.planners.Planner); without it (Table I's default) the network acts alone."""
 
     name = "policy"
 
-    def __init__(self, checkpoint: str, device: str = "cpu", loop_breaker: bool = True):
+    def __init__(self, checkpoint: str, device: str = "cpu", loop_breaker: bool = False):
         super().__init__()
         self.loop_breaker = loop_breaker
         self.agent, self.args = load_policy(checkpoint, device=device)

@@ -82,6 +82,8 @@ class Args:
     policy_max_nodes: Optional[int] = None
     """graph nodes kept for the learned policy; None is the env's default (2048), the classical planners' size
     (the network is size-agnostic; a smaller cap than the other methods' would handicap it)"""
+    policy_loop_breaker: bool = False
+    """give the learned policy the classical planners' loop breaker (a state seen before keeps its goal)"""
     quick: bool = False
     """small maps (24 m side) and 1 trial: a couple of minutes"""
     merge: Optional[str] = None
@@ -92,7 +94,7 @@ class Args:
 
 # the settings two runs must share for their rows to stand in one table (--merge)
 PROTOCOL = ("scenes", "map_dir", "res_m", "sensor_range_m", "trials", "seed", "map_side_m", "decision_hz",
-            "coverage_goal", "max_decisions", "policy_max_nodes")
+            "coverage_goal", "max_decisions", "policy_max_nodes", "policy_loop_breaker")
 LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
 
 
@@ -161,7 +163,7 @@ def run_task(task: dict) -> dict:
         if task["method"] == "policy":
             from ppo_hetgraph import PolicyPlanner
 
-            planner = PolicyPlanner(task["checkpoint"])
+            planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
         else:
             planner = make_planner(task["method"])
         _init_worker()  # again: the policy has just imported torch
@@ -392,8 +394,9 @@ def load_merge(path: str, args: Args) -> dict:
     def same(v):  # JSON gives lists where the dataclass holds tuples
         return list(v) if isinstance(v, (list, tuple)) else v
 
-    clash = [f"{k}: {prev_args.get(k)!r} there, {now[k]!r} here" for k in PROTOCOL
-             if same(prev_args.get(k)) != same(now[k])]
+    default = asdict(Args())  # a setting older files lack had its default there
+    clash = [f"{k}: {prev_args.get(k, default[k])!r} there, {now[k]!r} here" for k in PROTOCOL
+             if same(prev_args.get(k, default[k])) != same(now[k])]
     if clash:
         raise SystemExit(f"table1: --merge {path!r} was run at another protocol:\n  " + "\n  ".join(clash))
     return dict(episodes=episodes, maps=maps, command=prev["meta"].get("command", "?"))
@@ -458,7 +461,8 @@ def main(args: Args) -> dict:
     runs = [(m, None) for m in args.methods] + [("policy", c) for c in args.checkpoint]
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
                   max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
-                  policy_max_nodes=args.policy_max_nodes, res_m=args.res_m, sensor_range_m=args.sensor_range_m)
+                  policy_max_nodes=args.policy_max_nodes, policy_loop_breaker=args.policy_loop_breaker,
+                  res_m=args.res_m, sensor_range_m=args.sensor_range_m)
     tasks = []
     for t in range(args.trials):
         for scene, path in sources:
@@ -525,7 +529,9 @@ def main(args: Args) -> dict:
     grid = "".join(f", {v:g} {u}" for v, u in ((args.res_m, "m/cell"), (args.sensor_range_m, "m LiDAR")) if v is not None)
     note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}{grid}, stop at {args.coverage_goal:.0%} "
             "coverage, "
-            f"seeds {args.seed}..{args.seed + args.trials - 1}. Wall time {wall:.0f} s with {args.workers} "
+            f"seeds {args.seed}..{args.seed + args.trials - 1}"
+            + (", learned policies with the planners' loop breaker" if args.policy_loop_breaker else "")
+            + f". Wall time {wall:.0f} s with {args.workers} "
             "worker(s) on "
             f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
             f"Command: `python benchmarks/{meta['command']}`\n\n"

@@ -271,13 +271,14 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
 
 @pytest.mark.parametrize("loop_breaker", [True, False])
 def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
-    """A checkpoint as a planner gets the classical planners' loop breaker (unless told not to): a network that
-    swings between two goals from two positions, with nothing new to see, is held to one goal."""
+    """A checkpoint as a planner gets the classical planners' loop breaker when asked (explore.py asks): a network
+    that swings between two goals from two positions, with nothing new to see, is held to one goal."""
     import ppo_hetgraph as ppo
     from explore_env.maps import UNKNOWN
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     p = ppo.PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt"), loop_breaker=loop_breaker)
+    assert not ppo.PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt")).loop_breaker  # Table I's default
     where = {}
 
     class SwingingNetwork:
