@@ -38,7 +38,7 @@ class Args:
     checkpoint: Optional[str] = None
     """policy checkpoint (default: the shipped checkpoints/proposed.pt)"""
     loop_breaker: bool = True
-    """the policy keeps its goal when a state recurs (as the classical planners do), so it never dances in place"""
+    """the policy keeps its goal when a state recurs (as the classical planners do): an exact loop cannot repeat"""
     res_m: Optional[float] = None
     """map resolution in metres per cell (default: the YAML's, or 0.2 for a PNG)"""
     sensor_range_m: float = 40.0
