@@ -445,7 +445,8 @@ def main(args: Args) -> dict:
             raise SystemExit(f"table1: --{name.replace('_', '-')} must be a positive number, got {v!r}")
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
     os.environ.setdefault("MKL_NUM_THREADS", "1")
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    # (numba's threads: _init_worker sets them per process; NUMBA_NUM_THREADS set here, after numba was imported,
+    # made numba refuse the next in-process compile with --workers 1)
     from tqdm import tqdm
 
     if args.map_dir is not None:
