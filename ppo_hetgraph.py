@@ -425,7 +425,9 @@ def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
         env = gym.make(env_id, **kwargs)
         if state is not None:
             env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
+            space = env.unwrapped.observation_space  # this version's (an older pickle may lack a key)
             env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
+            env.unwrapped.observation_space = space
         return env
 
     return thunk
@@ -540,6 +542,9 @@ def main(args: Args) -> None:
         ep = {k: state["episode"][k] for k in ep}
     if resume is not None and state["env_states"]:
         next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
+        for k, sp in envs.single_observation_space.items():  # a key older checkpoints lack: none of it yet
+            if k not in next_obs:
+                next_obs[k] = np.zeros((args.local_num_envs,) + sp.shape, sp.dtype)
     else:
         if resume is not None:
             print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")

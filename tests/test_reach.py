@@ -82,7 +82,9 @@ def assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, came_from=None, tol_m=0.0
     """A robot stopped halfway along an edge (straight, or a bridge's leg) by the decision
     period has an edge to both of its ends, or it would walk back to the nearer one first.
     ``came_from`` (a point of its trajectory just before it stopped) picks the legs it was
-    driving along; without it every leg through the robot's position counts."""
+    driving along; without it every leg through the robot's position counts. A robot within
+    ``tol_m`` of a leg's end stands at that node, not halfway along the leg (found by hypothesis: a
+    robot 0.8 mm past the node it had reached, on its way elsewhere)."""
     joined = {int(j) for i, j in g.edges if i == g.robot} | {int(i) for i, j in g.edges if j == g.robot}
     p = g.pos[g.robot]
 
@@ -97,7 +99,8 @@ def assert_robot_keeps_the_ends_of_the_leg_it_is_on(g, came_from=None, tol_m=0.0
         for a, b in zip(legs[:-1], legs[1:]):
             ab = b - a
             t, near = on(p, a, ab)
-            if 0.0 < t < 1.0 and near and (came_from is None or on(came_from, a, ab)[1]):
+            length = float(np.linalg.norm(ab))
+            if tol_m < t * length < length - tol_m and near and (came_from is None or on(came_from, a, ab)[1]):
                 assert {int(i), int(j)} <= joined, (i, j, joined)
 
 
