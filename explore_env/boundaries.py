@@ -78,33 +78,33 @@ def border_cells(belief: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _thin(rows, cols, H, W, s):
-    """rows, cols: the mask's cells in row-major order (np.nonzero's)."""
+def _thin(mask, s):
+    H, W = mask.shape
     bh = (H + s - 1) // s
     bw = (W + s - 1) // s
     cnt = np.zeros((bh, bw), np.int64)
     sr = np.zeros((bh, bw), np.float64)
     sc = np.zeros((bh, bw), np.float64)
-    for q in range(rows.size):
-        r = rows[q]
-        c = cols[q]
-        cnt[r // s, c // s] += 1
-        sr[r // s, c // s] += r
-        sc[r // s, c // s] += c
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                cnt[r // s, c // s] += 1
+                sr[r // s, c // s] += r
+                sc[r // s, c // s] += c
     best = np.full((bh, bw), 1e30)
     br = np.zeros((bh, bw), np.int64)
     bc = np.zeros((bh, bw), np.int64)
-    for q in range(rows.size):
-        r = rows[q]
-        c = cols[q]
-        i = r // s
-        j = c // s
-        n = cnt[i, j]
-        d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
-        if d < best[i, j]:  # strict: the first cell (row-major) wins ties
-            best[i, j] = d
-            br[i, j] = r
-            bc[i, j] = c
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                i = r // s
+                j = c // s
+                n = cnt[i, j]
+                d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
+                if d < best[i, j]:  # strict: the first cell (row-major) wins ties
+                    best[i, j] = d
+                    br[i, j] = r
+                    bc[i, j] = c
     k = 0
     for i in range(bh):
         for j in range(bw):
@@ -132,6 +132,4 @@ def thin_cells(mask: np.ndarray, spacing_cells: int) -> tuple[np.ndarray, np.nda
     mask cells of the block. Order is by block (row-major), hence deterministic.
     """
     s = max(1, int(spacing_cells))
-    mask = np.asarray(mask, dtype=np.bool_)
-    rows, cols = np.nonzero(mask)  # row-major: the same sums, in the same order, as a scan of the grid
-    return _thin(rows.astype(np.int64), cols.astype(np.int64), mask.shape[0], mask.shape[1], s)
+    return _thin(np.ascontiguousarray(mask, dtype=np.bool_), s)
