@@ -16,23 +16,9 @@ from .maps import FREE, OCCUPIED, UNKNOWN
 
 
 @njit(cache=True, nogil=True)
-def _free_next_to(belief, value):
-    """(H, W) bool: FREE cells with a 4-neighbour equal to ``value`` (off-map does not count)."""
-    H, W = belief.shape
-    out = np.zeros((H, W), np.bool_)
-    for r in range(H):
-        for c in range(W):
-            if belief[r, c] != FREE:
-                continue
-            if (r > 0 and belief[r - 1, c] == value) or (r < H - 1 and belief[r + 1, c] == value) or \
-               (c > 0 and belief[r, c - 1] == value) or (c < W - 1 and belief[r, c + 1] == value):
-                out[r, c] = True
-    return out
-
-
-@njit(cache=True, nogil=True)
 def _boundaries(belief):
-    """Both masks of one pass: FREE cells with a 4-neighbour UNKNOWN, and with one OCCUPIED."""
+    """Both masks of one pass: FREE cells with a 4-neighbour UNKNOWN, and with one OCCUPIED (off-map does
+    not count)."""
     H, W = belief.shape
     front = np.zeros((H, W), np.bool_)
     border = np.zeros((H, W), np.bool_)
@@ -63,18 +49,18 @@ def _boundaries(belief):
 
 
 def boundary_masks(belief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(frontier_cells(belief), border_cells(belief))`` in one pass over the grid."""
+    """(frontier mask, border mask): FREE cells with a 4-neighbour UNKNOWN, and with one OCCUPIED; one pass."""
     return _boundaries(np.ascontiguousarray(belief))
 
 
 def frontier_cells(belief: np.ndarray) -> np.ndarray:
     """Free cells with at least one 4-connected UNKNOWN neighbour."""
-    return _free_next_to(np.ascontiguousarray(belief), UNKNOWN)
+    return boundary_masks(belief)[0]
 
 
 def border_cells(belief: np.ndarray) -> np.ndarray:
     """Free cells with at least one 4-connected OCCUPIED neighbour."""
-    return _free_next_to(np.ascontiguousarray(belief), OCCUPIED)
+    return boundary_masks(belief)[1]
 
 
 @njit(cache=True, nogil=True)

@@ -36,11 +36,21 @@ def test_coarse_belief_is_the_block_rule(b, k):
     assert np.array_equal(coarse_belief(b, k), coarse_reference(b, k))
 
 
+def next_to_reference(b, value):
+    """FREE cells with a 4-neighbour equal to ``value`` (off-map does not count), by shifted copies."""
+    padded = np.full((b.shape[0] + 2, b.shape[1] + 2), -1, np.int8)
+    padded[1:-1, 1:-1] = b
+    near = ((padded[:-2, 1:-1] == value) | (padded[2:, 1:-1] == value) | (padded[1:-1, :-2] == value)
+            | (padded[1:-1, 2:] == value))
+    return (b == FREE) & near
+
+
 @settings(max_examples=150, deadline=None)
 @given(beliefs())
-def test_boundary_masks_equal_the_two_separate_passes(b):
+def test_boundary_masks_are_the_free_cells_next_to_unknown_and_to_occupied(b):
     f, o = boundary_masks(b)
-    assert np.array_equal(f, frontier_cells(b)) and np.array_equal(o, border_cells(b))
+    assert np.array_equal(f, next_to_reference(b, UNKNOWN)) and np.array_equal(o, next_to_reference(b, OCCUPIED))
+    assert np.array_equal(frontier_cells(b), f) and np.array_equal(border_cells(b), o)
 
 
 def thin_reference(mask, s):
