@@ -30,7 +30,6 @@ from torch.utils.tensorboard import SummaryWriter
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
 from explore_env.checkpoint import (CheckpointError, dataclass_from_dict, env_pickles, load_checkpoint, merge_resumed,
                                     read_resume_state, save_checkpoint)
-from explore_env.planners import Planner
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
 
@@ -1016,30 +1015,6 @@ def load_policy(path: str, device="cpu"):
     except RuntimeError as e:
         raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
     return agent.eval(), args
-
-
-class PolicyPlanner(Planner):
-    """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and explore.py.
-    Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
-    (explore.py's default) a decision from a state seen before keeps that state's goal, as every classical
-    planner does (explore_env.planners.Planner); without it (Table I's default) the network acts alone."""
-
-    name = "policy"
-
-    def __init__(self, checkpoint: str, device: str = "cpu", loop_breaker: bool = False):
-        super().__init__()
-        self.loop_breaker = loop_breaker
-        self.agent, self.args = load_policy(checkpoint, device=device)
-        self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}[self.args.encoder]
-        self.env_kwargs = dict(graph=self.args.graph, action_mask=self.args.action_mask)
-        self.trained_max_nodes = int(self.args.max_nodes)
-        self.checkpoint = checkpoint
-
-    def __call__(self, env, obs) -> int:
-        return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
-
-    def choose(self, env, obs, cand) -> int:
-        return int(self.agent.act(obs, greedy=True))
 
 
 def with_goal_input(state_dict: dict) -> dict:

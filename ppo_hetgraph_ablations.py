@@ -188,10 +188,11 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     import torch
 
     import ppo_hetgraph as ph
+    from explore import PolicyPlanner
     from explore_env.episode import run_episode
 
     torch.set_num_threads(1)
-    planner = ph.PolicyPlanner(ckpt)
+    planner = PolicyPlanner(ckpt)
     targs = planner.args
     if args.eval_max_decisions is not None:
         targs.max_decisions = args.eval_max_decisions

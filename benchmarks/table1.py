@@ -161,7 +161,7 @@ def run_task(task: dict) -> dict:
         env.close()
     else:
         if task["method"] == "policy":
-            from ppo_hetgraph import PolicyPlanner
+            from explore import PolicyPlanner
 
             planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
         else:

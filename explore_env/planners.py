@@ -23,8 +23,8 @@ sensor, motion model and decision frequency); only ``explore_env.oracle`` sees t
   (graph path lengths; nearest neighbour, then 2-opt and Or-opt) gives the goal: its first
   leg. The previous goal is kept while a tour through it is nearly as short (hysteresis).
 
-The learned policy is a planner too: ``ppo_hetgraph.PolicyPlanner`` (the network lives in
-that script). ``explore_env.episode.run_episode`` runs any planner for one episode.
+The learned policy is a planner too: ``explore.PolicyPlanner`` (the network lives in
+``ppo_hetgraph``). ``explore_env.episode.run_episode`` runs any planner for one episode.
 
 Replanning: every planner re-plans at every decision from the current belief and graph
 (only TARE's hysteresis remembers the previous goal). Viewpoints closer than
@@ -263,7 +263,7 @@ class TARE(Planner):
 
 def make_planner(name: str, **kw) -> Planner:
     """A classical planner by name: "nearest_frontier", "fael" or "tare" (keyword arguments go
-    to its constructor). The learned policy is ``ppo_hetgraph.PolicyPlanner(checkpoint)``."""
+    to its constructor). The learned policy is ``explore.PolicyPlanner(checkpoint)``."""
     if name == "nearest_frontier":
         return NearestFrontier(**kw)
     if name == "fael":

@@ -199,6 +199,8 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
     import torch
     from dataclasses import asdict
 
+    from explore import PolicyPlanner
+
     for encoder, label in (("hybrid", "Proposed"), ("mha", "DRLE-like")):
         args = ppo.Args(encoder=encoder, max_nodes=256)
         torch.manual_seed(0)
@@ -206,7 +208,7 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
         path = tmp_path / f"{encoder}.pt"
         ppo.save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
                                         "args": asdict(args), "global_step": 0, "iteration": 0})
-        planner = ppo.PolicyPlanner(str(path))
+        planner = PolicyPlanner(str(path))
         assert planner.label == label and planner.trained_max_nodes == 256 and "max_nodes" not in planner.env_kwargs
         env = make_env("maze", max_decisions=8, **planner.env_kwargs)
         rec = run_episode(env, planner, SEED)
@@ -273,12 +275,12 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
 def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
     """A checkpoint as a planner gets the classical planners' loop breaker when asked (explore.py asks): a network
     that swings between two goals from two positions, with nothing new to see, is held to one goal."""
-    import ppo_hetgraph as ppo
+    from explore import PolicyPlanner
     from explore_env.maps import UNKNOWN
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    p = ppo.PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt"), loop_breaker=loop_breaker)
-    assert not ppo.PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt")).loop_breaker  # Table I's default
+    p = PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt"), loop_breaker=loop_breaker)
+    assert not PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt")).loop_breaker  # Table I's default
     where = {}
 
     class SwingingNetwork:
