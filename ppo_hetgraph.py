@@ -1047,6 +1047,7 @@ def prepare_run(args: Args, world_size: int):
             init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
             clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
                      for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)
+                     and f != "global_attention"  # same weights, another global term: a fine-tune may switch it
                      and not (f == "goal_memory" and args.goal_memory)]
             if clash:
                 fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))

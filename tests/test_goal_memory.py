@@ -90,3 +90,15 @@ def test_init_from_a_checkpoint_without_goal_memory_starts_as_that_checkpoint():
 
 def ph_sizes(targs):
     return {f: getattr(targs, f) for f in ph.NETWORK_FIELDS if f != "goal_memory"}
+
+
+def test_init_from_may_switch_the_global_attention_but_not_the_encoder():
+    _, targs = ph.load_policy(PROPOSED)
+    sizes = ph_sizes(targs)
+    args, _, _, weights = ph.prepare_run(ph.Args(init_from=PROPOSED, **{**sizes, "global_attention": "kernel"}), 1)
+    agent = ph.Agent(args)
+    agent.load_state_dict(weights)  # the same parameters; only the global term differs
+    paper = ph.Agent(targs)
+    paper.load_state_dict(weights)
+    obs, _ = real_obs()
+    assert not torch.allclose(logits(agent, obs), logits(paper, obs))
