@@ -10,10 +10,16 @@ process is pinned to one core. Numba's compile time is kept out: every kernel is
 once on a tiny map first (and cached on disk).
 
     python benchmarks/bench_env.py --scenes pillars partitions maze --episodes 2 --out results/bench_env.json
+
+With ``--map-dir`` it runs one episode on each of the first ``--maps`` map files of a folder instead (all
+of them as one row, "maps"), e.g. the DungeonMaps-size case (640 x 480 px at 0.2 m/px, a 16 m LiDAR):
+
+    python benchmarks/bench_env.py --map-dir ../shared/maps/dungeon_train --maps 10 --sensor-range-m 16
 """
 
 from __future__ import annotations
 
+import glob
 import os
 import time
 from dataclasses import dataclass, field
@@ -41,6 +47,12 @@ class Args:
     """map resolution (m/cell)"""
     decision_hz: float = 2.0
     """decision frequency"""
+    sensor_range_m: float = 40.0
+    """the LiDAR range in metres"""
+    map_dir: str | None = None
+    """run on the map files (PNG or ROS YAML) in this folder instead of the generated scenes"""
+    maps: int = 10
+    """with --map-dir: the first this many files, in name order, one episode each"""
     one_core: bool = True
     """pin the process to a single CPU core"""
     out: str = "results/bench_env.json"
@@ -55,17 +67,30 @@ def main(args: Args) -> dict:
     obs, _ = warm.reset(seed=0)
     warm.step(int(np.flatnonzero(obs["action_mask"])[0]))
 
+    common = dict(res_m=args.res_m, decision_hz=args.decision_hz, sensor_range_m=args.sensor_range_m,
+                  max_decisions=args.max_decisions)
+    if args.map_dir is None:
+        cases = {scene: [(dict(scene=scene), ep) for ep in range(args.episodes)] for scene in args.scenes}
+    else:
+        files = [f for f in glob.glob(os.path.join(args.map_dir, "*")) if f.lower().endswith((".png", ".yaml", ".yml"))]
+        files = sorted(files, key=lambda f: (len(os.path.basename(f)), os.path.basename(f)))[: args.maps]
+        if not files:
+            raise SystemExit(f"error: no map files (.png, .yaml) in {args.map_dir!r}")
+        cases = {"maps": [(dict(map_path=f), 0) for f in files]}
     results = {"machine": machine_info(cores_used=1 if args.one_core else os.cpu_count()),
-               "settings": {"res_m": args.res_m, "decision_hz": args.decision_hz, "sensor_range_m": 40.0,
-                            "map_size": "paper default"}, "scenes": {}}
-    for scene in args.scenes:
+               "settings": {"res_m": args.res_m, "decision_hz": args.decision_hz,
+                            "sensor_range_m": args.sensor_range_m,
+                            "map_size": "paper default" if args.map_dir is None else "map files",
+                            "map_dir": args.map_dir, "maps": len(cases.get("maps", []))}, "scenes": {}}
+    for scene, runs in cases.items():
         per: dict[str, list[float]] = {k: [] for k in STAGES}
-        nodes, wall = [], []
-        for ep in range(args.episodes):
-            env = HetGraphExploreEnv(scene=scene, res_m=args.res_m, decision_hz=args.decision_hz,
-                                     max_decisions=args.max_decisions)
+        nodes, wall, shapes = [], [], []
+        for where, ep in runs:
+            env = HetGraphExploreEnv(**where, **common)
             obs, info = env.reset(seed=ep)
-            bar = tqdm(total=args.max_decisions, desc=f"{scene} ep{ep}", leave=False)
+            shapes.append(list(env.belief.shape))
+            bar = tqdm(total=args.max_decisions, desc=f"{os.path.basename(where.get('map_path', scene))} ep{ep}",
+                       leave=False)
             t_ep = time.perf_counter()
             while True:
                 valid = np.flatnonzero(obs["action_mask"])
@@ -85,17 +110,20 @@ def main(args: Args) -> dict:
         res["median_nodes"] = float(np.median(nodes))
         res["max_nodes_seen"] = int(np.max(nodes))
         res["episode_wall_s"] = [round(w, 2) for w in wall]
+        res["grid_shapes"] = shapes
         results["scenes"][scene] = res
 
-    hdr = f"{'stage':<12}" + "".join(f"{s:>22}" for s in args.scenes)
-    print(f"median (p90) ms per decision, {args.res_m} m/cell, {args.decision_hz} Hz, one core")
+    names = list(cases)
+    hdr = f"{'stage':<12}" + "".join(f"{s:>22}" for s in names)
+    print(f"median (p90) ms per decision, {args.res_m} m/cell, {args.decision_hz} Hz, "
+          f"{args.sensor_range_m:g} m LiDAR, {'one core' if args.one_core else 'all cores'}")
     print(hdr)
     for k in STAGES:
         row = f"{k:<12}" + "".join(
-            f"{results['scenes'][s][k]['median_ms']:>14.2f} ({results['scenes'][s][k]['p90_ms']:5.1f})" for s in args.scenes)
+            f"{results['scenes'][s][k]['median_ms']:>14.2f} ({results['scenes'][s][k]['p90_ms']:5.1f})" for s in names)
         print(row)
-    print(f"{'nodes':<12}" + "".join(f"{results['scenes'][s]['median_nodes']:>22.0f}" for s in args.scenes))
-    print(f"{'decisions':<12}" + "".join(f"{results['scenes'][s]['decisions']:>22d}" for s in args.scenes))
+    print(f"{'nodes':<12}" + "".join(f"{results['scenes'][s]['median_nodes']:>22.0f}" for s in names))
+    print(f"{'decisions':<12}" + "".join(f"{results['scenes'][s]['decisions']:>22d}" for s in names))
     write_json(args.out, results, indent=2)
     print(f"wrote {args.out}")
     return results
