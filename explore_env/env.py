@@ -32,6 +32,7 @@ from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
 from .reach import true_reach
 from .skeleton import ESDFCache
+from .viewpoints import GainCache
 
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
 
@@ -313,8 +314,10 @@ class HetGraphExploreEnv(gym.Env):
     def _rebuild(self) -> None:
         if getattr(self, "_esdf", None) is None or self._esdf.res_m != self.res_m:  # (envs pickled before it)
             self._esdf = ESDFCache(self.res_m)
+        if getattr(self, "_gains", None) is None:
+            self._gains = GainCache()
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
-                        self.scanned_from, self._esdf)
+                        self.scanned_from, self._esdf, self._gains)
         self.graph = g
         mask = np.zeros(g.n, np.int8)
         if self.mask_kind == "viewpoint":
@@ -387,6 +390,7 @@ class HetGraphExploreEnv(gym.Env):
         self._n_reach = int(self._reach.sum())
         self.belief = np.zeros(self.truth.shape, np.int8)
         self._esdf = ESDFCache(self.res_m)  # a new map: the first decision computes it all
+        self._gains = GainCache()
         self.scanned_from = np.zeros(self.truth.shape, bool)
         self.pos = start
         self.speed = 0.0

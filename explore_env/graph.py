@@ -46,7 +46,7 @@ from .bridges import bridge, graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
-from .viewpoints import coarse_belief, extract_viewpoints, gain_m2, nms
+from .viewpoints import GainCache, coarse_belief, extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
 NODE_TYPES = ("frontier", "border", "skeleton", "viewpoint", "robot")
@@ -173,13 +173,15 @@ def build_graph(
     params: GraphParams | None = None,
     scanned_from: np.ndarray | None = None,
     esdf_cache: ESDFCache | None = None,
+    gain_cache: GainCache | None = None,
 ) -> HetGraph:
     """Build the heterogeneous graph of the current belief (see module docstring).
 
     ``scanned_from`` (H, W) bool marks cells near past scan positions, where no viewpoint
     is placed (see ``explore_env.viewpoints``). ``esdf_cache`` (the env's, kept between
-    decisions) recomputes the clearance only where the free space changed; the result is
-    the same as without it."""
+    decisions) recomputes the clearance only where the free space changed, and ``gain_cache``
+    (the env's too) the viewpoint gains' rays only where the belief changed; the result is the
+    same as without them."""
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -199,7 +201,7 @@ def build_graph(
     vcells, vgain = extract_viewpoints(
         belief, clearance, fcells, res_m, sensor_range_m,
         p.vp_search_m, p.vp_min_clearance_m, p.vp_min_gain_m2, p.vp_nms_m, p.vp_rays, p.vp_coarsen,
-        scanned_from, coarse,
+        scanned_from, coarse, gain_cache,
     )
     t3 = time.perf_counter()
     tm["viewpoints"] = t3 - t2

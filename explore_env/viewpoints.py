@@ -66,49 +66,144 @@ def _candidates(belief, esdf_m, fcells, search_cells, min_clear_m, blocked):
 
 
 @njit(cache=True, nogil=True)
-def _gain(belief, cells, range_cells, n_rays):
-    """Unknown area (in cells^2) visible from each cell, rays through FREE/UNKNOWN."""
+def _ray(belief, cx, cy, ang, range_cells, dth):
+    """One ray of the gain from the centre of coarse cell (cy, cx): (its unknown area in cells^2, the ray
+    parameter where it stopped). Every cell the ray read lies within that length of the ray."""
     H, W = belief.shape
+    x0 = cx + 0.5
+    y0 = cy + 0.5
+    dx = math.cos(ang)
+    dy = math.sin(ang)
+    sx, tdx, tmx = axis_step(x0, cx, dx)
+    sy, tdy, tmy = axis_step(y0, cy, dy)
+    t = 0.0
+    acc = 0.0
+    while True:
+        v = belief[cy, cx]
+        if v == OCCUPIED:
+            break
+        if tmx < tmy:
+            tn = tmx
+            tmx += tdx
+            nx = cx + sx
+            ny = cy
+        else:
+            tn = tmy
+            tmy += tdy
+            nx = cx
+            ny = cy + sy
+        if v == UNKNOWN:
+            # the ray's length inside this cell times its sector width
+            acc += (tn - t) * (0.5 * (t + tn)) * dth
+        t = tn
+        cx = nx
+        cy = ny
+        if t > range_cells or cx < 0 or cx >= W or cy < 0 or cy >= H:
+            break
+    return acc, t
+
+
+@njit(cache=True, nogil=True)
+def _gain_rays(belief, cells, range_cells, n_rays, sums, stops, redo):
+    """Unknown area (in cells^2) visible from each coarse cell (K, 2), rays through FREE/UNKNOWN: the sum
+    over rays, in ray order, of each ray's area. ``sums``/``stops`` (K, n_rays) hold each ray's area and
+    stopping length; the rays marked in ``redo`` are traced (and written there), the others are taken as
+    they are."""
     n = cells.shape[0]
     out = np.zeros(n, np.float64)
     dth = 2.0 * math.pi / n_rays
     for k in range(n):
-        x0 = cells[k, 1] + 0.5
-        y0 = cells[k, 0] + 0.5
         acc = 0.0
         for q in range(n_rays):
-            ang = (q + 0.5) * dth
-            dx = math.cos(ang)
-            dy = math.sin(ang)
-            cx = cells[k, 1]
-            cy = cells[k, 0]
-            sx, tdx, tmx = axis_step(x0, cx, dx)
-            sy, tdy, tmy = axis_step(y0, cy, dy)
-            t = 0.0
-            while True:
-                v = belief[cy, cx]
-                if v == OCCUPIED:
-                    break
-                if tmx < tmy:
-                    tn = tmx
-                    tmx += tdx
-                    nx = cx + sx
-                    ny = cy
-                else:
-                    tn = tmy
-                    tmy += tdy
-                    nx = cx
-                    ny = cy + sy
-                if v == UNKNOWN:
-                    # the ray's length inside this cell times its sector width
-                    acc += (tn - t) * (0.5 * (t + tn)) * dth
-                t = tn
-                cx = nx
-                cy = ny
-                if t > range_cells or cx < 0 or cx >= W or cy < 0 or cy >= H:
-                    break
+            if redo[k, q]:
+                sums[k, q], stops[k, q] = _ray(belief, cells[k, 1], cells[k, 0], (q + 0.5) * dth, range_cells, dth)
+            acc += sums[k, q]
         out[k] = acc
     return out
+
+
+@njit(cache=True, nogil=True)
+def _rays_crossing(cells, stops, n_rays, r0, r1, c0, c1):
+    """(K, n_rays) bool: the rays (from coarse cells (K, 2), of lengths ``stops``) that come within one cell
+    of the block of cells rows r0..r1, columns c0..c1 (a slab clip of the ray against the block grown by a
+    cell, so that rounding in the grid walk cannot hide a read cell from it)."""
+    n = cells.shape[0]
+    out = np.zeros((n, n_rays), np.bool_)
+    dth = 2.0 * math.pi / n_rays
+    xa, xb, ya, yb = c0 - 1.0, c1 + 2.0, r0 - 1.0, r1 + 2.0
+    for q in range(n_rays):
+        ang = (q + 0.5) * dth
+        dx = math.cos(ang)
+        dy = math.sin(ang)
+        for k in range(n):
+            x0 = cells[k, 1] + 0.5
+            y0 = cells[k, 0] + 0.5
+            lo = 0.0
+            hi = stops[k, q]
+            if dx == 0.0:
+                if x0 < xa or x0 > xb:
+                    continue
+            else:
+                ta = (xa - x0) / dx
+                tb = (xb - x0) / dx
+                lo = max(lo, min(ta, tb))
+                hi = min(hi, max(ta, tb))
+            if dy == 0.0:
+                if y0 < ya or y0 > yb:
+                    continue
+            else:
+                ta = (ya - y0) / dy
+                tb = (yb - y0) / dy
+                lo = max(lo, min(ta, tb))
+                hi = min(hi, max(ta, tb))
+            out[k, q] = lo <= hi
+    return out
+
+
+class GainCache:
+    """The gains' rays kept between decisions, traced again only where the belief changed.
+
+    Exactness: a ray's area and stopping point depend only on the coarse cells it read, all of which lie on
+    the ray within its stopping length. A ray kept from the previous call whose length does not come within
+    a cell of the block spanning every coarse cell that changed since then read only unchanged cells, so
+    tracing it again would read the same cells and give the same numbers. A candidate is the same ray
+    origin when it has the same coarse cell; only the previous call's rays are kept. The gains are the
+    same floats as ``gain_m2`` without a cache (the same per-ray sums added in the same order); a test
+    compares them at every decision of whole episodes."""
+
+    def __init__(self):
+        self.coarse = None  # the coarse belief of the previous call
+        self.params = None
+        self.keys = np.zeros(0, np.int64)  # its candidates' coarse flat indices, sorted
+        self.sums = self.stops = np.zeros((0, 0))
+        self.last_reuse_share = 0.0  # share of rays taken from the previous call (diagnostic)
+
+    def gains(self, coarse: np.ndarray, cells: np.ndarray, range_cells: float, n_rays: int) -> np.ndarray:
+        """Gains (cells^2 of ``coarse``) from coarse cells (K, 2), as ``_gain_rays`` traces them."""
+        K = len(cells)
+        Wc = coarse.shape[1]
+        keys = cells[:, 0] * Wc + cells[:, 1]
+        sums = np.zeros((K, n_rays))
+        stops = np.zeros((K, n_rays))
+        redo = np.ones((K, n_rays), np.bool_)
+        params = (coarse.shape, float(range_cells), int(n_rays))
+        if self.coarse is not None and self.params == params and len(self.keys) and K:
+            at = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+            hit = self.keys[at] == keys
+            sums[hit], stops[hit] = self.sums[at[hit]], self.stops[at[hit]]
+            changed = coarse != self.coarse
+            rows, cols = np.flatnonzero(changed.any(1)), np.flatnonzero(changed.any(0))
+            if len(rows):
+                redo[hit] = _rays_crossing(np.ascontiguousarray(cells[hit]), np.ascontiguousarray(stops[hit]),
+                                           n_rays, rows[0], rows[-1], cols[0], cols[-1])
+            else:
+                redo[hit] = False
+        g = _gain_rays(coarse, cells, float(range_cells), n_rays, sums, stops, redo)
+        self.last_reuse_share = 1.0 - float(redo.mean()) if K else 0.0
+        self.keys, first = np.unique(keys, return_index=True)
+        self.sums, self.stops = sums[first], stops[first]
+        self.coarse, self.params = coarse.copy(), params
+        return g
 
 
 @njit(cache=True, nogil=True)
@@ -145,16 +240,23 @@ def coarse_belief(belief: np.ndarray, k: int) -> np.ndarray:
 
 
 def gain_m2(belief: np.ndarray, cells: np.ndarray, range_m: float, res_m: float, n_rays: int = 60,
-            coarsen: int = 2, coarse: np.ndarray | None = None):
+            coarsen: int = 2, coarse: np.ndarray | None = None, cache: GainCache | None = None):
     """Optimistic visible unknown area (m^2) from each of ``cells`` (K, 2) (fine-grid cells).
 
     Rays are cast on the ``coarsen``-times coarser belief (see ``coarse_belief``; ``coarse``: that belief,
-    when the caller has it)."""
+    when the caller has it). ``cache`` (the env's, kept between decisions) traces again only the rays the
+    changed cells can touch; the result is the same."""
     if len(cells) == 0:
         return np.zeros(0, np.float64)
     k = max(1, int(coarsen))
-    cb = coarse_belief(belief, k) if coarse is None else coarse
-    g = _gain(cb, np.ascontiguousarray(np.asarray(cells, np.int64) // k), range_m / (res_m * k), n_rays)
+    cb = np.ascontiguousarray(coarse_belief(belief, k) if coarse is None else coarse)
+    cc = np.ascontiguousarray(np.asarray(cells, np.int64) // k)
+    if cache is None:
+        shape = (len(cc), int(n_rays))
+        g = _gain_rays(cb, cc, range_m / (res_m * k), int(n_rays), np.zeros(shape), np.zeros(shape),
+                       np.ones(shape, np.bool_))
+    else:
+        g = cache.gains(cb, cc, range_m / (res_m * k), int(n_rays))
     return g * (res_m * k) ** 2
 
 
@@ -198,9 +300,10 @@ def extract_viewpoints(
     coarsen: int = 2,
     scanned_from: np.ndarray | None = None,
     coarse: np.ndarray | None = None,
+    gain_cache: GainCache | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Viewpoint cells (V, 2) int64 and gains (V,) float64 in m^2 (see module docstring); ``coarse``: the
-    ``coarsen``-times coarser belief, when the caller has it."""
+    ``coarsen``-times coarser belief, when the caller has it; ``gain_cache``: see ``gain_m2``."""
     if len(frontier_nodes) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
     blocked = np.zeros(belief.shape, np.bool_) if scanned_from is None else np.ascontiguousarray(scanned_from, np.bool_)
@@ -216,7 +319,7 @@ def extract_viewpoints(
     if len(cand) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
     cand = np.unique(cand, axis=0)
-    g = gain_m2(belief, cand, sensor_range_m, res_m, n_rays, coarsen, coarse)
+    g = gain_m2(belief, cand, sensor_range_m, res_m, n_rays, coarsen, coarse, gain_cache)
     good = g >= min_gain_m2
     cand, g = cand[good], g[good]
     if len(cand) == 0:

@@ -6,9 +6,11 @@ import pytest
 
 from explore_env.env import HetGraphExploreEnv
 from explore_env.episode import run_episode
+from explore_env.graph import build_graph
 from explore_env.planners import make_planner
 from explore_env.scenes import SCENES
 from explore_env.skeleton import ESDFCache, esdf
+from explore_env.viewpoints import GainCache, gain_m2
 
 
 @pytest.mark.parametrize("decision_hz", [2.0, None])
@@ -26,6 +28,47 @@ def test_the_kept_esdf_equals_a_fresh_one_at_every_decision(scene, decision_hz):
     rec = run_episode(env, make_planner("fael"), seed=5, on_step=check)
     assert rec["decisions"] == len(shares) > 5
     assert min(shares) < 0.5  # the window path ran, not only full rebuilds
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_the_graph_built_with_the_kept_parts_equals_a_fresh_build_at_every_decision(scene):
+    env = HetGraphExploreEnv(scene=scene, map_side_m=32.0, sensor_range_m=10.0, decision_hz=2.0)
+    reuse = []
+
+    def check(u, obs, action):
+        g = u.graph
+        fresh = build_graph(u.belief, u.pos, u.res_m, u.sensor_range_m, u.max_nodes, u.graph_params, u.scanned_from)
+        for name in ("pos", "node_type", "attr", "edges", "weights", "dist"):
+            assert np.array_equal(getattr(g, name), getattr(fresh, name)), (u.decisions, name)
+        reuse.append(u._gains.last_reuse_share)
+
+    rec = run_episode(env, make_planner("fael"), seed=5, on_step=check)
+    assert rec["decisions"] == len(reuse) > 5
+    assert np.median(reuse) > 0.2  # most decisions took rays from the one before
+
+
+def test_the_kept_gains_follow_random_edits_and_candidates_that_come_and_go():
+    """Random edits of a random belief (walls, unknown, free, on the map's edge), a candidate set that
+    changes every call, axis-parallel rays (60 rays include 0 and 90 degrees only at half-steps, so 4 rays
+    as well), and a range past the map: the kept rays give the fresh floats."""
+    from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+
+    rng = np.random.default_rng(1)
+    belief = np.full((96, 80), UNKNOWN, np.int8)
+    belief[20:70, 10:60] = FREE
+    belief[rng.random(belief.shape) < 0.01] = OCCUPIED
+    for n_rays in (60, 4):
+        cache, used = GainCache(), []
+        for k in range(50):
+            r, c = rng.integers(0, 96), rng.integers(0, 80)
+            h, w = rng.integers(1, 8, 2)
+            belief[r:r + h, c:c + w] = rng.choice([FREE, OCCUPIED, UNKNOWN], p=[0.5, 0.2, 0.3])
+            cells = np.argwhere(belief == FREE)
+            cells = cells[rng.random(len(cells)) < 0.05]
+            kept = gain_m2(belief, cells, 30.0, 0.2, n_rays, 2, cache=cache)
+            assert np.array_equal(kept, gain_m2(belief, cells, 30.0, 0.2, n_rays, 2)), (n_rays, k)
+            used.append(cache.last_reuse_share)
+        assert max(used) > 0.1
 
 
 def test_the_kept_esdf_follows_cells_that_close_and_open_anywhere():
