@@ -3,10 +3,12 @@
     python benchmarks/bench_incremental.py                       # paper-size Pillars, Partitions, Maze
     python benchmarks/bench_incremental.py --scenes office --decisions 200
 
-One core (the process pins itself). An episode of the nearest-frontier planner at 2 Hz records its beliefs; then
-for each belief in turn the fresh ESDF (``skeleton.esdf``) and the kept one (``skeleton.ESDFCache.update``) are
-timed one after the other, so a busy machine slows both alike, and checked equal. Prints medians and p90 (ms) and
-the share of the grid the kept ESDF recomputed; writes JSON with ``--out``.
+One core (the process pins itself). An episode of the nearest-frontier planner at 2 Hz records its beliefs and
+the viewpoint candidates its gains were asked for; then for each decision in turn the fresh and the kept version
+of each stage are timed one after the other, so a busy machine slows both alike, and checked equal: the ESDF
+(``skeleton.esdf`` against ``skeleton.ESDFCache.update``) and the viewpoint gains (``viewpoints.gain_m2``
+against the same with a ``viewpoints.GainCache``). Prints medians and p90 (ms), the share of the grid the kept
+ESDF recomputed and the share of rays the kept gains took from the decision before; writes JSON with ``--out``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,19 @@ from explore_env.env import HetGraphExploreEnv
 from explore_env.planners import make_planner
 from explore_env.report import machine_info, write_json
 from explore_env.skeleton import ESDFCache, esdf
+from explore_env.viewpoints import GainCache, gain_m2
+
+
+class _RecordingGains(GainCache):
+    """The env's gain cache, also keeping what each call was asked (the coarse belief and candidate cells)."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls = []
+
+    def gains(self, coarse, cells, range_cells, n_rays):
+        self.calls.append((coarse.copy(), cells.copy()))
+        return super().gains(coarse, cells, range_cells, n_rays)
 
 
 @dataclass
@@ -44,6 +59,7 @@ def run(scene: str, args: Args) -> dict:
     planner = make_planner("nearest_frontier")
     obs, _ = env.reset(seed=args.seed)
     planner.reset(env)
+    env._gains = recorder = _RecordingGains()  # from the first step on (reset's graph used the plain cache)
     beliefs = [env.belief.copy()]
     for _ in tqdm(range(args.decisions), desc=f"{scene}: episode", unit="decision", leave=False):
         obs, _, term, trunc, _ = env.step(planner(env, obs))
@@ -62,9 +78,25 @@ def run(scene: str, args: Args) -> dict:
         fresh.append(1e3 * (t1 - t0))
         kept.append(1e3 * (t2 - t1))
         share.append(cache.last_window_share)
+    p = env.graph_params
+    k = p.vp_coarsen
+    gains, g_fresh, g_kept, reuse = GainCache(), [], [], []
+    for coarse, cells in recorder.calls:
+        fine = cells * k  # gain_m2 takes fine cells and divides by k again
+        t0 = time.perf_counter()
+        g1 = gain_m2(None, fine, env.sensor_range_m, env.res_m, p.vp_rays, k, coarse)
+        t1 = time.perf_counter()
+        g2 = gain_m2(None, fine, env.sensor_range_m, env.res_m, p.vp_rays, k, coarse, gains)
+        t2 = time.perf_counter()
+        if not np.array_equal(g1, g2):
+            raise SystemExit(f"bench_incremental: {scene}: the kept gains differ from the fresh ones")
+        g_fresh.append(1e3 * (t1 - t0))
+        g_kept.append(1e3 * (t2 - t1))
+        reuse.append(gains.last_reuse_share)
     stat = lambda v: dict(median=float(np.median(v)), p90=float(np.percentile(v, 90)))  # noqa: E731
     return dict(grid=list(env.belief.shape), decisions=len(beliefs) - 1, esdf_fresh_ms=stat(fresh),
-                esdf_kept_ms=stat(kept), window_share=stat(share))
+                esdf_kept_ms=stat(kept), window_share=stat(share), gain_calls=len(recorder.calls),
+                gains_fresh_ms=stat(g_fresh), gains_kept_ms=stat(g_kept), ray_reuse_share=stat(reuse))
 
 
 def main(args: Args) -> dict:
@@ -72,13 +104,17 @@ def main(args: Args) -> dict:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     out = dict(machine=machine_info(cores_used=1, loadavg_at_start=os.getloadavg()[0]), settings=vars(args),
                scenes={})
-    print(f"{'scene':<12} {'grid':>9} {'decisions':>9} {'fresh ESDF ms':>16} {'kept ESDF ms':>16} {'window share':>14}")
+    print(f"{'scene':<12} {'grid':>9} {'decisions':>9} {'fresh ESDF ms':>16} {'kept ESDF ms':>16} {'window share':>14}"
+          f" {'fresh gains ms':>16} {'kept gains ms':>16} {'rays kept':>14}")
     for scene in args.scenes:
         r = out["scenes"][scene] = run(scene, args)
         print(f"{scene:<12} {r['grid'][0]:>4}x{r['grid'][1]:<4} {r['decisions']:>9} "
               f"{r['esdf_fresh_ms']['median']:>7.2f} ({r['esdf_fresh_ms']['p90']:5.2f}) "
               f"{r['esdf_kept_ms']['median']:>7.2f} ({r['esdf_kept_ms']['p90']:5.2f}) "
-              f"{r['window_share']['median']:>7.3f} ({r['window_share']['p90']:.2f})")
+              f"{r['window_share']['median']:>7.3f} ({r['window_share']['p90']:.2f}) "
+              f"{r['gains_fresh_ms']['median']:>7.2f} ({r['gains_fresh_ms']['p90']:5.2f}) "
+              f"{r['gains_kept_ms']['median']:>7.2f} ({r['gains_kept_ms']['p90']:5.2f}) "
+              f"{r['ray_reuse_share']['median']:>7.3f} ({r['ray_reuse_share']['p90']:.2f})")
     out["machine"]["loadavg_at_end"] = os.getloadavg()[0]
     if args.out:
         write_json(args.out, out, indent=2)

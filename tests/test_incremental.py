@@ -98,3 +98,5 @@ def test_bench_incremental_times_both_and_writes_json(tmp_path):
     r = json.loads(out.read_text())["scenes"]["maze"]
     assert r["decisions"] == 4 and r["esdf_fresh_ms"]["median"] > 0 and r["esdf_kept_ms"]["median"] > 0
     assert res["scenes"]["maze"]["window_share"]["median"] <= 1.0
+    assert r["gain_calls"] >= 4 and r["gains_fresh_ms"]["median"] > 0 and r["gains_kept_ms"]["median"] > 0
+    assert 0.0 <= r["ray_reuse_share"]["median"] <= 1.0
