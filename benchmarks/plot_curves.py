@@ -7,10 +7,16 @@ the map per metre) and travel distance per episode; raw values faint, a moving a
 bold, curriculum stages shaded; a run with ``--imitate`` gets one more panel, the imitation phase's
 accuracy and cross-entropy against its minibatches, and a run with ``--anchor`` one more, the policy's
 agreement with the anchoring planner and the anchor's cross-entropy against environment steps.
+
+With ``--compare`` other runs are drawn over the first on the same panels, one colour each, with a fourth panel for
+the policy's entropy (a controlled experiment's arms side by side):
+
+    python benchmarks/plot_curves.py runs/<control> --compare runs/<variant> --out docs/training/compare.png
 """
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import json
 import os
@@ -30,6 +36,8 @@ class Args:
     """moving-average window, in episodes"""
     title: str = ""
     """figure title (default: the run folder's name)"""
+    compare: list[str] = dataclasses.field(default_factory=list)
+    """more run folders to draw over the first one (moving averages, one colour each, plus the policy entropy)"""
 
 
 def read(run_dir: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -61,7 +69,54 @@ def smooth(y: np.ndarray, w: int) -> np.ndarray:
     return np.concatenate([head, (c[w:] - c[:-w]) / w])
 
 
+def run_label(run_dir: str) -> str:
+    """A run's experiment name from its folder (<env>__<exp_name>__<seed>__<time>), else the folder's name."""
+    name = os.path.basename(os.path.normpath(run_dir))
+    parts = name.split("__")
+    return f"{parts[1]} (seed {parts[2]})" if len(parts) == 4 else name
+
+
+def compare_runs(args: Args) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [("charts/episodic_return", "episodic return"), ("charts/travel_distance", "travel distance (m)"),
+              ("charts/completed", "completed (share of episodes)"), ("losses/entropy", "policy entropy (nats)")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(18, 3.8))
+    summary = {}
+    for i, run in enumerate([args.run_dir] + list(args.compare)):
+        s, label, colour = read(run), run_label(run), f"C{i}"
+        summary[label] = {}
+        for ax, (tag, title) in zip(axes, panels):
+            if tag not in s:
+                continue
+            x, y = s[tag]
+            w = 1 if tag.startswith("losses/") else args.window
+            ax.plot(x, y, color=colour, alpha=0.12, lw=0.8)
+            ax.plot(x, smooth(y, w), color=colour, lw=2, label=label)
+            ax.set_title(title)
+            ax.set_xlabel("environment steps (decisions)")
+            ax.grid(alpha=0.3)
+            summary[label][tag] = {"points": int(len(y)), "first_mean": float(np.mean(y[:w])),
+                                   "last_mean": float(np.mean(y[-w:]))}
+    axes[0].legend(fontsize=8)
+    fig.suptitle(args.title or f"moving average over {args.window} episodes (losses: per iteration)", fontsize=10)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"wrote {args.out}")
+    for label, tags in summary.items():
+        for tag, v in tags.items():
+            print(f"{label}: {tag}: {v['points']} points, first {v['first_mean']:.3f}, last {v['last_mean']:.3f}")
+
+
 def main(args: Args) -> None:
+    if args.compare:
+        return compare_runs(args)
     import matplotlib
 
     matplotlib.use("Agg")
