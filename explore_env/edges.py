@@ -87,7 +87,7 @@ def delaunay_edges(pos: np.ndarray, backend: str = "auto", return_triangles: boo
 
 
 def unique_rows(pos: np.ndarray):
-    """``np.unique(pos, axis=0, return_index=True, return_inverse=True)`` for an (N, 2) float array, the same
+    """``np.unique(pos, axis=0, return_index=True, return_inverse=True)`` for an (N, 2) array, the same
     three arrays (rows sorted by x then y; the first occurrence's index; each row's unique index), by one
     stable lexsort instead of numpy's sort of structured rows (about 8x faster at 2,000 rows)."""
     order = np.lexsort((pos[:, 1], pos[:, 0]))

@@ -43,7 +43,7 @@ import numpy as np
 
 from .boundaries import boundary_masks, thin_cells
 from .bridges import bridge, graph_dijkstra
-from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
+from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
 from .viewpoints import GainCache, coarse_belief, extract_viewpoints, gain_m2, nms
@@ -220,7 +220,7 @@ def build_graph(
         D, _ = grid_distance(stand, robot_rc)
         _, stands = reachable_frontier(belief, fmask, D, scanned_from, res_m, p.vp_search_m)
         if len(stands):
-            stands = np.unique(stands, axis=0)
+            stands = unique_rows(stands)[0]  # np.unique(stands, axis=0), by one lexsort
             g_ = gain_m2(belief, stands, sensor_range_m, res_m, p.vp_rays, p.vp_coarsen, coarse)
             keep = nms(stands, g_, p.vp_nms_m / res_m)
             vcells = np.concatenate([vcells.reshape(-1, 2), stands[keep]]).astype(np.int64)

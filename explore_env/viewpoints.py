@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .edges import unique_rows
 from .lidar import axis_step
 from .maps import FREE, OCCUPIED, UNKNOWN
 
@@ -318,7 +319,7 @@ def extract_viewpoints(
     cand = cand[cand[:, 0] >= 0]
     if len(cand) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0)
-    cand = np.unique(cand, axis=0)
+    cand = unique_rows(cand)[0]  # np.unique(cand, axis=0), by one lexsort
     g = gain_m2(belief, cand, sensor_range_m, res_m, n_rays, coarsen, coarse, gain_cache)
     good = g >= min_gain_m2
     cand, g = cand[good], g[good]

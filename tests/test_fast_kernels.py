@@ -89,6 +89,9 @@ def test_unique_rows_and_edges_equal_numpys_unique(seed, n):
     got = unique_rows(pos)
     assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
     assert np.array_equal(got[2], ref[2].reshape(-1))
+    cells = rng.integers(0, 12, (n, 2))  # grid cells (viewpoint candidates): integers, many repeated
+    assert np.array_equal(unique_rows(cells)[0], np.unique(cells, axis=0))
+    assert unique_rows(cells)[0].dtype == cells.dtype
     e = rng.integers(0, n, (3 * n, 2))
     s = np.sort(e, 1)
     s = s[s[:, 0] != s[:, 1]]
