@@ -66,33 +66,32 @@ def run(scene: str, args: Args) -> dict:
         beliefs.append(env.belief.copy())
         if term or trunc:
             break
-    cache, fresh, kept, share = ESDFCache(env.res_m), [], [], []
-    for b in beliefs:
-        t0 = time.perf_counter()
-        e1 = esdf(b, env.res_m)
-        t1 = time.perf_counter()
-        e2 = cache.update(b)
-        t2 = time.perf_counter()
-        if not np.array_equal(e1, e2):
-            raise SystemExit(f"bench_incremental: {scene}: the kept ESDF differs from the fresh one")
-        fresh.append(1e3 * (t1 - t0))
-        kept.append(1e3 * (t2 - t1))
-        share.append(cache.last_window_share)
-    p = env.graph_params
-    k = p.vp_coarsen
-    gains, g_fresh, g_kept, reuse = GainCache(), [], [], []
-    for coarse, cells in recorder.calls:
-        fine = cells * k  # gain_m2 takes fine cells and divides by k again
-        t0 = time.perf_counter()
-        g1 = gain_m2(None, fine, env.sensor_range_m, env.res_m, p.vp_rays, k, coarse)
-        t1 = time.perf_counter()
-        g2 = gain_m2(None, fine, env.sensor_range_m, env.res_m, p.vp_rays, k, coarse, gains)
-        t2 = time.perf_counter()
-        if not np.array_equal(g1, g2):
-            raise SystemExit(f"bench_incremental: {scene}: the kept gains differ from the fresh ones")
-        g_fresh.append(1e3 * (t1 - t0))
-        g_kept.append(1e3 * (t2 - t1))
-        reuse.append(gains.last_reuse_share)
+    def time_both(what, inputs, fresh_fn, kept_fn, share_of):
+        """Each input through the fresh and the kept version in turn: (fresh ms, kept ms, shares), checked equal."""
+        fresh, kept, share = [], [], []
+        for x in inputs:
+            t0 = time.perf_counter()
+            a = fresh_fn(x)
+            t1 = time.perf_counter()
+            b = kept_fn(x)
+            t2 = time.perf_counter()
+            if not np.array_equal(a, b):
+                raise SystemExit(f"bench_incremental: {scene}: the kept {what} differ from the fresh ones")
+            fresh.append(1e3 * (t1 - t0))
+            kept.append(1e3 * (t2 - t1))
+            share.append(share_of())
+        return fresh, kept, share
+
+    cache = ESDFCache(env.res_m)
+    fresh, kept, share = time_both("ESDF", beliefs, lambda b: esdf(b, env.res_m), cache.update,
+                                   lambda: cache.last_window_share)
+    p, gains = env.graph_params, GainCache()
+    k = p.vp_coarsen  # gain_m2 takes fine cells and divides them by k again
+    g_fresh, g_kept, reuse = time_both(
+        "gains", recorder.calls,
+        lambda c: gain_m2(None, c[1] * k, env.sensor_range_m, env.res_m, p.vp_rays, k, c[0]),
+        lambda c: gain_m2(None, c[1] * k, env.sensor_range_m, env.res_m, p.vp_rays, k, c[0], gains),
+        lambda: gains.last_reuse_share)
     stat = lambda v: dict(median=float(np.median(v)), p90=float(np.percentile(v, 90)))  # noqa: E731
     return dict(grid=list(env.belief.shape), decisions=len(beliefs) - 1, esdf_fresh_ms=stat(fresh),
                 esdf_kept_ms=stat(kept), window_share=stat(share), gain_calls=len(recorder.calls),

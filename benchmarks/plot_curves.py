@@ -69,6 +69,16 @@ def smooth(y: np.ndarray, w: int) -> np.ndarray:
     return np.concatenate([head, (c[w:] - c[:-w]) / w])
 
 
+def save(fig, summary: dict, out: str) -> None:
+    """The figure as PNG and its summary as JSON beside it."""
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    fig.savefig(out, dpi=110)
+    with open(os.path.splitext(out)[0] + ".json", "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"wrote {out}")
+
+
 def run_label(run_dir: str) -> str:
     """A run's experiment name from its folder (<env>__<exp_name>__<seed>__<time>), else the folder's name."""
     name = os.path.basename(os.path.normpath(run_dir))
@@ -103,12 +113,7 @@ def compare_runs(args: Args) -> None:
                                    "last_mean": float(np.mean(y[-w:]))}
     axes[0].legend(fontsize=8)
     fig.suptitle(args.title or f"moving average over {args.window} episodes (losses: per iteration)", fontsize=10)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
-        json.dump(summary, f, indent=2)
-    print(f"wrote {args.out}")
+    save(fig, summary, args.out)
     for label, tags in summary.items():
         for tag, v in tags.items():
             print(f"{label}: {tag}: {v['points']} points, first {v['first_mean']:.3f}, last {v['last_mean']:.3f}")
@@ -179,12 +184,7 @@ def main(args: Args) -> None:
                 summary[tag] = {"episodes": int(len(s[tag][1])), "mean": float(np.mean(s[tag][1]))}
     fig.suptitle(args.title or os.path.basename(os.path.normpath(args.run_dir)) +
                  "  (shading: curriculum stage 1 full traversal -> 4: 2 Hz)", fontsize=10)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    with open(os.path.splitext(args.out)[0] + ".json", "w") as f:
-        json.dump(summary, f, indent=2)
-    print(f"wrote {args.out}")
+    save(fig, summary, args.out)
     for tag, v in summary.items():
         if "first_mean" not in v:
             print(f"{tag}: {v}")

@@ -124,6 +124,17 @@ def _gain_rays(belief, cells, range_cells, n_rays, sums, stops, redo):
 
 
 @njit(cache=True, nogil=True)
+def _slab(p0, d, a, b, lo, hi):
+    """Liang-Barsky on one axis: the part of the ray parameter interval [lo, hi] where p0 + t d lies in
+    [a, b] (empty when lo > hi)."""
+    if d == 0.0:
+        return (lo, hi) if a <= p0 <= b else (1.0, 0.0)
+    ta = (a - p0) / d
+    tb = (b - p0) / d
+    return max(lo, min(ta, tb)), min(hi, max(ta, tb))
+
+
+@njit(cache=True, nogil=True)
 def _rays_crossing(cells, stops, n_rays, r0, r1, c0, c1):
     """(K, n_rays) bool: the rays (from coarse cells (K, 2), of lengths ``stops``) that come within one cell
     of the block of cells rows r0..r1, columns c0..c1 (a slab clip of the ray against the block grown by a
@@ -131,32 +142,13 @@ def _rays_crossing(cells, stops, n_rays, r0, r1, c0, c1):
     n = cells.shape[0]
     out = np.zeros((n, n_rays), np.bool_)
     dth = 2.0 * math.pi / n_rays
-    xa, xb, ya, yb = c0 - 1.0, c1 + 2.0, r0 - 1.0, r1 + 2.0
     for q in range(n_rays):
         ang = (q + 0.5) * dth
         dx = math.cos(ang)
         dy = math.sin(ang)
         for k in range(n):
-            x0 = cells[k, 1] + 0.5
-            y0 = cells[k, 0] + 0.5
-            lo = 0.0
-            hi = stops[k, q]
-            if dx == 0.0:
-                if x0 < xa or x0 > xb:
-                    continue
-            else:
-                ta = (xa - x0) / dx
-                tb = (xb - x0) / dx
-                lo = max(lo, min(ta, tb))
-                hi = min(hi, max(ta, tb))
-            if dy == 0.0:
-                if y0 < ya or y0 > yb:
-                    continue
-            else:
-                ta = (ya - y0) / dy
-                tb = (yb - y0) / dy
-                lo = max(lo, min(ta, tb))
-                hi = min(hi, max(ta, tb))
+            lo, hi = _slab(cells[k, 1] + 0.5, dx, c0 - 1.0, c1 + 2.0, 0.0, stops[k, q])
+            lo, hi = _slab(cells[k, 0] + 0.5, dy, r0 - 1.0, r1 + 2.0, lo, hi)
             out[k, q] = lo <= hi
     return out
 
