@@ -989,6 +989,9 @@ RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skippe
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
 NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "global_attention", "gcn_layers", "n_heads", "mha_layers",
                   "mha_mask", "goal_memory")
+# NETWORK_FIELDS that --init-from may switch: the same parameters, another computation (goal_memory may also go
+# off -> on: with_goal_input widens the weights, in prepare_run); every other one must agree with the checkpoint
+INIT_FROM_SWITCHES = ("global_attention",)
 # fields of older checkpoints that no longer exist: ignored, except a network option that changed the inputs
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
@@ -1047,8 +1050,7 @@ def prepare_run(args: Args, world_size: int):
             init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
             clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
                      for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)
-                     and f != "global_attention"  # same weights, another global term: a fine-tune may switch it
-                     and not (f == "goal_memory" and args.goal_memory)]
+                     and f not in INIT_FROM_SWITCHES and not (f == "goal_memory" and args.goal_memory)]
             if clash:
                 fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
             init_weights = init_agent.state_dict()
