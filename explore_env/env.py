@@ -27,11 +27,12 @@ from .graph import (
     max_edges,
     observation,
 )
+from .boundaries import BoundaryCache
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
 from .reach import true_reach
-from .skeleton import ESDFCache
+from .skeleton import AxisCache, ESDFCache
 from .viewpoints import GainCache
 
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
@@ -316,8 +317,10 @@ class HetGraphExploreEnv(gym.Env):
             self._esdf = ESDFCache(self.res_m)
         if getattr(self, "_gains", None) is None:
             self._gains = GainCache()
+        if getattr(self, "_axis", None) is None:
+            self._axis, self._boundaries = AxisCache(), BoundaryCache()
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
-                        self.scanned_from, self._esdf, self._gains)
+                        self.scanned_from, self._esdf, self._gains, self._axis, self._boundaries)
         self.graph = g
         mask = np.zeros(g.n, np.int8)
         if self.mask_kind == "viewpoint":
@@ -391,6 +394,7 @@ class HetGraphExploreEnv(gym.Env):
         self.belief = np.zeros(self.truth.shape, np.int8)
         self._esdf = ESDFCache(self.res_m)  # a new map: the first decision computes it all
         self._gains = GainCache()
+        self._axis, self._boundaries = AxisCache(), BoundaryCache()
         self.scanned_from = np.zeros(self.truth.shape, bool)
         self.pos = start
         self.speed = 0.0

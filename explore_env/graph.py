@@ -41,11 +41,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .boundaries import boundary_masks, thin_cells
+from .boundaries import BoundaryCache, boundary_masks, thin_cells
 from .bridges import bridge, graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
-from .skeleton import ESDFCache, esdf, skeleton_nodes
+from .skeleton import AxisCache, ESDFCache, esdf, skeleton_nodes
 from .viewpoints import GainCache, coarse_belief, extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
@@ -174,20 +174,28 @@ def build_graph(
     scanned_from: np.ndarray | None = None,
     esdf_cache: ESDFCache | None = None,
     gain_cache: GainCache | None = None,
+    axis_cache: AxisCache | None = None,
+    boundary_cache: BoundaryCache | None = None,
 ) -> HetGraph:
     """Build the heterogeneous graph of the current belief (see module docstring).
 
     ``scanned_from`` (H, W) bool marks cells near past scan positions, where no viewpoint
     is placed (see ``explore_env.viewpoints``). ``esdf_cache`` (the env's, kept between
-    decisions) recomputes the clearance only where the free space changed, and ``gain_cache``
-    (the env's too) the viewpoint gains' rays only where the belief changed; the result is the
-    same as without them."""
+    decisions) recomputes the clearance only where the free space changed, ``gain_cache``
+    (the env's too) the viewpoint gains' rays only where the belief changed, ``axis_cache``
+    the skeleton's thinning only around the coarse cells that changed, and ``boundary_cache``
+    the frontier and border cells only around the cells that changed; the result is the same
+    as without them."""
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
-    fmask, bmask = boundary_masks(belief)
-    fcells, _ = thin_cells(fmask, int(round(p.frontier_spacing_m / res_m)))
-    bcells, _ = thin_cells(bmask & ~fmask, int(round(p.border_spacing_m / res_m)))
+    f_spacing, b_spacing = int(round(p.frontier_spacing_m / res_m)), int(round(p.border_spacing_m / res_m))
+    if boundary_cache is None:
+        fmask, bmask = boundary_masks(belief)
+        fcells, _ = thin_cells(fmask, f_spacing)
+        bcells, _ = thin_cells(bmask & ~fmask, b_spacing)
+    else:
+        fmask, bmask, fcells, bcells = boundary_cache.update(belief, f_spacing, b_spacing)
     t1 = time.perf_counter()
     tm["boundaries"] = t1 - t0
     clearance = esdf(belief, res_m) if esdf_cache is None else esdf_cache.update(belief)
@@ -195,6 +203,7 @@ def build_graph(
     scells, sd = skeleton_nodes(
         belief, clearance, res_m, int(round(p.skeleton_spacing_m / res_m)),
         p.skeleton_min_clearance_m, p.skeleton_coarsen, coarse if p.skeleton_coarsen == p.vp_coarsen else None,
+        axis_cache,
     )
     t2 = time.perf_counter()
     tm["skeleton"] = t2 - t1

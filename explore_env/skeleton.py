@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
 
-from .boundaries import thin_cells
+from .boundaries import thin_cell_list
 from .maps import FREE
 from .viewpoints import coarse_belief
 
@@ -205,36 +205,240 @@ class ESDFCache:
         self.last_window_share = 1.0
 
 
+@njit(cache=True, nogil=True)
+def _earlier(d1, k1, f1, d2, k2, f2):
+    """Whether key (d1, k1, f1) comes before (d2, k2, f2) in the thinning order (distance, cornerness, index)."""
+    if d1 != d2:
+        return d1 < d2
+    if k1 != k2:
+        return k1 < k2
+    return f1 < f2
+
+
+@njit(cache=True, nogil=True)
+def _neighbourhood(state, r, c):
+    """The 9-bit index of (r, c)'s 3 x 3 neighbourhood in ``state``, bit 4 (the cell itself) set; off the
+    grid counts as unset."""
+    H, W = state.shape
+    idx = 16
+    if r > 0:
+        if c > 0 and state[r - 1, c - 1]:
+            idx += 1
+        if state[r - 1, c]:
+            idx += 2
+        if c < W - 1 and state[r - 1, c + 1]:
+            idx += 4
+    if c > 0 and state[r, c - 1]:
+        idx += 8
+    if c < W - 1 and state[r, c + 1]:
+        idx += 32
+    if r < H - 1:
+        if c > 0 and state[r + 1, c - 1]:
+            idx += 64
+        if state[r + 1, c]:
+            idx += 128
+        if c < W - 1 and state[r + 1, c + 1]:
+            idx += 256
+    return idx
+
+
+@njit(cache=True, nogil=True)
+def _corners(free, r0, r1, c0, c1):
+    """Cornerness of the cells in rows r0:r1, columns c0:c1: 9 minus the free cells of each one's 3 x 3
+    neighbourhood (itself included, off the grid not free), the corner table's value there."""
+    H, W = free.shape
+    out = np.zeros((r1 - r0, c1 - c0), np.int64)
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            n = 0
+            for rr in range(max(r - 1, 0), min(r + 2, H)):
+                for cc in range(max(c - 1, 0), min(c + 2, W)):
+                    if free[rr, cc]:
+                        n += 1
+            out[r - r0, c - c0] = 9 - n
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _rethin(free_old, kept_old, dist_old, corner_old, free, dist, corner_win, table, r0, r1, c0, c1, order, cells):
+    """The ordered thinning redone inside the window rows r0:r1, columns c0:c1 with every cell outside it
+    following the old run: the window's free cells ``cells`` (M, 2) are taken in ``order`` (their new keys),
+    and a ring cell (outside, next to the window) that the old run removed disappears at its own turn.
+    Returns the window's new result (h, w) uint8 and whether it is exact: every free ring cell must find, at
+    its turn, each window neighbour present in the new run exactly when it was in the old one (its own
+    decision, and so everything outside, is then the old run's)."""
+    H, W = free.shape
+    a0, a1, b0, b1 = max(r0 - 1, 0), min(r1 + 1, H), max(c0 - 1, 0), min(c1 + 1, W)
+    state = np.zeros((a1 - a0, b1 - b0), np.uint8)  # the window and its ring, in local coordinates
+    ring = np.empty((2 * (a1 - a0 + b1 - b0), 2), np.int64)
+    nr = 0
+    for r in range(a0, a1):
+        for c in range(b0, b1):
+            inside = r0 <= r < r1 and c0 <= c < c1
+            if inside:
+                state[r - a0, c - b0] = free[r, c]
+            else:
+                state[r - a0, c - b0] = free_old[r, c]
+                if free_old[r, c]:
+                    ring[nr, 0] = r
+                    ring[nr, 1] = c
+                    nr += 1
+    # the ring's removals of the old run, in its order (insertion sort: a ring is short)
+    rem = np.empty(nr, np.int64)
+    m = 0
+    for q in range(nr):
+        r, c = ring[q, 0], ring[q, 1]
+        if not kept_old[r, c]:
+            x = q
+            b = m - 1
+            while b >= 0:
+                y = rem[b]
+                if not _earlier(dist_old[r, c], corner_old[r, c], r * W + c, dist_old[ring[y, 0], ring[y, 1]],
+                                corner_old[ring[y, 0], ring[y, 1]], ring[y, 0] * W + ring[y, 1]):
+                    break
+                rem[b + 1] = y
+                b -= 1
+            rem[b + 1] = x
+            m += 1
+    j = 0
+    for t in range(order.shape[0]):
+        k = order[t]
+        r, c = cells[k, 0], cells[k, 1]
+        d, kc, f = dist[r, c], corner_win[r - r0, c - c0], r * W + c
+        while j < m:
+            y = rem[j]
+            rr, cc = ring[y, 0], ring[y, 1]
+            if not _earlier(dist_old[rr, cc], corner_old[rr, cc], rr * W + cc, d, kc, f):
+                break
+            state[rr - a0, cc - b0] = 0
+            j += 1
+        state[r - a0, c - b0] = table[_neighbourhood(state, r - a0, c - b0)]
+    out = state[r0 - a0:r1 - a0, c0 - b0:c1 - b0].copy()
+    for q in range(nr):
+        r, c = ring[q, 0], ring[q, 1]
+        d, kc, f = dist_old[r, c], corner_old[r, c], r * W + c
+        for rr in range(max(r - 1, r0), min(r + 2, r1)):
+            for cc in range(max(c - 1, c0), min(c + 2, c1)):
+                g = rr * W + cc
+                was = free_old[rr, cc] and (kept_old[rr, cc] or not _earlier(dist_old[rr, cc], corner_old[rr, cc],
+                                                                             g, d, kc, f))
+                now = free[rr, cc] and (out[rr - r0, cc - c0] != 0 or not _earlier(
+                    dist[rr, cc], corner_win[rr - r0, cc - c0], g, d, kc, f))
+                if was != now:
+                    return out, False
+    return out, True
+
+
+class AxisCache:
+    """The medial axis (``medial_axis``, with its distance) kept between decisions and thinned again only
+    around the cells whose freedom or distance changed.
+
+    The thinning takes the free cells one by one in the order of their keys (distance, cornerness, index) and
+    removes a cell when its 3 x 3 neighbourhood at its turn allows, so a cell's fate depends on the cells near
+    it only. The cache redoes the thinning inside a window around every changed cell, the cells outside
+    following the old run, and checks that each free cell just outside sees, at its turn, the same window
+    neighbours as before: then by induction over the order its decision and every decision outside are the
+    old run's, and the result equals a thinning of the whole grid bit for bit. A failed check doubles the
+    window's margin (up to the whole grid)."""
+
+    def __init__(self):
+        self.free = self.kept = self.dist = self.corner = None
+        self.last_window_share = 1.0  # share of the grid the last update thinned again (diagnostic)
+        self.last_widenings = 0  # how often the last update's check failed and the margin doubled (diagnostic)
+
+    def update(self, free: np.ndarray, distance: np.ndarray) -> np.ndarray:
+        """The medial axis (bool) of the free mask ``free`` with thinning distance ``distance``."""
+        free = np.ascontiguousarray(free, bool)
+        distance = np.ascontiguousarray(distance)
+        H, W = free.shape
+        if not _HAVE_LOOP or self.free is None or self.free.shape != free.shape or self.dist.dtype != distance.dtype:
+            return self._full(free, distance)
+        changed = (free != self.free) | (distance != self.dist)
+        rows, cols = np.flatnonzero(changed.any(1)), np.flatnonzero(changed.any(0))
+        if len(rows) == 0:
+            self.last_window_share = 0.0
+            return self.kept.copy()
+        table, _ = _tables()
+        pad = 2  # at least 1: a ring cell's cornerness must not see a changed cell
+        self.last_widenings = 0
+        while True:
+            r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, H)
+            c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, W)
+            if (r0, r1, c0, c1) == (0, H, 0, W):
+                return self._full(free, distance)
+            corner = _corners(free, r0, r1, c0, c1)
+            ii, jj = np.nonzero(free[r0:r1, c0:c1])
+            order = np.lexsort((np.arange(ii.size), corner[ii, jj], distance[r0:r1, c0:c1][ii, jj]))
+            cells = np.stack([ii + r0, jj + c0], 1).astype(np.int64)
+            out, exact = _rethin(self.free, self.kept, self.dist, self.corner, free, distance, corner, table,
+                                 r0, r1, c0, c1, order.astype(np.int64), cells)
+            if exact:
+                break
+            pad *= 2
+            self.last_widenings += 1
+        self.free[r0:r1, c0:c1] = free[r0:r1, c0:c1]
+        self.kept[r0:r1, c0:c1] = out != 0
+        self.dist[r0:r1, c0:c1] = distance[r0:r1, c0:c1]
+        self.corner[r0:r1, c0:c1] = corner
+        self.last_window_share = (r1 - r0) * (c1 - c0) / float(H * W)
+        return self.kept.copy()
+
+    def _full(self, free: np.ndarray, distance: np.ndarray) -> np.ndarray:
+        H, W = free.shape
+        self.free, self.dist = free.copy(), distance.copy()
+        self.corner = _corners(free, 0, H, 0, W)
+        self.kept = medial_axis(free, distance)
+        self.last_window_share = 1.0
+        self.last_widenings = 0
+        return self.kept.copy()
+
+
+def axis_inputs(belief, coarsen, esdf_m=None, scale=1.0, coarse=None):
+    """What the coarse medial axis thins: the coarse free mask (a coarse cell is free when all its cells are)
+    and the thinning distance, the fine clearance ``esdf_m / scale`` at each block's centre cell (None without
+    ``esdf_m``: ``medial_axis`` then takes the coarse mask's own distance transform)."""
+    H, W = belief.shape
+    k = max(1, int(coarsen))
+    coarse_free = (coarse_belief(belief, k) if coarse is None else coarse) == FREE
+    if esdf_m is None:
+        return coarse_free, None
+    Hc, Wc = coarse_free.shape
+    rr = np.minimum(np.arange(Hc) * k + k // 2, H - 1)
+    cc = np.minimum(np.arange(Wc) * k + k // 2, W - 1)
+    return coarse_free, np.where(coarse_free, esdf_m[np.ix_(rr, cc)] / scale, 0.0)
+
+
+def _axis_cells(belief, coarsen, esdf_m, scale, coarse, axis_cache):
+    """The fine cells (K, 2) of ``skeleton_mask`` in row-major order, with ``esdf_m / scale`` as its
+    ``esdf_m`` (only the block centres' values are divided)."""
+    H, W = belief.shape
+    k = max(1, int(coarsen))
+    if k == 1:
+        return np.argwhere(medial_axis(belief == FREE))
+    coarse_free, dist = axis_inputs(belief, k, esdf_m, scale, coarse)
+    axis = medial_axis(coarse_free, dist) if axis_cache is None or dist is None else \
+        axis_cache.update(coarse_free, dist)
+    rc, cc = np.nonzero(axis)
+    # map to the block centre cell (free, since the whole block is free); row-major order is kept
+    rr = np.minimum(rc * k + k // 2, H - 1)
+    cl = np.minimum(cc * k + k // 2, W - 1)
+    keep = belief[rr, cl] == FREE
+    return np.stack([rr[keep], cl[keep]], 1).astype(np.int64)
+
+
 def skeleton_mask(belief: np.ndarray, coarsen: int = 2, esdf_m: np.ndarray | None = None,
-                  coarse: np.ndarray | None = None) -> np.ndarray:
-    """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid.
+                  coarse: np.ndarray | None = None, axis_cache: AxisCache | None = None) -> np.ndarray:
+    """(H, W) bool medial axis of known free space, computed on a ``coarsen``-times coarser grid
+    (``axis_cache``, kept between calls, thins again only where the coarse grid changed: the same result).
 
     Each coarse skeleton cell maps back to one free fine cell of its block (the block's
     free cell with the largest clearance is not needed: any free one lies within one
     coarse cell of the axis).
     """
-    free = belief == FREE
-    H, W = free.shape
-    k = max(1, int(coarsen))
-    if k == 1:
-        return medial_axis(free)
-    coarse_free = (coarse_belief(belief, k) if coarse is None else coarse) == FREE  # free if all its cells are
-    Hc, Wc = coarse_free.shape
-    dist = None
-    if esdf_m is not None:
-        # ordering distance for the coarse thinning: the fine clearance at each block's
-        # centre cell (in coarse cells); avoids a second distance transform
-        rr = np.minimum(np.arange(Hc) * k + k // 2, H - 1)
-        cc = np.minimum(np.arange(Wc) * k + k // 2, W - 1)
-        dist = np.where(coarse_free, esdf_m[np.ix_(rr, cc)], 0.0)
-    axis = medial_axis(coarse_free, dist)
-    out = np.zeros((H, W), bool)
-    rc, cc = np.nonzero(axis)
-    # map to the block centre cell (free, since the whole block is free)
-    rr = np.minimum(rc * k + k // 2, H - 1)
-    cl = np.minimum(cc * k + k // 2, W - 1)
-    out[rr, cl] = True
-    return out & free
+    cells = _axis_cells(belief, coarsen, esdf_m, 1.0, coarse, axis_cache)
+    out = np.zeros(belief.shape, bool)
+    out[cells[:, 0], cells[:, 1]] = True
+    return out
 
 
 def skeleton_nodes(
@@ -245,15 +449,18 @@ def skeleton_nodes(
     min_clearance_m: float = 0.3,
     coarsen: int = 2,
     coarse: np.ndarray | None = None,
+    axis_cache: AxisCache | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Skeleton node cells (K, 2) and their clearance d (K,) in metres (``coarse``: the ``coarsen``-times
-    coarser belief, ``viewpoints.coarse_belief``, when the caller has it).
+    coarser belief, ``viewpoints.coarse_belief``, when the caller has it; ``axis_cache``: see
+    ``skeleton_mask``).
 
     Skeleton cells with clearance below ``min_clearance_m`` (the spurs the medial axis
     sends into corners) are dropped before thinning.
     """
     res = float(res_m) * max(1, int(coarsen))
-    mask = skeleton_mask(belief, coarsen, esdf_m / res, coarse) & (esdf_m >= min_clearance_m)
-    cells, _ = thin_cells(mask, spacing_cells)
+    cells = _axis_cells(belief, coarsen, esdf_m, res, coarse, axis_cache)  # skeleton_mask's, as a list
+    cells = cells[esdf_m[cells[:, 0], cells[:, 1]] >= min_clearance_m]
+    cells, _ = thin_cell_list(cells, belief.shape, spacing_cells)
     d = esdf_m[cells[:, 0], cells[:, 1]] if cells.size else np.zeros(0, np.float32)
     return cells, d.astype(np.float32)

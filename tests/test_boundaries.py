@@ -49,3 +49,14 @@ def test_thinning_keeps_one_node_per_block_on_the_mask():
     assert m[cells[:, 0], cells[:, 1]].all()
     assert w.sum() == m.sum()
     assert len(thin_cells(np.zeros((5, 5), bool), 3)[0]) == 0
+
+
+def test_thinning_a_cell_list_equals_thinning_its_mask():
+    from explore_env.boundaries import thin_cell_list
+
+    rng = np.random.default_rng(3)
+    for shape, p, s in [((37, 51), 0.3, 5), ((20, 20), 0.02, 3), ((9, 64), 0.9, 4), ((5, 5), 0.0, 2)]:
+        mask = rng.random(shape) < p
+        want = thin_cells(mask, s)
+        got = thin_cell_list(np.argwhere(mask), shape, s)
+        assert all(np.array_equal(a, b) for a, b in zip(want, got)), shape

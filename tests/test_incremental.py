@@ -33,7 +33,7 @@ def test_the_kept_esdf_equals_a_fresh_one_at_every_decision(scene, decision_hz):
 @pytest.mark.parametrize("scene", SCENES)
 def test_the_graph_built_with_the_kept_parts_equals_a_fresh_build_at_every_decision(scene):
     env = HetGraphExploreEnv(scene=scene, map_side_m=32.0, sensor_range_m=10.0, decision_hz=2.0)
-    reuse = []
+    reuse, axis_share = [], []
 
     def check(u, obs, action):
         g = u.graph
@@ -41,10 +41,12 @@ def test_the_graph_built_with_the_kept_parts_equals_a_fresh_build_at_every_decis
         for name in ("pos", "node_type", "attr", "edges", "weights", "dist"):
             assert np.array_equal(getattr(g, name), getattr(fresh, name)), (u.decisions, name)
         reuse.append(u._gains.last_reuse_share)
+        axis_share.append(max(u._axis.last_window_share, u._boundaries.last_window_share))
 
     rec = run_episode(env, make_planner("fael"), seed=5, on_step=check)
     assert rec["decisions"] == len(reuse) > 5
     assert np.median(reuse) > 0.2  # most decisions took rays from the one before
+    assert np.median(axis_share) < 0.5  # most decisions redid the axis and the boundaries on a window, not all
 
 
 def test_the_kept_gains_follow_random_edits_and_candidates_that_come_and_go():
@@ -100,3 +102,57 @@ def test_bench_incremental_times_both_and_writes_json(tmp_path):
     assert res["scenes"]["maze"]["window_share"]["median"] <= 1.0
     assert r["gain_calls"] >= 4 and r["gains_fresh_ms"]["median"] > 0 and r["gains_kept_ms"]["median"] > 0
     assert 0.0 <= r["ray_reuse_share"]["median"] <= 1.0
+    for stage in ("axis", "boundaries"):
+        assert r[f"{stage}_fresh_ms"]["median"] > 0 and r[f"{stage}_kept_ms"]["median"] > 0
+        assert 0.0 <= r[f"{stage}_window_share"]["median"] <= 1.0
+
+
+def test_the_kept_medial_axis_follows_random_edits():
+    """Random edits of a random free mask (blocks opening and closing, on the grid's edge too), the thinning
+    distance its own distance transform (many ties) or noise redrawn where edited: the axis thinned again in a
+    window equals a thinning of the whole grid, and both the window and the widened-window paths ran."""
+    from scipy import ndimage as ndi
+
+    from explore_env.skeleton import AxisCache, medial_axis
+
+    rng = np.random.default_rng(2)
+    for kind in ("edt", "noise"):
+        free = rng.random((70, 90)) < 0.9
+        free[:20, :25] = False
+        noise = rng.random(free.shape)
+        cache, shares, widened = AxisCache(), [], 0
+        for k in range(80):
+            r, c = rng.integers(0, 70), rng.integers(0, 90)
+            h, w = rng.integers(1, 7, 2)
+            free[r:r + h, c:c + w] = rng.random() < 0.6
+            noise[r:r + h, c:c + w] = rng.random((len(noise[r:r + h]), len(noise[0, c:c + w])))
+            dist = ndi.distance_transform_edt(free) if kind == "edt" else np.where(free, noise, 0.0)
+            dist = dist.astype(np.float32)
+            fresh = medial_axis(free, dist)
+            kept = cache.update(free, dist)
+            assert np.array_equal(kept, fresh), (kind, k)
+            shares.append(cache.last_window_share)
+            widened += cache.last_widenings
+        assert min(shares) < 0.2 and widened > 0, (kind, shares)
+
+
+def test_the_kept_boundaries_follow_random_edits():
+    """Random edits of a random belief, on the grid's edge too, with block sizes that do not divide the grid:
+    the kept masks and node cells equal the fresh ones."""
+    from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
+    from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+
+    rng = np.random.default_rng(4)
+    belief = np.full((53, 67), UNKNOWN, np.int8)
+    belief[5:45, 8:60] = FREE
+    cache, shares = BoundaryCache(), []
+    for k in range(60):
+        r, c = rng.integers(0, 53), rng.integers(0, 67)
+        h, w = rng.integers(1, 6, 2)
+        belief[r:r + h, c:c + w] = rng.choice([FREE, OCCUPIED, UNKNOWN], p=[0.5, 0.2, 0.3])
+        f, b = boundary_masks(belief)
+        want = (f, b, thin_cells(f, 5)[0], thin_cells(b & ~f, 4)[0])
+        got = cache.update(belief, 5, 4)
+        assert all(np.array_equal(x, y) for x, y in zip(want, got)), k
+        shares.append(cache.last_window_share)
+    assert 0 < np.median(shares) < 0.3
