@@ -358,12 +358,13 @@ class AxisCache:
         if len(rows) == 0:
             self.last_window_share = 0.0
             return self.kept.copy()
+        q0, q1, p0, p1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
         table, _ = _tables()
         pad = 2  # at least 1: a ring cell's cornerness must not see a changed cell
         self.last_widenings = 0
         while True:
-            r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, H)
-            c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, W)
+            r0, r1 = max(q0 - pad, 0), min(q1 + pad, H)
+            c0, c1 = max(p0 - pad, 0), min(p1 + pad, W)
             if (r0, r1, c0, c1) == (0, H, 0, W):
                 return self._full(free, distance)
             corner = _corners(free, r0, r1, c0, c1)
@@ -397,15 +398,30 @@ def axis_inputs(belief, coarsen, esdf_m=None, scale=1.0, coarse=None):
     """What the coarse medial axis thins: the coarse free mask (a coarse cell is free when all its cells are)
     and the thinning distance, the fine clearance ``esdf_m / scale`` at each block's centre cell (None without
     ``esdf_m``: ``medial_axis`` then takes the coarse mask's own distance transform)."""
-    H, W = belief.shape
     k = max(1, int(coarsen))
-    coarse_free = (coarse_belief(belief, k) if coarse is None else coarse) == FREE
+    coarse = np.ascontiguousarray(coarse_belief(belief, k) if coarse is None else coarse)
     if esdf_m is None:
-        return coarse_free, None
-    Hc, Wc = coarse_free.shape
-    rr = np.minimum(np.arange(Hc) * k + k // 2, H - 1)
-    cc = np.minimum(np.arange(Wc) * k + k // 2, W - 1)
-    return coarse_free, np.where(coarse_free, esdf_m[np.ix_(rr, cc)] / scale, 0.0)
+        return coarse == FREE, None
+    esdf_m = np.ascontiguousarray(esdf_m)
+    return _block_centres(coarse, esdf_m, k, esdf_m.dtype.type(scale))
+
+
+@njit(cache=True, nogil=True)
+def _block_centres(coarse, esdf_m, k, scale):
+    """``axis_inputs``' two arrays in one pass: coarse == FREE, and where it is, the fine ``esdf_m`` at the
+    block's centre cell divided by ``scale`` (of ``esdf_m``'s type, as numpy divides them)."""
+    H, W = esdf_m.shape
+    Hc, Wc = coarse.shape
+    free = np.empty((Hc, Wc), np.bool_)
+    dist = np.zeros((Hc, Wc), esdf_m.dtype)
+    for i in range(Hc):
+        r = min(i * k + k // 2, H - 1)
+        for j in range(Wc):
+            f = coarse[i, j] == FREE
+            free[i, j] = f
+            if f:
+                dist[i, j] = esdf_m[r, min(j * k + k // 2, W - 1)] / scale
+    return free, dist
 
 
 def _axis_cells(belief, coarsen, esdf_m, scale, coarse, axis_cache):

@@ -45,3 +45,21 @@ def test_skeleton_nodes_lie_in_free_space_with_their_clearance():
     mid = cells[np.abs(cells[:, 0] - 19.5) <= 2]
     assert len(mid) >= 6
     assert np.ptp(mid[:, 1]) >= 25
+
+
+def test_axis_inputs_are_the_block_centres_clearance_bit_for_bit():
+    from explore_env.skeleton import axis_inputs
+    from explore_env.viewpoints import coarse_belief
+
+    rng = np.random.default_rng(5)
+    b = np.where(rng.random((41, 57)) < 0.9, FREE, np.where(rng.random((41, 57)) < 0.5, OCCUPIED, UNKNOWN))
+    b = b.astype(np.int8)
+    for e in (esdf(b, 0.2), esdf(b, 0.2).astype(np.float64)):
+        for k, scale in ((2, 0.4), (3, 0.6)):
+            free, dist = axis_inputs(b, k, e, scale)
+            coarse_free = coarse_belief(b, k) == FREE
+            H, W = b.shape
+            rr = np.minimum(np.arange(coarse_free.shape[0]) * k + k // 2, H - 1)
+            cc = np.minimum(np.arange(coarse_free.shape[1]) * k + k // 2, W - 1)
+            want = np.where(coarse_free, e[np.ix_(rr, cc)] / scale, 0.0)
+            assert np.array_equal(free, coarse_free) and dist.dtype == want.dtype and np.array_equal(dist, want)
