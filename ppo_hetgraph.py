@@ -134,8 +134,6 @@ class Args:
     """transformer layers of the mha encoder"""
     mha_mask: Literal["edges", "nodes"] = "edges"
     """mha: attend along graph edges (DRLE's) or between all real nodes"""
-    goal_memory: bool = False
-    """a 7th node input (not in the paper): 1 on the goal the robot is still driving to (obs "prev_goal")"""
 
     # PPO
     total_timesteps: int = 100_000
@@ -307,8 +305,8 @@ class Agent(nn.Module):
     def __init__(self, args: Args):
         super().__init__()
         d = args.embed_dim
-        self.encoder, self.alpha, self.goal_memory = args.encoder, args.alpha, args.goal_memory
-        self.embed = TypeEncoder(6 + int(args.goal_memory), d)  # f_t
+        self.encoder, self.alpha = args.encoder, args.alpha
+        self.embed = TypeEncoder(6, d)  # f_t
         if args.encoder == "hybrid":
             self.global_attn = GlobalAttention(d, args.beta, args.global_attention)
         if args.encoder in ("hybrid", "gcn"):
@@ -329,8 +327,6 @@ class Agent(nn.Module):
         robot = obs["robot_index"].long().view(-1)
         x = node_input_features(obs["node_features"][:, :n].float(), obs["node_type"][:, :n], node_mask,
                                 obs["node_dist"][:, :n].float(), robot)
-        if self.goal_memory:
-            x = torch.cat([x, (obs["prev_goal"][:, :n] * node_mask).unsqueeze(-1).to(x.dtype)], -1)
         h0 = self.embed(x, obs["node_type"][:, :n], node_mask)
         if self.encoder == "hybrid":
             h_g = self.global_attn(h0, node_mask)  # eqs. (2)-(4)
@@ -988,14 +984,13 @@ RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skippe
                       "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
 NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "global_attention", "gcn_layers", "n_heads", "mha_layers",
-                  "mha_mask", "goal_memory")
-# NETWORK_FIELDS that --init-from may switch: the same parameters, another computation (goal_memory may also go
-# off -> on: with_goal_input widens the weights, in prepare_run); every other one must agree with the checkpoint
+                  "mha_mask")
+# NETWORK_FIELDS that --init-from may switch: the same parameters, another computation; every other one must agree
 INIT_FROM_SWITCHES = ("global_attention",)
 # fields of older checkpoints that no longer exist: ignored, except a network option that changed the inputs
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
-                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal", "metric_features"}
+                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal", "metric_features", "goal_memory"}
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")
@@ -1003,8 +998,10 @@ RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * thi
 
 
 def args_from_dict(d: dict) -> Args:
-    if d.get("metric_features"):
-        raise CheckpointError("this checkpoint was trained with --metric-features, which this version removed")
+    for name in ("metric_features", "goal_memory"):
+        if d.get(name):
+            raise CheckpointError(f"this checkpoint was trained with --{name.replace('_', '-')}, which this version "
+                                  "removed")
     return dataclass_from_dict(Args, d, DROPPED_FIELDS)
 
 
@@ -1018,16 +1015,6 @@ def load_policy(path: str, device="cpu"):
     except RuntimeError as e:
         raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
     return agent.eval(), args
-
-
-def with_goal_input(state_dict: dict) -> dict:
-    """Weights of a network without goal_memory, widened to take it: each type MLP's first layer gets a zero
-    column for the new input, so the network starts out computing exactly what the checkpoint did."""
-    out = dict(state_dict)
-    for k, w in state_dict.items():
-        if k.startswith("embed.mlps.") and k.endswith(".0.weight"):
-            out[k] = torch.cat([w, w.new_zeros(w.shape[0], 1)], 1)
-    return out
 
 
 def resumed_args(cli: Args, saved: Args) -> Args:
@@ -1049,13 +1036,10 @@ def prepare_run(args: Args, world_size: int):
         if args.init_from:
             init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
             clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
-                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)
-                     and f not in INIT_FROM_SWITCHES and not (f == "goal_memory" and args.goal_memory)]
+                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f) and f not in INIT_FROM_SWITCHES]
             if clash:
                 fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
             init_weights = init_agent.state_dict()
-            if args.goal_memory and not saved.goal_memory:
-                init_weights = with_goal_input(init_weights)
         if args.resume:
             resume = load_checkpoint(args.resume, CHECKPOINT_FORMAT, POLICY_KEYS)
             state = read_resume_state(resume, args.resume, RUN_KEYS)

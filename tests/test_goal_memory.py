@@ -1,7 +1,7 @@
-"""The previous goal in the observation ("prev_goal") and the network input that reads it (--goal-memory)."""
+"""The previous goal in the observation ("prev_goal"), and what --init-from may switch in the network. (The network
+input that read the flag, --goal-memory, was measured not to help and removed: docs/training/issue17.)"""
 
 import os
-from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -66,30 +66,8 @@ def logits(agent, obs):
         return agent.policy(ph.obs_to_tensors(obs))[0]
 
 
-def test_goal_memory_network_reads_the_flag_and_the_paper_network_ignores_it():
-    obs, moved = real_obs()
-    torch.manual_seed(0)
-    with_memory = ph.Agent(ph.Args(goal_memory=True))
-    assert not torch.equal(logits(with_memory, obs), logits(with_memory, moved))
-    torch.manual_seed(0)
-    paper = ph.Agent(ph.Args())
-    assert torch.equal(logits(paper, obs), logits(paper, moved))
-
-
-def test_init_from_a_checkpoint_without_goal_memory_starts_as_that_checkpoint():
-    agent, targs = ph.load_policy(PROPOSED)
-    widened = ph.Agent(replace(targs, goal_memory=True))
-    widened.load_state_dict(ph.with_goal_input(agent.state_dict()))
-    obs, moved = real_obs()
-    for o in (obs, moved):
-        torch.testing.assert_close(logits(widened, o), logits(agent, o), rtol=1e-5, atol=1e-5)
-    # and prepare_run accepts exactly that pairing (other network options still have to match)
-    args, _, _, weights = ph.prepare_run(ph.Args(init_from=PROPOSED, goal_memory=True, **ph_sizes(targs)), 1)
-    assert weights["embed.mlps.0.0.weight"].shape[1] == 7 and args.goal_memory
-
-
 def ph_sizes(targs):
-    return {f: getattr(targs, f) for f in ph.NETWORK_FIELDS if f != "goal_memory"}
+    return {f: getattr(targs, f) for f in ph.NETWORK_FIELDS}
 
 
 def test_init_from_may_switch_the_global_attention_but_not_the_encoder():
@@ -102,3 +80,19 @@ def test_init_from_may_switch_the_global_attention_but_not_the_encoder():
     paper.load_state_dict(weights)
     obs, _ = real_obs()
     assert not torch.allclose(logits(agent, obs), logits(paper, obs))
+
+
+def test_a_checkpoint_trained_with_the_removed_goal_input_is_refused_by_name(tmp_path):
+    import pytest
+
+    from explore_env.checkpoint import CheckpointError
+
+    ckpt = torch.load(PROPOSED, weights_only=True)
+    ckpt["args"] = dict(ckpt["args"], goal_memory=True)
+    path = tmp_path / "goalmem.pt"
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match="--goal-memory"):
+        ph.load_policy(str(path))
+    ckpt["args"]["goal_memory"] = False  # the field of runs before its removal: ignored
+    torch.save(ckpt, path)
+    ph.load_policy(str(path))
