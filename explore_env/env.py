@@ -310,7 +310,7 @@ class HetGraphExploreEnv(gym.Env):
         self.scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
 
     def _coverage(self) -> float:
-        return float(np.count_nonzero(self.belief[self._reach] != UNKNOWN)) / self._n_reach
+        return float(np.count_nonzero((self.belief != UNKNOWN) & self._reach)) / self._n_reach  # no gather: 10x
 
     def _rebuild(self) -> None:
         if getattr(self, "_esdf", None) is None or self._esdf.res_m != self.res_m:  # (envs pickled before it)
