@@ -66,7 +66,7 @@ def delaunay_edges(pos: np.ndarray, backend: str = "auto", return_triangles: boo
     simplices = None
     if len(uniq) >= 3:
         if use_triangle:
-            out = _triangle.triangulate({"vertices": uniq}, "Q")
+            out = _triangle.triangulate({"vertices": uniq}, "QN")  # N: triangles only, no copy of the points back
             if "triangles" in out and len(out["triangles"]):
                 simplices = out["triangles"]
         else:
