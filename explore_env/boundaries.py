@@ -64,43 +64,18 @@ def border_cells(belief: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _thin(mask, s):
-    H, W = mask.shape
-    bh = (H + s - 1) // s
-    bw = (W + s - 1) // s
-    cnt = np.zeros((bh, bw), np.int64)
-    sr = np.zeros((bh, bw), np.float64)
-    sc = np.zeros((bh, bw), np.float64)
-    for r in range(H):
-        for c in range(W):
-            if mask[r, c]:
-                cnt[r // s, c // s] += 1
-                sr[r // s, c // s] += r
-                sc[r // s, c // s] += c
-    best = np.full((bh, bw), 1e30)
-    br = np.zeros((bh, bw), np.int64)
-    bc = np.zeros((bh, bw), np.int64)
-    for r in range(H):
-        for c in range(W):
-            if mask[r, c]:
-                i = r // s
-                j = c // s
-                n = cnt[i, j]
-                d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
-                if d < best[i, j]:  # strict: the first cell (row-major) wins ties
-                    best[i, j] = d
-                    br[i, j] = r
-                    bc[i, j] = c
+def _collect(cnt, br, bc):
+    """The blocks with cells, in row-major order: their chosen cells (K, 2) and counts (K,)."""
     k = 0
-    for i in range(bh):
-        for j in range(bw):
+    for i in range(cnt.shape[0]):
+        for j in range(cnt.shape[1]):
             if cnt[i, j] > 0:
                 k += 1
     cells = np.empty((k, 2), np.int64)
     weight = np.empty(k, np.int64)
     k = 0
-    for i in range(bh):
-        for j in range(bw):
+    for i in range(cnt.shape[0]):
+        for j in range(cnt.shape[1]):
             if cnt[i, j] > 0:
                 cells[k, 0] = br[i, j]
                 cells[k, 1] = bc[i, j]
@@ -110,47 +85,59 @@ def _thin(mask, s):
 
 
 @njit(cache=True, nogil=True)
+def _block_arrays(bh, bw):
+    """Per-block count, row and column sums, best squared distance, chosen row and column."""
+    return (np.zeros((bh, bw), np.int64), np.zeros((bh, bw), np.float64), np.zeros((bh, bw), np.float64),
+            np.full((bh, bw), 1e30), np.zeros((bh, bw), np.int64), np.zeros((bh, bw), np.int64))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _choose(r, c, s, cnt, sr, sc, best, br, bc):
+    """Keep mask cell (r, c) as its block's node if it is the closest yet to the block's centroid (strict: the
+    first cell in row-major order wins ties)."""
+    i = r // s
+    j = c // s
+    n = cnt[i, j]
+    d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
+    if d < best[i, j]:
+        best[i, j] = d
+        br[i, j] = r
+        bc[i, j] = c
+
+
+@njit(cache=True, nogil=True)
+def _thin(mask, s):
+    H, W = mask.shape
+    bh = (H + s - 1) // s
+    bw = (W + s - 1) // s
+    cnt, sr, sc, best, br, bc = _block_arrays(bh, bw)
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                cnt[r // s, c // s] += 1
+                sr[r // s, c // s] += r
+                sc[r // s, c // s] += c
+    for r in range(H):
+        for c in range(W):
+            if mask[r, c]:
+                _choose(r, c, s, cnt, sr, sc, best, br, bc)
+    return _collect(cnt, br, bc)
+
+
+@njit(cache=True, nogil=True)
 def _thin_list(rows, cols, H, W, s):
     """``_thin`` of the mask whose set cells are (rows, cols), listed in row-major order."""
     bh = (H + s - 1) // s
     bw = (W + s - 1) // s
-    cnt = np.zeros((bh, bw), np.int64)
-    sr = np.zeros((bh, bw), np.float64)
-    sc = np.zeros((bh, bw), np.float64)
+    cnt, sr, sc, best, br, bc = _block_arrays(bh, bw)
     for q in range(rows.shape[0]):
         r, c = rows[q], cols[q]
         cnt[r // s, c // s] += 1
         sr[r // s, c // s] += r
         sc[r // s, c // s] += c
-    best = np.full((bh, bw), 1e30)
-    br = np.zeros((bh, bw), np.int64)
-    bc = np.zeros((bh, bw), np.int64)
     for q in range(rows.shape[0]):
-        r, c = rows[q], cols[q]
-        i = r // s
-        j = c // s
-        n = cnt[i, j]
-        d = (r - sr[i, j] / n) ** 2 + (c - sc[i, j] / n) ** 2
-        if d < best[i, j]:  # strict: the first cell (row-major) wins ties
-            best[i, j] = d
-            br[i, j] = r
-            bc[i, j] = c
-    k = 0
-    for i in range(bh):
-        for j in range(bw):
-            if cnt[i, j] > 0:
-                k += 1
-    cells = np.empty((k, 2), np.int64)
-    weight = np.empty(k, np.int64)
-    k = 0
-    for i in range(bh):
-        for j in range(bw):
-            if cnt[i, j] > 0:
-                cells[k, 0] = br[i, j]
-                cells[k, 1] = bc[i, j]
-                weight[k] = cnt[i, j]
-                k += 1
-    return cells, weight
+        _choose(rows[q], cols[q], s, cnt, sr, sc, best, br, bc)
+    return _collect(cnt, br, bc)
 
 
 def thin_cell_list(cells: np.ndarray, shape, spacing_cells: int) -> tuple[np.ndarray, np.ndarray]:
@@ -200,27 +187,6 @@ def _thin_blocks(mask, s, i0, i1, j0, j1, cnt, br, bc):
                             best = d
                             br[i, j] = r
                             bc[i, j] = c
-
-
-@njit(cache=True, nogil=True)
-def _collect(cnt, br, bc):
-    """The blocks with cells, in row-major order: their chosen cells (K, 2) and counts (K,)."""
-    k = 0
-    for i in range(cnt.shape[0]):
-        for j in range(cnt.shape[1]):
-            if cnt[i, j] > 0:
-                k += 1
-    cells = np.empty((k, 2), np.int64)
-    weight = np.empty(k, np.int64)
-    k = 0
-    for i in range(cnt.shape[0]):
-        for j in range(cnt.shape[1]):
-            if cnt[i, j] > 0:
-                cells[k, 0] = br[i, j]
-                cells[k, 1] = bc[i, j]
-                weight[k] = cnt[i, j]
-                k += 1
-    return cells, weight
 
 
 class _Blocks:
