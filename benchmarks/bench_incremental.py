@@ -24,11 +24,12 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
+from explore_env.axis import AxisCache, medial_axis
+from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
 from explore_env.env import HetGraphExploreEnv
 from explore_env.planners import make_planner
 from explore_env.report import machine_info, write_json
-from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
-from explore_env.skeleton import AxisCache, ESDFCache, axis_inputs, esdf, medial_axis
+from explore_env.skeleton import ESDFCache, axis_inputs, esdf
 from explore_env.viewpoints import GainCache, gain_m2
 
 

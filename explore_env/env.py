@@ -17,6 +17,8 @@ from gymnasium import spaces
 from . import mapio as mapio_mod
 from . import maps as maps_mod
 from . import scenes as scenes_mod
+from .axis import AxisCache
+from .boundaries import BoundaryCache
 from .graph import (
     NUM_FEATURES,
     GraphParams,
@@ -27,12 +29,11 @@ from .graph import (
     max_edges,
     observation,
 )
-from .boundaries import BoundaryCache
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
 from .reach import true_reach
-from .skeleton import AxisCache, ESDFCache
+from .skeleton import ESDFCache
 from .viewpoints import GainCache
 
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen

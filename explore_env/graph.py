@@ -41,11 +41,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .axis import AxisCache
 from .boundaries import BoundaryCache, boundary_masks, thin_cells
 from .bridges import bridge, graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
-from .skeleton import AxisCache, ESDFCache, esdf, skeleton_nodes
+from .skeleton import ESDFCache, esdf, skeleton_nodes
 from .viewpoints import GainCache, coarse_belief, extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4

@@ -113,7 +113,7 @@ def test_the_kept_medial_axis_follows_random_edits():
     window equals a thinning of the whole grid, and both the window and the widened-window paths ran."""
     from scipy import ndimage as ndi
 
-    from explore_env.skeleton import AxisCache, medial_axis
+    from explore_env.axis import AxisCache, medial_axis
 
     rng = np.random.default_rng(2)
     for kind in ("edt", "noise"):

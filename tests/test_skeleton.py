@@ -4,8 +4,9 @@ import numpy as np
 from scipy import ndimage as ndi
 from skimage.morphology import medial_axis as sk_medial_axis
 
+from explore_env.axis import medial_axis
 from explore_env.maps import FREE, OCCUPIED, UNKNOWN
-from explore_env.skeleton import esdf, medial_axis, skeleton_nodes
+from explore_env.skeleton import esdf, skeleton_nodes
 
 
 def corridor_belief():
