@@ -7,8 +7,8 @@ One core (the process pins itself). An episode of the nearest-frontier planner a
 the viewpoint candidates its gains were asked for; then for each decision in turn the fresh and the kept version
 of each stage are timed one after the other, so a busy machine slows both alike, and checked equal: the ESDF
 (``skeleton.esdf`` against ``skeleton.ESDFCache.update``), the viewpoint gains (``viewpoints.gain_m2``
-against the same with a ``viewpoints.GainCache``), the coarse medial axis (``skeleton.medial_axis`` against
-``skeleton.AxisCache.update``) and the frontier and border cells (``boundaries.boundary_masks`` and
+against the same with a ``viewpoints.GainCache``), the coarse medial axis (``axis.medial_axis`` against
+``axis.AxisCache.update``) and the frontier and border cells (``boundaries.boundary_masks`` and
 ``thin_cells`` against ``boundaries.BoundaryCache.update``). Prints medians and p90 (ms), the share of the grid
 each kept stage computed again and the share of rays the kept gains took from the decision before; writes JSON
 with ``--out``.
