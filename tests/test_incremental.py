@@ -156,3 +156,24 @@ def test_the_kept_boundaries_follow_random_edits():
         assert all(np.array_equal(x, y) for x, y in zip(want, got)), k
         shares.append(cache.last_window_share)
     assert 0 < np.median(shares) < 0.3
+
+
+def test_kept_parts_left_from_another_episode_still_give_the_fresh_graph():
+    """A resumed env (its state unpickled over a freshly reset one) may hold caches from another map: every kept
+    stage compares with what it holds, so the graph still equals a fresh build."""
+    a = HetGraphExploreEnv(scene="pillars", map_side_m=30.0, sensor_range_m=10.0, decision_hz=2.0)
+    b = HetGraphExploreEnv(scene="pillars", map_side_m=30.0, sensor_range_m=10.0, decision_hz=2.0)
+    pa, pb = make_planner("nearest_frontier"), make_planner("nearest_frontier")
+    oa, _ = a.reset(seed=1)
+    ob, _ = b.reset(seed=2)
+    pa.reset(a)
+    pb.reset(b)
+    for _ in range(8):
+        oa, *_ = a.step(pa(a, oa))
+        ob, *_ = b.step(pb(b, ob))
+    assert a.belief.shape == b.belief.shape and not np.array_equal(a.belief, b.belief)
+    a._esdf, a._gains, a._axis, a._boundaries = b._esdf, b._gains, b._axis, b._boundaries
+    a._rebuild()
+    fresh = build_graph(a.belief, a.pos, a.res_m, a.sensor_range_m, a.max_nodes, a.graph_params, a.scanned_from)
+    for name in ("pos", "node_type", "attr", "edges", "weights", "dist"):
+        assert np.array_equal(getattr(a.graph, name), getattr(fresh, name)), name
