@@ -12,7 +12,6 @@ from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from . import mapio as mapio_mod
 from . import maps as maps_mod
@@ -34,6 +33,7 @@ from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
 from .reach import true_reach
 from .skeleton import ESDFCache
+from .spaces import MaskedDiscrete, observation_space
 from .viewpoints import GainCache
 
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
@@ -47,24 +47,6 @@ def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cos
     saving in motion, however far away the finish is.
     """
     return lam * step_cost_m < (gamma ** horizon) * r_f
-
-
-class MaskedDiscrete(spaces.Discrete):
-    """``Discrete(n)`` whose ``sample()`` draws among the currently valid actions.
-
-    The env writes its action mask into ``valid`` at every decision, so generic tools
-    that sample random actions (``gymnasium.utils.env_checker``, random baselines) only
-    produce legal ones; an explicit ``mask`` or ``probability`` works as in ``Discrete``.
-    """
-
-    def __init__(self, n: int, seed=None):
-        super().__init__(n, seed=seed)
-        self.valid = np.ones(n, np.int8)
-
-    def sample(self, mask=None, probability=None):
-        if mask is None and probability is None:
-            mask = self.valid
-        return super().sample(mask=mask, probability=probability)
 
 
 class HetGraphExploreEnv(gym.Env):
@@ -245,22 +227,8 @@ class HetGraphExploreEnv(gym.Env):
         self.render_mode = render_mode
         self._file_map = mapio_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 
-        n = self.max_nodes
-        big = np.float32(1e6)
-        self.observation_space = spaces.Dict(
-            {
-                "node_features": spaces.Box(-big, big, (n, NUM_FEATURES), np.float32),
-                "node_type": spaces.Box(0, 4, (n,), np.int64),
-                "node_mask": spaces.Box(0, 1, (n,), np.int8),
-                "node_dist": spaces.Box(-1.0, big, (n,), np.float32),
-                "edge_index": spaces.Box(0, n - 1, (2, self.max_edges), np.int64),
-                "edge_mask": spaces.Box(0, 1, (self.max_edges,), np.int8),
-                "action_mask": spaces.Box(0, 1, (n,), np.int8),
-                "robot_index": spaces.Discrete(n),
-                "prev_goal": spaces.Box(0, 1, (n,), np.int8),
-            }
-        )
-        self.action_space = MaskedDiscrete(n)
+        self.observation_space = observation_space(self.max_nodes, self.max_edges, NUM_FEATURES)
+        self.action_space = MaskedDiscrete(self.max_nodes)
         self.gm: GridMap | None = None
         self.graph: HetGraph | None = None
 
