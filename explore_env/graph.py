@@ -279,6 +279,25 @@ def _nodes(robot_xy, res_m, max_nodes, vcells, vgain, scells, sd, fcells, bcells
     return pos, node_type, attr, dropped
 
 
+class _KeySet:
+    """A set of integer keys: a sorted array of many (the edges') plus a Python set of the few added later;
+    membership as ``in`` a set of all of them (built without a Python set of thousands of ints)."""
+
+    def __init__(self, keys: np.ndarray):
+        self.sorted = np.sort(np.asarray(keys, np.int64))
+        self.added: set[int] = set()
+
+    def __contains__(self, key: int) -> bool:
+        i = int(np.searchsorted(self.sorted, key))
+        return (i < len(self.sorted) and int(self.sorted[i]) == key) or key in self.added
+
+    def add(self, key: int) -> None:
+        self.added.add(int(key))
+
+    def update(self, keys) -> None:
+        self.added.update(int(k) for k in keys)
+
+
 def _leg_under(poly: np.ndarray, xy: np.ndarray, tol_m: float = 0.02) -> int:
     """The index k of the leg poly[k] -> poly[k + 1] that passes within ``tol_m`` of ``xy``
     (not at its first vertex: a robot standing there is joined to it anyway), or -1."""
@@ -344,7 +363,7 @@ def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
             pairs, lengths, polys = bridge(belief, pos, cells, edges, weights, dist.copy(), D, pred_grid, res_m,
                                            stretch, slack, p.bridge_window_m)
             if len(pairs):
-                have = set((edges[:, 0] * len(pos) + edges[:, 1]).tolist())
+                have = _KeySet(edges[:, 0] * len(pos) + edges[:, 1])  # the straight edges' keys, a * n + b
                 new_e, new_w = [], []
                 for (a, b), w_, poly in zip(pairs.tolist(), lengths, polys):
                     key = (min(a, b), max(a, b))
