@@ -7,7 +7,7 @@
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt ; --init-from <checkpoint>
 #   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
 # Evaluate a checkpoint with benchmarks/table1.py --checkpoint; warm-start from a planner with ppo_hetgraph_imitate.py.
-import hashlib
+# The run's argument checks, the NaN-guarded optimiser step and torchrun's all-reduce: explore_env/training.py.
 import math
 import os
 import pickle
@@ -30,6 +30,8 @@ from torch.utils.tensorboard import SummaryWriter
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
 from explore_env.checkpoint import (CheckpointError, dataclass_from_dict, env_pickles, load_checkpoint, merge_resumed,
                                     read_resume_state, save_checkpoint)
+from explore_env.training import (check_run_args, default_update_threads, guarded_step, init_distributed, size_chunks,
+                                  weights_are_finite, weights_checksum)
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
 
@@ -439,7 +441,7 @@ def main(args: Args) -> None:
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda
     if world_size > 1:
-        init_distributed(args, rank, local_rank, use_cuda)
+        init_distributed(args.backend, rank, local_rank, use_cuda, world_size, args.local_num_envs)
     writer = make_writer(args, run_name, run_dir, is_main_process)
 
     # TRY NOT TO MODIFY: seeding
@@ -824,27 +826,6 @@ def masked_categorical(logits, action_mask):
     return logits, logp, entropy
 
 
-def size_chunks(node_mask, overhead_nodes: int = 256) -> list:
-    """Split a batch of graphs into chunks of similar size: a batch is padded to its largest graph, so a chunk
-    costs about len(chunk) x its largest graph's node count, plus a fixed overhead per forward pass (measured:
-    about as much as 256 node rows). Returns index tensors covering the batch, the partition of the
-    size-sorted batch of least total cost (an exact dynamic programme over the split points)."""
-    B, N = node_mask.shape
-    sizes = (node_mask.bool() * torch.arange(1, N + 1, device=node_mask.device)).amax(1).clamp_min(1)
-    order = torch.argsort(sizes, stable=True)
-    s = sizes[order].cpu().numpy().astype(np.float64)
-    cost, split = np.zeros(B + 1), np.zeros(B + 1, np.int64)
-    for j in range(1, B + 1):  # cost[j]: the cheapest partition of the j smallest graphs
-        cand = cost[:j] + (j - np.arange(j)) * s[j - 1] + overhead_nodes
-        split[j] = int(np.argmin(cand))
-        cost[j] = cand[split[j]]
-    bounds, j = [], B
-    while j > 0:
-        bounds.append((int(split[j]), j))
-        j = int(split[j])
-    return [order[a:b] for a, b in reversed(bounds)]
-
-
 def obs_to_tensors(obs: dict, device="cpu") -> dict:
     """A numpy observation dict (one env's, or batched) to a batched dict of tensors."""
     batched = np.ndim(obs["node_mask"]) == 2
@@ -1046,109 +1027,15 @@ def prepare_run(args: Args, world_size: int):
             args = resumed_args(args, args_from_dict(resume["args"]))
     except CheckpointError as e:
         fail(str(e))
-    if args.stage is not None and args.stage not in range(1, len(CURRICULUM) + 1):
-        fail(f"--stage must be 1, 2, 3 or 4, got {args.stage}")
-    lo, hi = args.map_side_m
-    if not 0 < lo <= hi < math.inf:
-        fail(f"--map-side-m takes LO HI with 0 < LO <= HI, got {lo} {hi}")
-    for name in ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
-                 "max_skipped_updates", "torch_threads", "update_threads"):
-        if getattr(args, name) is not None and getattr(args, name) < 1:  # update_threads None: the default
-            fail(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
-        fail(f"--gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and {args.gae_lambda}")
-    args.world_size = world_size
-    if args.local_num_envs is not None:
-        args.num_envs = args.local_num_envs * world_size
-    elif args.num_envs % world_size:
-        fail(f"--num-envs {args.num_envs} does not split over {world_size} ranks; give --local-num-envs")
-    args.local_num_envs = args.num_envs // world_size
-    if args.local_num_envs < 1:
-        fail(f"--num-envs / --local-num-envs must be at least 1, got {args.local_num_envs}")
-    args.batch_size = int(args.num_envs * args.num_steps)
-    args.minibatch_size = int(args.batch_size // args.num_minibatches)
-    args.local_batch_size = int(args.local_num_envs * args.num_steps)
-    args.local_minibatch_size = int(args.local_batch_size // args.num_minibatches)
-    if args.local_minibatch_size < 1:
-        fail(f"--num-minibatches {args.num_minibatches} is more than the {args.local_batch_size} transitions of a "
-             "rank's rollout")
-    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    try:
+        check_run_args(args, world_size, len(CURRICULUM))
+    except ValueError as e:
+        fail(str(e))
     try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
         gym.make(args.env_id, **env_kwargs(args, args.map_side_m[0])).close()
     except ValueError as e:
         fail(f"bad environment argument: {e}")
     return args, resume, state, init_weights
-
-
-def weights_checksum(agent: nn.Module) -> str:
-    """SHA-256 of every parameter's bytes, in state-dict order: equal on ranks that hold equal weights."""
-    h = hashlib.sha256()
-    for k, v in agent.state_dict().items():
-        h.update(k.encode())
-        h.update(v.detach().cpu().contiguous().numpy().tobytes())
-    return h.hexdigest()
-
-
-def weights_are_finite(agent: nn.Module) -> bool:
-    return all(bool(torch.isfinite(p).all()) for p in agent.parameters())
-
-
-# ------------------------------------------------------------------------------------------------ scale-out
-# Under torchrun (WORLD_SIZE > 1) each rank steps local_num_envs envs seeded from seed + rank * RANK_SEED_OFFSET,
-# starts from rank 0's weights and averages gradients with one all-reduce per minibatch; a non-finite loss on any
-# rank skips the step on all. Only rank 0 logs, tracks and saves.
-def init_distributed(args: Args, rank: int, local_rank: int, use_cuda: bool) -> None:
-    dist.init_process_group(backend=args.backend or ("nccl" if use_cuda else "gloo"))
-    if use_cuda:
-        torch.cuda.set_device(local_rank)
-    print(f"ppo_hetgraph: rank {rank} of {args.world_size}, {args.local_num_envs} envs, {dist.get_backend()}",
-          file=sys.stderr)
-
-
-def default_update_threads() -> int:
-    """This process's share of its cores: all of them over the processes torchrun started here."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        cores = os.cpu_count() or 1
-    return max(1, cores // max(1, int(os.environ.get("LOCAL_WORLD_SIZE", "1"))))
-
-
-def all_reduce_gradients(agent: nn.Module, world_size: int, finite: bool) -> bool:
-    """Average the ranks' gradients in one flat buffer (a None gradient on every rank stays None); a rank with a
-    non-finite loss sends NaN, so all ranks skip the same step. Returns whether the sum is finite."""
-    params = list(agent.parameters())
-    has = torch.tensor([float(p.grad is not None) for p in params], device=params[0].device)
-    flat = torch.cat([p.grad.reshape(-1) if p.grad is not None else torch.zeros(p.numel(), device=p.device)
-                      for p in params] + [has])
-    if not finite:
-        flat.fill_(float("nan"))
-    dist.all_reduce(flat, op=dist.ReduceOp.SUM)
-    if not bool(torch.isfinite(flat).all()):
-        return False
-    grads = flat[: -len(params)].split([p.numel() for p in params])
-    for p, g, h in zip(params, grads, flat[-len(params):]):
-        p.grad = (g.view_as(p) / world_size).clone() if h > 0 else None
-    return True
-
-
-def guarded_step(agent: nn.Module, optimizer, loss, max_grad_norm: float, world_size: int = 1) -> bool:
-    """Backward, clip and step, unless the loss or the gradient is not finite (then nothing changes)."""
-    optimizer.zero_grad(set_to_none=True)
-    finite = bool(torch.isfinite(loss))
-    if world_size == 1 and not finite:
-        return False
-    if finite:
-        loss.backward()
-    if world_size > 1 and not all_reduce_gradients(agent, world_size, finite):
-        optimizer.zero_grad(set_to_none=True)
-        return False
-    grad_norm = nn.utils.clip_grad_norm_(agent.parameters(), max_grad_norm)
-    if not torch.isfinite(grad_norm):
-        optimizer.zero_grad(set_to_none=True)
-        return False
-    optimizer.step()
-    return True
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from tqdm import tqdm
 import ppo_hetgraph as ph
 from explore_env.checkpoint import save_checkpoint
 from explore_env.planners import make_planner
+from explore_env.training import default_update_threads, guarded_step
 
 
 @dataclass
@@ -162,7 +163,7 @@ def imitate(args: "Args", agent: torch.nn.Module, kw: dict, device, writer, thre
             logits, logp, _, value = agent.policy(obs)
             ce = -logp.gather(1, expert.view(-1, 1)).mean()
             v_loss = ((value.view(-1) - target) ** 2).mean()
-            ph.guarded_step(agent, optimizer, ce + args.vf_coef * v_loss, args.max_grad_norm)
+            guarded_step(agent, optimizer, ce + args.vf_coef * v_loss, args.max_grad_norm)
             ce_sum += ce.item()
             acc_sum += (logits.argmax(-1) == expert).float().mean().item()
             n_sum += 1
@@ -228,7 +229,7 @@ def main(args: Args) -> str:
     np.random.seed(args.seed)
     torch.manual_seed(args.seed)
     agent = ph.Agent(args)
-    imitate(args, agent, kw, "cpu", writer, ph.default_update_threads(), args.progress_bar)
+    imitate(args, agent, kw, "cpu", writer, default_update_threads(), args.progress_bar)
     path = os.path.join(run_dir, "imitation.pt")
     save_checkpoint(path, dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
                                args=policy_args(args), global_step=0, iteration=0))

@@ -17,6 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Delaunay
 
 import ppo_hetgraph as ph
+from explore_env.training import guarded_step, size_chunks
 
 torch.set_num_threads(1)
 
@@ -348,14 +349,14 @@ def test_guarded_step_leaves_weights_untouched_on_nan_loss_or_gradient():
     net = torch.nn.Linear(3, 1)
     opt = torch.optim.Adam(net.parameters(), lr=0.1)
     before = [p.detach().clone() for p in net.parameters()]
-    assert not ph.guarded_step(net, opt, net(torch.randn(2, 3)).sum() * float("nan"), 0.5)
+    assert not guarded_step(net, opt, net(torch.randn(2, 3)).sum() * float("nan"), 0.5)
     finite_loss_nan_grad = torch.sqrt((net.bias * 0.0).abs()).sum()  # loss 0, d/db = 0 * inf = nan
     assert torch.isfinite(finite_loss_nan_grad)
-    assert not ph.guarded_step(net, opt, finite_loss_nan_grad, 0.5)
+    assert not guarded_step(net, opt, finite_loss_nan_grad, 0.5)
     for p, b in zip(net.parameters(), before):
         assert torch.equal(p, b)
     assert not opt.state  # Adam never stepped
-    assert ph.guarded_step(net, opt, net(torch.randn(2, 3)).sum(), 0.5)
+    assert guarded_step(net, opt, net(torch.randn(2, 3)).sum(), 0.5)
     assert not torch.equal(net.bias, before[1])
 
 
@@ -440,7 +441,7 @@ def test_size_chunks_partition_the_batch_and_cost_no_more_than_one_padded_batch(
     mask = torch.zeros(37, 512, dtype=torch.int8)
     for i, s in enumerate(sizes):
         mask[i, :s] = 1
-    chunks = ph.size_chunks(mask)
+    chunks = size_chunks(mask)
     assert sorted(torch.cat(chunks).tolist()) == list(range(37))
     cost = sum(len(c) * int(sizes[c.numpy()].max()) + 256 for c in chunks)
     assert 1 < len(chunks) < 37 and cost < 37 * int(sizes.max()) + 256
@@ -448,7 +449,7 @@ def test_size_chunks_partition_the_batch_and_cost_no_more_than_one_padded_batch(
         assert sizes[a.numpy()].max() <= sizes[b.numpy()].min()
     same = torch.zeros(8, 512, dtype=torch.int8)
     same[:, :100] = 1
-    assert len(ph.size_chunks(same)) == 1  # equal sizes: nothing to gain from splitting
+    assert len(size_chunks(same)) == 1  # equal sizes: nothing to gain from splitting
 
 
 @pytest.mark.parametrize("encoder", ["hybrid", "gcn", "mha"])
@@ -458,7 +459,7 @@ def test_chunked_policy_equals_the_padded_batch(encoder):
     torch.manual_seed(0)
     agent = ph.Agent(ph.Args(encoder=encoder, embed_dim=32))
     t = ph.obs_to_tensors(obs)
-    assert len(ph.size_chunks(t["node_mask"])) > 1
+    assert len(size_chunks(t["node_mask"])) > 1
     ref, got = agent.policy(t), agent.policy(t, chunked=True)
     valid = t["action_mask"].bool()
     torch.testing.assert_close(got[1][valid], ref[1][valid], rtol=1e-5, atol=1e-5)  # log-probabilities
