@@ -522,27 +522,15 @@ def main(args: Args) -> None:
     ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
               stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local))
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
-    skipped_updates, consecutive_skips, last_return = 0, 0, float("nan")
+    skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
     if resume is not None:
         try:
-            agent.load_state_dict(resume["model_state_dict"])
-            optimizer.load_state_dict(resume["optimizer_state_dict"])
-        except (RuntimeError, ValueError, KeyError) as e:
+            counters, next_obs = restore_run(resume, state, agent, optimizer, ep, envs.single_observation_space)
+        except CheckpointError as e:
             envs.close()
-            sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} does not fit this network and optimiser: {e}")
-        global_step, iteration = resume["global_step"], resume["iteration"]
-        episodes_started, episodes_finished = resume["episodes_started"], resume["episodes_finished"]
-        skipped_updates = resume["skipped_updates"]
-        torch.set_rng_state(resume["torch_rng_state"])
-        random.setstate(state["python_rng"])
-        np.random.set_state(state["numpy_rng"])
-        ep = {k: state["episode"][k] for k in ep}
-    if resume is not None and state["env_states"]:
-        next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
-        for k, sp in envs.single_observation_space.items():  # a key older checkpoints lack: none of it yet
-            if k not in next_obs:
-                next_obs[k] = np.zeros((args.local_num_envs,) + sp.shape, sp.dtype)
-    else:
+            sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} {e}")
+        global_step, iteration, episodes_started, episodes_finished, skipped_updates = counters
+    if next_obs is None:
         if resume is not None:
             print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
         next_obs, episodes_started = start_episodes(np.ones(n_local, bool), None, global_step, episodes_started, ep)
@@ -1036,6 +1024,30 @@ def prepare_run(args: Args, world_size: int):
     except ValueError as e:
         fail(f"bad environment argument: {e}")
     return args, resume, state, init_weights
+
+
+def restore_run(resume: dict, state: dict, agent: nn.Module, optimizer, ep: dict, obs_space):
+    """Put a --resume checkpoint back: weights, optimiser, RNGs and the episode bookkeeping `ep` (in place).
+    Returns its counters (global_step, iteration, episodes_started, episodes_finished, skipped_updates) and the
+    envs' last observation, or None when the checkpoint holds no env states (its envs start fresh episodes)."""
+    try:
+        agent.load_state_dict(resume["model_state_dict"])
+        optimizer.load_state_dict(resume["optimizer_state_dict"])
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise CheckpointError(f"does not fit this network and optimiser: {e}") from e
+    torch.set_rng_state(resume["torch_rng_state"])
+    random.setstate(state["python_rng"])
+    np.random.set_state(state["numpy_rng"])
+    ep.update({k: state["episode"][k] for k in ep})
+    counters = tuple(resume[k] for k in ("global_step", "iteration", "episodes_started", "episodes_finished",
+                                         "skipped_updates"))
+    if not state["env_states"]:
+        return counters, None
+    next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
+    for k, sp in obs_space.items():  # a key older checkpoints lack: none of it yet
+        if k not in next_obs:
+            next_obs[k] = np.zeros((len(ep["ret"]),) + sp.shape, sp.dtype)
+    return counters, next_obs
 
 
 if __name__ == "__main__":
