@@ -126,8 +126,6 @@ class Args:
     """eq. (5): weight of the local GCN against the global attention"""
     beta: float = 0.5
     """eq. (4): weight of the global attention against the residual h0"""
-    global_attention: Literal["paper", "kernel"] = "paper"
-    """paper: eqs. (2)-(4); kernel: softmax-free attention with an elu+1 feature map, per-node normalised"""
     gcn_layers: int = 2
     """layers of the GCN in eq. (5)"""
     n_heads: int = 4
@@ -221,17 +219,16 @@ class TypeEncoder(nn.Module):
 
 
 class GlobalAttention(nn.Module):
-    """h_g = beta * D^-1 [V + Q~(K~^T V)/N] + (1 - beta) h0, eqs. (2)-(4) (linear_attention_terms). With
-    kind "kernel" (not the paper's) the bracket and D come from kernel_attention_terms instead."""
+    """h_g = beta * D^-1 [V + Q~(K~^T V)/N] + (1 - beta) h0, eqs. (2)-(4) (linear_attention_terms)."""
 
-    def __init__(self, d: int, beta: float, kind: str = "paper"):
+    def __init__(self, d: int, beta: float):
         super().__init__()
-        self.beta, self.terms = beta, linear_attention_terms if kind == "paper" else kernel_attention_terms
+        self.beta = beta
         # eq. (2): f_Q, f_K, f_V are linear maps (no bias, so padded rows, where h0 = 0, stay 0)
         self.f_q, self.f_k, self.f_v = (nn.Linear(d, d, bias=False) for _ in range(3))
 
     def forward(self, h0, node_mask):
-        bracket, diag = self.terms(self.f_q(h0), self.f_k(h0), self.f_v(h0), node_mask)
+        bracket, diag = linear_attention_terms(self.f_q(h0), self.f_k(h0), self.f_v(h0), node_mask)
         return torch.addcdiv(h0 * (1.0 - self.beta), bracket, diag, value=self.beta)  # eq. (4)
 
 
@@ -310,7 +307,7 @@ class Agent(nn.Module):
         self.encoder, self.alpha = args.encoder, args.alpha
         self.embed = TypeEncoder(6, d)  # f_t
         if args.encoder == "hybrid":
-            self.global_attn = GlobalAttention(d, args.beta, args.global_attention)
+            self.global_attn = GlobalAttention(d, args.beta)
         if args.encoder in ("hybrid", "gcn"):
             self.gcn = GCN(d, args.gcn_layers)
         if args.encoder == "mha":
@@ -863,18 +860,6 @@ def linear_attention_terms(q, k, v, node_mask):
     return torch.baddbmm(v, q, kv), diag  # V + Q~(K~^T V)/N, D
 
 
-def kernel_attention_terms(q, k, v, node_mask):
-    """--global-attention kernel (not in the paper): kernelised linear attention with the positive feature map
-    phi(x) = elu(x) + 1, normalised per node: bracket phi(Q) (phi(K)^T V) and D = phi(Q) (phi(K)^T 1), so
-    bracket / D is a convex combination of all real nodes' values (a node's weight phi(q).phi(k) / sum), not a
-    1/N-damped residual. Padded keys are zeroed; O(N d^2)."""
-    m = node_mask.unsqueeze(-1).to(q.dtype)
-    fq, fk = F.elu(q) + 1.0, (F.elu(k) + 1.0) * m
-    kv = torch.einsum("bnd,bne->bde", fk, v * m)  # phi(K)^T V, (B, d, d)
-    diag = torch.bmm(fq, fk.sum(1).unsqueeze(-1)).clamp_min(1e-6)  # phi(Q) phi(K)^T 1, (B, N, 1)
-    return torch.bmm(fq, kv) * m, diag
-
-
 def linear_global_attention(q, k, v, node_mask):
     """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N]; padded rows give 0."""
     bracket, diag = linear_attention_terms(q, k, v, node_mask)
@@ -952,14 +937,12 @@ INVOCATION_FIELDS = {"resume", "exit_after_iterations", "progress_bar", "torch_t
 RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skipped_updates", "track",
                       "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
-NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "global_attention", "gcn_layers", "n_heads", "mha_layers",
-                  "mha_mask")
-# NETWORK_FIELDS that --init-from may switch: the same parameters, another computation; every other one must agree
-INIT_FROM_SWITCHES = ("global_attention",)
+NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
 # fields of older checkpoints that no longer exist: ignored, except a network option that changed the inputs
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
-                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal", "metric_features", "goal_memory"}
+                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal", "metric_features", "goal_memory",
+                 "global_attention"}
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")
@@ -971,6 +954,9 @@ def args_from_dict(d: dict) -> Args:
         if d.get(name):
             raise CheckpointError(f"this checkpoint was trained with --{name.replace('_', '-')}, which this version "
                                   "removed")
+    if d.get("global_attention", "paper") != "paper":
+        raise CheckpointError(f"this checkpoint was trained with --global-attention {d['global_attention']}, which "
+                              "this version removed (only the paper's global attention is left)")
     return dataclass_from_dict(Args, d, DROPPED_FIELDS)
 
 
@@ -1005,7 +991,7 @@ def prepare_run(args: Args, world_size: int):
         if args.init_from:
             init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
             clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
-                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f) and f not in INIT_FROM_SWITCHES]
+                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
             if clash:
                 fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
             init_weights = init_agent.state_dict()

@@ -64,9 +64,7 @@ def graph_obs(n: int, seed: int = 0) -> dict:
 
 
 def encoder_args(name: str):
-    """ppo_hetgraph Args of an encoder name: hybrid, gcn, mha, or hybrid-kernel (--global-attention kernel)."""
-    if name == "hybrid-kernel":
-        return ph.Args(encoder="hybrid", global_attention="kernel")
+    """ppo_hetgraph Args of an encoder name: hybrid, gcn or mha."""
     return ph.Args(encoder=name)
 
 
@@ -167,8 +165,7 @@ def memory_worker(todo):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000, 10000, 30000, 100000])
-    p.add_argument("--encoders", nargs="+", default=["hybrid", "hybrid-kernel", "gcn", "mha"],
-                   help="hybrid-kernel: the hybrid encoder with --global-attention kernel")
+    p.add_argument("--encoders", nargs="+", default=["hybrid", "gcn", "mha"], choices=["hybrid", "gcn", "mha"])
     p.add_argument("--threads", type=int, nargs="+", default=[1],
                    help="torch thread counts to time (1 is the training learner's default; more threads are only "
                         "meaningful on an otherwise idle machine: a busy core stalls every parallel region)")

@@ -1,5 +1,6 @@
-"""The previous goal in the observation ("prev_goal"), and what --init-from may switch in the network. (The network
-input that read the flag, --goal-memory, was measured not to help and removed: docs/training/issue17.)"""
+"""The previous goal in the observation ("prev_goal"), and checkpoints of removed network options. (The network
+input that read the flag, --goal-memory, and the kernel global attention, --global-attention kernel, were measured
+not to help and removed: docs/training/issue17.)"""
 
 import os
 
@@ -66,20 +67,10 @@ def logits(agent, obs):
         return agent.policy(ph.obs_to_tensors(obs))[0]
 
 
-def ph_sizes(targs):
-    return {f: getattr(targs, f) for f in ph.NETWORK_FIELDS}
-
-
-def test_init_from_may_switch_the_global_attention_but_not_the_encoder():
-    _, targs = ph.load_policy(PROPOSED)
-    sizes = ph_sizes(targs)
-    args, _, _, weights = ph.prepare_run(ph.Args(init_from=PROPOSED, **{**sizes, "global_attention": "kernel"}), 1)
-    agent = ph.Agent(args)
-    agent.load_state_dict(weights)  # the same parameters; only the global term differs
-    paper = ph.Agent(targs)
-    paper.load_state_dict(weights)
-    obs, _ = real_obs()
-    assert not torch.allclose(logits(agent, obs), logits(paper, obs))
+def test_the_shipped_network_does_not_read_the_previous_goal():
+    agent, _ = ph.load_policy(PROPOSED)
+    obs, moved = real_obs()
+    assert torch.equal(logits(agent, obs), logits(agent, moved))
 
 
 def test_a_checkpoint_trained_with_the_removed_goal_input_is_refused_by_name(tmp_path):
@@ -94,5 +85,21 @@ def test_a_checkpoint_trained_with_the_removed_goal_input_is_refused_by_name(tmp
     with pytest.raises(CheckpointError, match="--goal-memory"):
         ph.load_policy(str(path))
     ckpt["args"]["goal_memory"] = False  # the field of runs before its removal: ignored
+    torch.save(ckpt, path)
+    ph.load_policy(str(path))
+
+
+def test_a_checkpoint_trained_with_the_removed_kernel_attention_is_refused_by_name(tmp_path):
+    import pytest
+
+    from explore_env.checkpoint import CheckpointError
+
+    ckpt = torch.load(PROPOSED, weights_only=True)
+    ckpt["args"] = dict(ckpt["args"], global_attention="kernel")
+    path = tmp_path / "kernel.pt"
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match="--global-attention kernel"):
+        ph.load_policy(str(path))
+    ckpt["args"]["global_attention"] = "paper"  # the field of runs before its removal: ignored
     torch.save(ckpt, path)
     ph.load_policy(str(path))

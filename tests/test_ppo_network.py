@@ -404,11 +404,10 @@ def test_exploration_rate_is_percent_of_map_per_metre():
     assert ph.exploration_rate(0.5, 0.0) == 0.0
 
 
-@pytest.mark.parametrize("kind", ["paper", "kernel"])
-def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch(kind):
+def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch():
     """A chain of 80 nodes: nodes 50-79 are more than two GCN hops from node 5, so only the global branch can
-    carry a change there to node 5's embedding. The paper's branch (Frobenius-normalised, 1/N) carries a small
-    fraction of it; the kernel branch (elu+1 feature map, per-node normalisation) carries a large one."""
+    carry a change there to node 5's embedding. The paper's branch (Frobenius-normalised, 1/N) carries it, but
+    only a small fraction (issue 17's cause 1; a kernel branch that carried more was tried and removed)."""
     n = 80
     rng = np.random.default_rng(0)
     xy = np.stack([np.arange(n) * 1.0, np.zeros(n)], 1).astype(np.float32)
@@ -421,7 +420,7 @@ def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch(kind):
     far = dict(obs, node_features=obs["node_features"].copy())
     far["node_features"][50:, 2] = rng.uniform(2.0, 8.0, n - 50)
     torch.manual_seed(0)
-    agent = ph.Agent(ph.Args(global_attention=kind))
+    agent = ph.Agent(ph.Args())
     with torch.no_grad():
         a, b = agent.encode(ph.obs_to_tensors(obs))[0][0, 5], agent.encode(ph.obs_to_tensors(far))[0][0, 5]
         x = [ph.node_input_features(*(ph.obs_to_tensors(o)[k] for k in
@@ -429,10 +428,7 @@ def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch(kind):
              for o in (obs, far)]
     assert torch.equal(x[0][0, :50], x[1][0, :50])  # the near nodes' inputs are the same in both graphs
     change = float((a - b).norm() / a.norm())
-    if kind == "paper":
-        assert change < 0.01, change  # at most ~1/N of the values reach a node
-    else:
-        assert change > 0.05, change
+    assert 0.0 < change < 0.01, change  # something reaches node 5, at most ~1/N of the values
 
 
 def test_size_chunks_partition_the_batch_and_cost_no_more_than_one_padded_batch():
