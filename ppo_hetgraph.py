@@ -938,11 +938,13 @@ RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skippe
                       "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
 NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
-# fields of older checkpoints that no longer exist: ignored, except a network option that changed the inputs
+# network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
+# another value is refused by name (its network read something this one cannot)
+REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
+# fields of older checkpoints that no longer exist: ignored (the removed network options once checked)
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
-                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal", "metric_features", "goal_memory",
-                 "global_attention"}
+                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal"} | set(REMOVED_NETWORK_OPTIONS)
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")
@@ -950,13 +952,11 @@ RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * thi
 
 
 def args_from_dict(d: dict) -> Args:
-    for name in ("metric_features", "goal_memory"):
-        if d.get(name):
-            raise CheckpointError(f"this checkpoint was trained with --{name.replace('_', '-')}, which this version "
-                                  "removed")
-    if d.get("global_attention", "paper") != "paper":
-        raise CheckpointError(f"this checkpoint was trained with --global-attention {d['global_attention']}, which "
-                              "this version removed (only the paper's global attention is left)")
+    for name, unused in REMOVED_NETWORK_OPTIONS.items():
+        value = d.get(name, unused)
+        if value and value != unused:
+            flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
+            raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
     return dataclass_from_dict(Args, d, DROPPED_FIELDS)
 
 

@@ -6,6 +6,7 @@ import os
 
 import gymnasium as gym
 import numpy as np
+import pytest
 import torch
 
 import explore_env  # noqa: F401
@@ -73,33 +74,19 @@ def test_the_shipped_network_does_not_read_the_previous_goal():
     assert torch.equal(logits(agent, obs), logits(agent, moved))
 
 
-def test_a_checkpoint_trained_with_the_removed_goal_input_is_refused_by_name(tmp_path):
-    import pytest
-
+@pytest.mark.parametrize("field, used, unused, flag", [
+    ("goal_memory", True, False, "--goal-memory"),
+    ("global_attention", "kernel", "paper", "--global-attention kernel"),
+])
+def test_a_checkpoint_trained_with_a_removed_network_option_is_refused_by_name(tmp_path, field, used, unused, flag):
     from explore_env.checkpoint import CheckpointError
 
     ckpt = torch.load(PROPOSED, weights_only=True)
-    ckpt["args"] = dict(ckpt["args"], goal_memory=True)
-    path = tmp_path / "goalmem.pt"
+    ckpt["args"] = dict(ckpt["args"], **{field: used})
+    path = tmp_path / "removed.pt"
     torch.save(ckpt, path)
-    with pytest.raises(CheckpointError, match="--goal-memory"):
+    with pytest.raises(CheckpointError, match=flag):
         ph.load_policy(str(path))
-    ckpt["args"]["goal_memory"] = False  # the field of runs before its removal: ignored
-    torch.save(ckpt, path)
-    ph.load_policy(str(path))
-
-
-def test_a_checkpoint_trained_with_the_removed_kernel_attention_is_refused_by_name(tmp_path):
-    import pytest
-
-    from explore_env.checkpoint import CheckpointError
-
-    ckpt = torch.load(PROPOSED, weights_only=True)
-    ckpt["args"] = dict(ckpt["args"], global_attention="kernel")
-    path = tmp_path / "kernel.pt"
-    torch.save(ckpt, path)
-    with pytest.raises(CheckpointError, match="--global-attention kernel"):
-        ph.load_policy(str(path))
-    ckpt["args"]["global_attention"] = "paper"  # the field of runs before its removal: ignored
+    ckpt["args"][field] = unused  # the field of runs before its removal: ignored
     torch.save(ckpt, path)
     ph.load_policy(str(path))
