@@ -14,6 +14,7 @@ SHIPPED = {  # file under checkpoints/ -> its Table I row label
     "proposed.pt": "Proposed",
     "drle_like.pt": "DRLE-like",
     "proposed_imitate.pt": "Proposed",
+    "proposed_long.pt": "Proposed",
 }
 
 
