@@ -116,6 +116,8 @@ class Args:
     """train only at this stage's decision frequency (1-4)"""
     total_episodes: Optional[int] = None
     """Algorithm 1's N: stages by episode index e / N and stop after N episodes; None: by timesteps"""
+    stage_shares: Optional[tuple[float, float, float, float]] = None
+    """each curriculum stage's share of the run (full traversal, 0.125, 0.5, 2 Hz; sum 1); None: the paper's"""
 
     # Network (paper section IV)
     encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
@@ -144,10 +146,16 @@ class Args:
     """the number of steps to run in each environment per policy rollout"""
     anneal_lr: bool = True
     """toggle learning rate annealing"""
+    lr_schedule: Literal["run", "stage"] = "run"
+    """with --anneal-lr: run: linearly to zero over the whole run; stage: from the full rate to zero within each
+    curriculum stage (every stage gets the same steps)"""
     gamma: float = 0.99
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
+    gamma_per_s: Optional[float] = None
+    """time-consistent discount (semi-MDP): a decision lasting t seconds is discounted by gamma_per_s**t, and
+    GAE's lambda by gae_lambda**t (lambda per second then); None: --gamma and --gae-lambda per decision"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4
@@ -388,6 +396,10 @@ STAGE_SHARES = tuple(share for share, _ in CURRICULUM)
 STAGE_HZ = tuple(hz for _, hz in CURRICULUM)
 
 
+def stage_shares(args: Args) -> tuple:
+    return tuple(args.stage_shares) if args.stage_shares is not None else STAGE_SHARES
+
+
 def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
     """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
     if args.stage is not None:
@@ -395,7 +407,19 @@ def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
     if not args.curriculum:
         return len(CURRICULUM)
     progress = episode_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
-    return 1 + int(np.searchsorted(np.cumsum(STAGE_SHARES), progress, side="right").clip(0, len(CURRICULUM) - 1))
+    return 1 + int(np.searchsorted(np.cumsum(stage_shares(args)), progress, side="right").clip(0, len(CURRICULUM) - 1))
+
+
+def lr_fraction(args: Args, progress: float) -> float:
+    """The learning rate's fraction of --learning-rate when a fraction `progress` (0-1) of the run is done."""
+    if not args.anneal_lr:
+        return 1.0
+    if args.lr_schedule == "stage" and args.curriculum and args.stage is None:
+        edges = np.concatenate([[0.0], np.cumsum(stage_shares(args))])
+        k = int(np.searchsorted(edges, progress, side="right").clip(1, len(CURRICULUM))) - 1
+        lo, hi = edges[k], edges[k + 1]
+        return float(np.clip(1.0 - (progress - lo) / (hi - lo), 0.0, 1.0))
+    return float(np.clip(1.0 - progress, 0.0, 1.0))
 
 
 def episode_seed(seed: int, episode_index: int) -> int:
@@ -474,7 +498,7 @@ def main(args: Args) -> None:
 
     # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
-    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
+    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values, durations) = rollout_storage(args, envs, device)
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -550,12 +574,11 @@ def main(args: Args) -> None:
         if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
             break
         iteration += 1
-        # Annealing the rate if instructed to do so.
-        frac = 1.0 - (iteration - 1.0) / args.num_iterations
+        # Annealing the rate if instructed to do so (over the run, or within each curriculum stage).
+        progress = (iteration - 1.0) / args.num_iterations
         if args.total_episodes:
-            frac = min(frac, 1.0 - finished_all / args.total_episodes)
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+            progress = max(progress, finished_all / args.total_episodes)
+        optimizer.param_groups[0]["lr"] = lr_fraction(args, progress) * args.learning_rate
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs
@@ -575,6 +598,7 @@ def main(args: Args) -> None:
             done = np.logical_or(terminations, truncations)
             rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
             ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
+            durations[step] = torch.as_tensor(infos["duration_s"], dtype=torch.float32, device=device)
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
@@ -598,7 +622,8 @@ def main(args: Args) -> None:
         # bootstrap value if not done
         with torch.no_grad():
             next_value = agent.get_value(obs_to_tensors(next_obs, device)).reshape(1, -1)
-            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, args.gamma, args.gae_lambda)
+            gamma, gae_lambda = discounts(args, durations)
+            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda)
             returns = advantages + values
 
         # flatten the batch
@@ -697,25 +722,36 @@ def run_paths(args: Args):
 
 def rollout_storage(args: Args, envs, device):
     """The rollout buffers: observations (a dict of (T, E, ...) tensors), then actions, log-probabilities,
-    rewards, ends, bootstrap values and values (T, E)."""
+    rewards, ends, bootstrap values, values and decision durations in seconds (T, E)."""
     space, shape = envs.single_observation_space, (args.num_steps, args.local_num_envs)
     obs = {k: torch.zeros(shape + space[k].shape, dtype=torch.from_numpy(np.zeros(0, space[k].dtype)).dtype,
                           device=device) for k in space.keys()}
     return obs, [torch.zeros(shape, dtype=torch.long, device=device)] + [torch.zeros(shape, device=device)
-                                                                         for _ in range(5)]
+                                                                         for _ in range(6)]
 
 
 # ------------------------------------------------------------------------------------------------ PPO update
-def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_lambda: float):
+def discounts(args: Args, durations):
+    """Each transition's gamma and GAE lambda: per decision (floats), or with --gamma-per-s raised to the
+    decision's duration in seconds ((T, E) tensors), so that every decision frequency means the same horizon."""
+    if args.gamma_per_s is None:
+        return args.gamma, args.gae_lambda
+    return args.gamma_per_s ** durations, args.gae_lambda ** durations
+
+
+def compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda):
     """Advantages (T, E) by GAE. ends[t] = 1 where transition t ended its episode; its successor's value is then
-    bootstrap[t] (0 on termination, V(final observation) on truncation), and the recursion restarts there."""
+    bootstrap[t] (0 on termination, V(final observation) on truncation), and the recursion restarts there.
+    gamma and gae_lambda are floats, or (T, E) tensors of each transition's own (a semi-MDP's)."""
     advantages = torch.zeros_like(rewards)
     lastgaelam = 0
     for t in reversed(range(rewards.shape[0])):
+        g = gamma[t] if torch.is_tensor(gamma) else gamma
+        lam = gae_lambda[t] if torch.is_tensor(gae_lambda) else gae_lambda
         nextvalues = next_value if t == rewards.shape[0] - 1 else values[t + 1]
         nextvalues = torch.where(ends[t].bool(), bootstrap[t], nextvalues)
-        delta = rewards[t] + gamma * nextvalues - values[t]
-        advantages[t] = lastgaelam = delta + gamma * gae_lambda * (1.0 - ends[t]) * lastgaelam
+        delta = rewards[t] + g * nextvalues - values[t]
+        advantages[t] = lastgaelam = delta + g * lam * (1.0 - ends[t]) * lastgaelam
     return advantages
 
 

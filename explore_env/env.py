@@ -121,7 +121,7 @@ class HetGraphExploreEnv(gym.Env):
     ``exploration_time_s`` (simulated seconds, motion and waiting), ``distance_m``,
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
-    decision), ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and
+    decision), ``duration_s`` (this decision's simulated seconds; 0 at reset), ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and
     ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
     practice 0), ``n_bridges`` and ``n_fallback_viewpoints``. Wall-clock timings stay out
     of ``info`` (it is deterministic, as gymnasium's checker wants): the last decision's
@@ -388,7 +388,9 @@ class HetGraphExploreEnv(gym.Env):
                 "decisions): completion would not dominate path cost (paper, eq. 1); raise r_f or gamma, "
                 "or lower lam or max_decisions"
             )
-        return self._obs(), self._info(self._coverage(), 0.0, compute)
+        info = self._info(self._coverage(), 0.0, compute)
+        info["duration_s"] = 0.0
+        return self._obs(), info
 
     def step(self, action):
         if self.graph is None:
@@ -406,6 +408,7 @@ class HetGraphExploreEnv(gym.Env):
                 f"(valid: {valid[:20]}{' ...' if len(valid) > 20 else ''})"
             )
         period = None if self.decision_hz is None else 1.0 / float(self.decision_hz)
+        clock_before = self.clock_s
         if a == self.graph.robot or self.graph.dist[a] < 1e-6:
             # staying put (or a goal where the robot stands): time passes for one
             # period, nothing is driven
@@ -440,7 +443,9 @@ class HetGraphExploreEnv(gym.Env):
         if completed and not self._done_reward_given:
             reward += self.r_f
             self._done_reward_given = True
-        return self._obs(), float(reward), terminated, truncated, self._info(coverage, cost, compute)
+        info = self._info(coverage, cost, compute)
+        info["duration_s"] = self.clock_s - clock_before  # this decision's time (a semi-MDP's step length)
+        return self._obs(), float(reward), terminated, truncated, info
 
     def _route_to(self, a: int) -> np.ndarray:
         """The polyline to drive to node ``a``: the graph's shortest path, or, when ``a`` is the goal the robot

@@ -1,0 +1,131 @@
+"""The learning signal's options in ppo_hetgraph.py (issue 26): the learning-rate schedules, the curriculum's
+stage shares and the time-consistent (semi-MDP) discount, each checked against values worked out by hand; and
+the env's per-decision duration that the discount reads, against the motion model's own clock."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import explore_env  # noqa: F401  (registers the env)
+import ppo_hetgraph as ph
+from explore_env.training import check_run_args
+
+
+def args(**kw):
+    a = ph.Args(**kw)
+    check_run_args(a, 1, len(ph.CURRICULUM))
+    return a
+
+
+# --------------------------------------------------------------------------- learning-rate schedules
+
+@pytest.mark.parametrize("progress, frac", [(0.0, 1.0), (0.5, 0.5), (0.875, 0.125), (0.999, 0.001)])
+def test_run_schedule_anneals_linearly_over_the_whole_run(progress, frac):
+    assert ph.lr_fraction(args(), progress) == pytest.approx(frac)
+
+
+@pytest.mark.parametrize("progress, frac", [
+    (0.0, 1.0), (0.3125, 0.5), (0.624, 1 - 0.624 / 0.625),  # stage 1: [0, 0.625)
+    (0.625, 1.0), (0.6875, 0.5),                            # stage 2: [0.625, 0.75): restarts at the full rate
+    (0.75, 1.0), (0.8125, 0.5),                             # stage 3
+    (0.875, 1.0), (0.9375, 0.5), (0.999, 0.008),            # stage 4 (2 Hz): the same steps as stage 1
+])
+def test_stage_schedule_restarts_at_the_full_rate_at_each_stage(progress, frac):
+    assert ph.lr_fraction(args(lr_schedule="stage"), progress) == pytest.approx(frac)
+
+
+def test_stage_schedule_follows_the_stage_shares_and_gives_every_stage_the_same_mean_rate():
+    a = args(lr_schedule="stage", stage_shares=(0.25, 0.125, 0.125, 0.5))
+    assert ph.lr_fraction(a, 0.5) == 1.0 and ph.lr_fraction(a, 0.75) == pytest.approx(0.5)
+    grid = np.linspace(0, 1, 80_001)[:-1]
+    stage = np.searchsorted(np.cumsum(a.stage_shares), grid, side="right")
+    lr = np.array([ph.lr_fraction(a, p) for p in grid])
+    for k in range(4):
+        assert lr[stage == k].mean() == pytest.approx(0.5, abs=1e-3)
+    # the paper's schedule gives the 2 Hz stage (the last 12.5 %) a mean rate of 1/16 of the first
+    run = np.array([ph.lr_fraction(args(), p) for p in grid])
+    assert run[grid >= 0.875].mean() == pytest.approx(0.0625, abs=1e-3)
+
+
+def test_stage_schedule_without_the_curriculum_is_the_run_schedule_and_no_anneal_is_constant():
+    assert ph.lr_fraction(args(lr_schedule="stage", curriculum=False), 0.7) == pytest.approx(0.3)
+    assert ph.lr_fraction(args(lr_schedule="stage", stage=4), 0.9) == pytest.approx(0.1)
+    assert ph.lr_fraction(args(anneal_lr=False, lr_schedule="stage"), 0.9) == 1.0
+
+
+def test_stage_shares_move_the_curriculum_stages():
+    a = args(stage_shares=(0.25, 0.125, 0.125, 0.5), total_timesteps=1000)
+    assert [ph.curriculum_stage(a, 0, s) for s in (0, 249, 250, 374, 375, 499, 500, 999)] == [1, 1, 2, 2, 3, 3, 4, 4]
+
+
+@pytest.mark.parametrize("shares", [(0.5, 0.5, 0.1, 0.1), (1.0, 0.0, 0.0, 0.0), (0.5, 0.5, 0.0)])
+def test_bad_stage_shares_are_refused_by_name(shares):
+    with pytest.raises(ValueError, match="--stage-shares"):
+        args(stage_shares=shares)
+
+
+@pytest.mark.parametrize("g", [0.0, 1.5, -0.1])
+def test_bad_gamma_per_second_is_refused_by_name(g):
+    with pytest.raises(ValueError, match="--gamma-per-s"):
+        args(gamma_per_s=g)
+
+
+# --------------------------------------------------------------------------- the semi-MDP discount
+
+def test_per_decision_discounts_are_the_plain_floats():
+    assert ph.discounts(args(gamma=0.9, gae_lambda=0.8), torch.ones(3, 2)) == (0.9, 0.8)
+
+
+def test_time_consistent_discount_is_gamma_and_lambda_to_the_power_of_each_decisions_seconds():
+    d = torch.tensor([[0.5, 10.0], [0.0, 2.0]])
+    g, lam = ph.discounts(args(gamma_per_s=0.9, gae_lambda=0.8), d)
+    assert torch.allclose(g, torch.tensor([[0.9 ** 0.5, 0.9 ** 10], [1.0, 0.81]]))
+    assert torch.allclose(lam, torch.tensor([[0.8 ** 0.5, 0.8 ** 10], [1.0, 0.64]]))
+
+
+def test_gae_with_per_step_discounts_equals_the_hand_worked_semi_mdp_return():
+    """Two steps of 1 s and 2 s with gamma_s = 0.5, lambda = 1 (so the advantage is the discounted return minus
+    V): R0 = r0 + 0.5**1 * (r1 + 0.5**2 * V_next) = 1 + 0.5 * (2 + 0.25 * 8) = 3; A0 = 3 - V0 = 3 - 1 = 2;
+    A1 = 2 + 0.25 * 8 - 1 = 3."""
+    col = lambda v: torch.tensor(v, dtype=torch.float32).view(-1, 1)  # noqa: E731
+    g, lam = ph.discounts(args(gamma_per_s=0.5, gae_lambda=1.0), col([1.0, 2.0]))
+    adv = ph.compute_gae(col([1.0, 2.0]), col([1.0, 1.0]), col([0.0, 0.0]), col([0.0, 0.0]),
+                         torch.tensor([[8.0]]), g, lam)
+    assert adv.view(-1).tolist() == [2.0, 3.0]
+
+
+def test_time_consistent_discount_gives_every_frequency_the_same_horizon_in_seconds():
+    """A bonus 300 s away is worth gamma_s**300 whether it is 600 decisions of 0.5 s or 30 of 10 s away."""
+    for dt, n in ((0.5, 600), (10.0, 30)):
+        col = lambda v: torch.tensor(v, dtype=torch.float32).view(-1, 1)  # noqa: E731
+        rewards = col([0.0] * (n - 1) + [10.0])
+        ends = col([0.0] * (n - 1) + [1.0])
+        g, lam = ph.discounts(args(gamma_per_s=0.996, gae_lambda=1.0), col([dt] * n))
+        adv = ph.compute_gae(rewards, torch.zeros_like(rewards), ends, torch.zeros_like(rewards),
+                             torch.zeros(1, 1), g, lam)
+        # the bonus arrives with the last decision: discounted over the n - 1 decisions before it
+        assert adv[0, 0].item() == pytest.approx(10 * 0.996 ** (dt * (n - 1)), rel=1e-4)
+
+
+# --------------------------------------------------------------------------- the env's decision durations
+
+@pytest.mark.parametrize("hz", [2.0, 0.5, None])
+def test_duration_s_adds_up_to_the_episodes_clock(hz):
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24.0, res_m=0.4,
+                   decision_hz=hz, max_decisions=25)
+    obs, info = env.reset(seed=3)
+    assert info["duration_s"] == 0.0
+    total = 0.0
+    for _ in range(25):
+        obs, _, term, trunc, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
+        assert info["duration_s"] >= 0.0
+        if hz is not None:  # a period-bounded decision lasts one period, or less when it arrives early
+            assert info["duration_s"] <= 1.0 / hz + 1e-9
+        total += info["duration_s"]
+        assert math.isclose(total, info["exploration_time_s"], rel_tol=0, abs_tol=1e-9)
+        if term or trunc:
+            break
+    env.close()
