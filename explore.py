@@ -25,37 +25,7 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-from explore_env.planners import Planner
-
-#: The policy used when no --checkpoint is given (trained with ppo_hetgraph.py; see README).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposed.pt"
-
-
-class PolicyPlanner(Planner):
-    """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and this script.
-    Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
-    (this script's default) a decision from a state seen before keeps that state's goal, as every classical
-    planner does (explore_env.planners.Planner); without it (Table I's default) the network acts alone."""
-
-    name = "policy"
-
-    def __init__(self, checkpoint: str, device: str = "cpu", loop_breaker: bool = False):
-        super().__init__()
-        self.loop_breaker = loop_breaker
-        from ppo_hetgraph import load_policy  # torch and the network: only when a policy is asked for
-
-        self.agent, self.args = load_policy(checkpoint, device=device)
-        self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}[self.args.encoder]
-        self.env_kwargs = dict(graph=self.args.graph, action_mask=self.args.action_mask)
-        self.trained_max_nodes = int(self.args.max_nodes)
-        self.checkpoint = checkpoint
-
-    def __call__(self, env, obs) -> int:
-        return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
-
-    def choose(self, env, obs, cand) -> int:
-        return int(self.agent.act(obs, greedy=True))
-
+from explore_env.policy import DEFAULT_CHECKPOINT, PolicyPlanner
 
 @dataclass
 class Args:

@@ -188,7 +188,7 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     import torch
 
     import ppo_hetgraph as ph
-    from explore import PolicyPlanner
+    from explore_env.policy import PolicyPlanner
     from explore_env.episode import run_episode
 
     torch.set_num_threads(1)

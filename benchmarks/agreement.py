@@ -69,7 +69,7 @@ def run_job(job: tuple) -> dict:
         rec = run_episode(env, FAEL(route=kind == "fael"), seed)
         env.close()
         return dict(kind=kind, scene=scene, seed=seed, distance_m=rec["distance_m"], completed=rec["completed"])
-    from explore import PolicyPlanner
+    from explore_env.policy import PolicyPlanner
 
     policy, teacher, no_route = PolicyPlanner(args["checkpoint"]), FAEL(), FAEL(route=False)
     agree, on_argmax = [], []

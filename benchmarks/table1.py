@@ -161,7 +161,7 @@ def run_task(task: dict) -> dict:
         env.close()
     else:
         if task["method"] == "policy":
-            from explore import PolicyPlanner
+            from explore_env.policy import PolicyPlanner
 
             planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
         else:

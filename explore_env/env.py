@@ -269,14 +269,7 @@ class HetGraphExploreEnv(gym.Env):
 
     def _sense(self, xy) -> None:
         scan(self.truth, self.belief, xy, self.sensor_range_m, self.res_m)
-        # remember where the LiDAR scanned from: no viewpoint is placed there again
-        rad = self.graph_params.visited_m / self.res_m
-        r0, c0 = float(xy[1]) / self.res_m, float(xy[0]) / self.res_m
-        H, W = self.scanned_from.shape
-        ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
-        ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
-        rr, cc = np.ogrid[ra:rb, ca:cb]
-        self.scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
+        mark_scanned(self.scanned_from, xy, self.graph_params.visited_m, self.res_m)
 
     def _coverage(self) -> float:
         return float(np.count_nonzero((self.belief != UNKNOWN) & self._reach)) / self._n_reach  # no gather: 10x
@@ -291,39 +284,15 @@ class HetGraphExploreEnv(gym.Env):
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
                         self.scanned_from, self._esdf, self._gains, self._axis, self._boundaries)
         self.graph = g
-        mask = np.zeros(g.n, np.int8)
-        if self.mask_kind == "viewpoint":
-            mask[g.reachable_viewpoints] = 1
-            mask[g.robot] = 0
-        else:
-            mask[np.isfinite(g.dist)] = 1
-        self._no_viewpoints = len(g.reachable_viewpoints) == 0
-        if not mask.any():
-            mask[g.robot] = 1  # nothing to choose: staying put is the one action
-        self._mask = mask
+        self._mask, self._no_viewpoints = action_mask(g, self.mask_kind)
         valid = np.zeros(self.max_nodes, np.int8)
-        valid[: g.n] = mask
+        valid[: g.n] = self._mask
         self.action_space.valid = valid
 
     def _obs(self) -> dict:
-        g = homogeneous(self.graph) if self.graph_kind == "homo" else self.graph
-        obs = observation(g, self.max_nodes, self._mask, homo=self.graph_kind == "homo")
-        obs["prev_goal"] = np.zeros(self.max_nodes, np.int8)
-        k = self._prev_goal_node()
-        if k >= 0:
-            obs["prev_goal"][k] = 1
-        return obs
-
-    def _prev_goal_node(self) -> int:
-        """The valid node nearest the goal the robot is still driving to, if within PREV_GOAL_M of it; else -1.
-        (The graph is rebuilt at every decision: the goal's viewpoint may move a little or vanish.)"""
         route = getattr(self, "_route", None)  # (envs pickled before it)
-        valid = np.flatnonzero(self._mask)
-        if route is None or valid.size == 0:
-            return -1
-        d = np.hypot(*(self.graph.pos[valid] - route[0]).T)
-        i = int(np.argmin(d))
-        return int(valid[i]) if d[i] <= PREV_GOAL_M else -1
+        return decision_observation(self.graph, self.max_nodes, self._mask, self.graph_kind,
+                                    None if route is None else route[0])
 
     def _info(self, coverage: float, path_cost: float, compute_s: float) -> dict:
         g = self.graph
@@ -454,12 +423,7 @@ class HetGraphExploreEnv(gym.Env):
         robot moves (a bridge built from one spot but not from the next), which sent the robot back and forth
         for ever; a robot keeps the shorter of the two. The kept route stays drivable: cells it crosses were
         FREE and FREE cells stay FREE."""
-        path = self.graph.path_xy(a)
-        route = getattr(self, "_route", None)  # (envs pickled before it)
-        if route is not None and np.array_equal(route[0], self.graph.pos[a]) and \
-                polyline_cum(route[1])[-1] < polyline_cum(path)[-1] - 1e-9:
-            return route[1]
-        return path
+        return route_to(self.graph, a, getattr(self, "_route", None))  # (envs pickled before _route: None)
 
     def _keep_route(self, a: int, path: np.ndarray, d) -> None:
         if d.reached:
@@ -475,3 +439,58 @@ class HetGraphExploreEnv(gym.Env):
         from .render import draw_frame
 
         return draw_frame(self.truth, self.belief, self.graph, np.asarray(self.trajectory), self.res_m)
+
+
+# ------------------------------------------------------------------ one decision's pieces (the env's and the
+# online explorer's, explore_env.online)
+def mark_scanned(scanned_from: np.ndarray, xy, visited_m: float, res_m: float) -> None:
+    """Remember where the LiDAR scanned from (cells within ``visited_m`` of ``xy``): no viewpoint is placed there
+    again."""
+    rad = visited_m / res_m
+    r0, c0 = float(xy[1]) / res_m, float(xy[0]) / res_m
+    H, W = scanned_from.shape
+    ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
+    ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
+    rr, cc = np.ogrid[ra:rb, ca:cb]
+    scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
+
+
+def action_mask(g: HetGraph, mask_kind: str) -> tuple[np.ndarray, bool]:
+    """(the valid actions over the graph's nodes, int8 (n,); True when no viewpoint is reachable). "viewpoint":
+    the reachable viewpoints; "none": every reachable node. With nothing to choose, staying put is the one action."""
+    mask = np.zeros(g.n, np.int8)
+    if mask_kind == "viewpoint":
+        mask[g.reachable_viewpoints] = 1
+        mask[g.robot] = 0
+    else:
+        mask[np.isfinite(g.dist)] = 1
+    if not mask.any():
+        mask[g.robot] = 1
+    return mask, len(g.reachable_viewpoints) == 0
+
+
+def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None) -> dict:
+    """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None."""
+    homo = graph_kind == "homo"
+    obs = observation(homogeneous(g) if homo else g, max_nodes, mask, homo=homo)
+    obs["prev_goal"] = np.zeros(max_nodes, np.int8)
+    valid = np.flatnonzero(mask)
+    if goal_xy is not None and valid.size:
+        # the valid node nearest that goal, within PREV_GOAL_M (the graph is rebuilt at every decision: the goal's
+        # viewpoint may move a little or vanish)
+        d = np.hypot(*(g.pos[valid] - np.asarray(goal_xy)).T)
+        i = int(np.argmin(d))
+        if d[i] <= PREV_GOAL_M:
+            obs["prev_goal"][valid[i]] = 1
+    return obs
+
+
+def route_to(g: HetGraph, a: int, kept=None) -> np.ndarray:
+    """The polyline to drive to node ``a``: the graph's shortest path, or, when ``kept`` = (goal xy, the rest of
+    the route being driven to it) names the same goal and that rest is shorter, the rest (see
+    ``HetGraphExploreEnv._route_to``)."""
+    path = g.path_xy(a)
+    if kept is not None and np.array_equal(kept[0], g.pos[a]) and \
+            polyline_cum(kept[1])[-1] < polyline_cum(path)[-1] - 1e-9:
+        return kept[1]
+    return path

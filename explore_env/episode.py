@@ -1,4 +1,4 @@
-"""The one episode loop: any planner (classical, or ``explore.PolicyPlanner``) from
+"""The one episode loop: any planner (classical, or ``explore_env.policy.PolicyPlanner``) from
 ``env.reset(seed)`` to the episode's end, returning the Table I record. Every caller uses it:
 ``benchmarks/table1.py``, the ablations' evaluation, ``benchmarks/agreement.py`` and
 ``explore.py``."""

@@ -23,7 +23,7 @@ sensor, motion model and decision frequency); only ``explore_env.oracle`` sees t
   (graph path lengths; nearest neighbour, then 2-opt and Or-opt) gives the goal: its first
   leg. The previous goal is kept while a tour through it is nearly as short (hysteresis).
 
-The learned policy is a planner too: ``explore.PolicyPlanner`` (the network lives in
+The learned policy is a planner too: ``explore_env.policy.PolicyPlanner`` (the network lives in
 ``ppo_hetgraph``). ``explore_env.episode.run_episode`` runs any planner for one episode.
 
 Replanning: every planner re-plans at every decision from the current belief and graph
@@ -111,6 +111,15 @@ class Planner:
             self.loops_broken += 1
         self._states.add(key)
         return self._remember(g, goal)
+
+    def shift(self, dxy) -> None:
+        """The map frame moved by ``dxy`` metres (explore_env.online's canvas grew): every remembered goal moves
+        with it; remembered states (keyed by exact positions) are forgotten."""
+        dxy = np.asarray(dxy, np.float64)
+        for name in ("_goal_xy", "_commit_xy"):
+            if getattr(self, name, None) is not None:
+                setattr(self, name, getattr(self, name) + dxy)
+        self._states, self._known = set(), -1
 
     def _remember(self, g, goal: int) -> int:
         self._goal_xy = g.pos[goal].astype(np.float64)
@@ -263,7 +272,7 @@ class TARE(Planner):
 
 def make_planner(name: str, **kw) -> Planner:
     """A classical planner by name: "nearest_frontier", "fael" or "tare" (keyword arguments go
-    to its constructor). The learned policy is ``explore.PolicyPlanner(checkpoint)``."""
+    to its constructor). The learned policy is ``explore_env.policy.PolicyPlanner(checkpoint)``."""
     if name == "nearest_frontier":
         return NearestFrontier(**kw)
     if name == "fael":

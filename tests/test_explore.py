@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from explore import DEFAULT_CHECKPOINT
+from explore_env.policy import DEFAULT_CHECKPOINT
 from explore_env.mapio import save_png
 from explore_env.scenes import make_scene
 

@@ -199,7 +199,7 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
     import torch
     from dataclasses import asdict
 
-    from explore import PolicyPlanner
+    from explore_env.policy import PolicyPlanner
 
     for encoder, label in (("hybrid", "Proposed"), ("mha", "DRLE-like")):
         args = ppo.Args(encoder=encoder, max_nodes=256)
@@ -275,7 +275,7 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
 def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
     """A checkpoint as a planner gets the classical planners' loop breaker when asked (explore.py asks): a network
     that swings between two goals from two positions, with nothing new to see, is held to one goal."""
-    from explore import PolicyPlanner
+    from explore_env.policy import PolicyPlanner
     from explore_env.maps import UNKNOWN
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -1,0 +1,58 @@
+"""A trained checkpoint as a planner, and the default policy shipped inside the package.
+
+``PolicyPlanner`` runs ``ppo_hetgraph``'s network greedily behind the classical planners' interface
+(``explore_env.planners.Planner``): ``explore.py``, Table I, the online explorer (``explore_env.online``) and the
+ROS node all use it. ``DEFAULT_CHECKPOINT`` is the shipped policy (``checkpoints/proposed.pt`` in the checkout
+points at the same file), installed with the package so that ``pip install`` alone finds it.
+
+Threads: one graph is a few hundred nodes, too small for torch's intra-op threads to pay for themselves, and on
+a robot's computer (SLAM, drivers) the threads must share busy cores: ``threads=1`` (the default) measured
+faster than torch's default on an idle 2-core machine and much faster on a busy one (README, "Threads").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .planners import Planner
+
+#: The policy used when no checkpoint is given (trained with ppo_hetgraph.py; see checkpoints/README.md).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposed.pt"
+
+#: torch's intra-op threads for inference unless told otherwise (see the module docstring).
+INFERENCE_THREADS = 1
+
+
+class PolicyPlanner(Planner):
+    """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and explore.py.
+    Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
+    (explore.py's default) a decision from a state seen before keeps that state's goal, as every classical
+    planner does (explore_env.planners.Planner); without it (Table I's default) the network acts alone.
+    ``threads``: torch's intra-op threads (process-wide); None leaves torch's setting alone."""
+
+    name = "policy"
+
+    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", loop_breaker: bool = False,
+                 threads: int | None = INFERENCE_THREADS):
+        super().__init__()
+        self.loop_breaker = loop_breaker
+        import torch
+
+        from ppo_hetgraph import load_policy  # torch and the network: only when a policy is asked for
+
+        if threads is not None:
+            if int(threads) < 1:
+                raise ValueError(f"threads must be at least 1, got {threads!r}")
+            torch.set_num_threads(int(threads))
+        checkpoint = str(DEFAULT_CHECKPOINT if checkpoint is None else checkpoint)
+        self.agent, self.args = load_policy(checkpoint, device=device)
+        self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}[self.args.encoder]
+        self.env_kwargs = dict(graph=self.args.graph, action_mask=self.args.action_mask)
+        self.trained_max_nodes = int(self.args.max_nodes)
+        self.checkpoint = checkpoint
+
+    def __call__(self, env, obs) -> int:
+        return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
+
+    def choose(self, env, obs, cand) -> int:
+        return int(self.agent.act(obs, greedy=True))
