@@ -4,7 +4,7 @@
     python explore.py --map my_map.png --planner tare
     python explore.py --map my_map.png --checkpoint runs/<run>/checkpoint.pt
 
-(``pip install .`` installs it as the ``explore`` command; give it ``--checkpoint`` there.)
+(``pip install .`` installs it as the ``explore`` command, with the shipped policy inside the package.)
 
 In:  a map file (PNG in the DungeonMaps convention, or a ROS map_server YAML + PGM).
 Out: under ``--out`` (default ``results/explore/<map name>``): ``run.gif`` (the

@@ -52,10 +52,24 @@ def test_installed_explore_runs_a_shipped_checkpoint_on_a_map_file(installed, tm
     from explore_env.scenes import make_scene
 
     save_png(make_scene("partitions", 2, width_m=16, height_m=16), tmp_path / "small.png")
-    p = run_installed(installed, tmp_path, argv=["-m", "explore", "--map", "small.png", "--checkpoint",
-                                                 str(ROOT / "checkpoints" / "proposed.pt"), "--sensor-range-m", "10",
-                                                 "--out", "out"])
+    p = run_installed(installed, tmp_path, argv=["-m", "explore", "--map", "small.png", "--sensor-range-m", "10",
+                                                 "--out", "out"])  # no --checkpoint: the one installed with it
     assert p.returncode == 0, p.stderr[-3000:]
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["planner"] == "policy" and s["coverage"] > 0.5
+    assert Path(s["checkpoint"]).resolve() == (installed / "explore_env" / "checkpoints" / "proposed.pt").resolve()
+    assert (installed / "explore_env" / "checkpoints" / "proposed.pt").stat().st_size > 100_000
+
+
+def test_installed_online_explorer_finds_its_default_policy(installed, tmp_path):
+    code = """
+import numpy as np
+from explore_env.online import OnlineExplorer
+g = np.zeros((30, 40), np.int8); g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = 100; g[1:-1, 30:-1] = -1
+goal = OnlineExplorer(sensor_range_m=5.0).update(g, 0.2, (0.0, 0.0), (2.0, 3.0))
+print(goal.done, 0 < goal.x < 8)
+"""
+    p = run_installed(installed, tmp_path, code)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.stdout.split() == ["False", "True"]
     assert (installed / "explore_env" / "env.py").exists() and not (installed / "tests").exists()
