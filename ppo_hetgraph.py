@@ -153,6 +153,9 @@ class Args:
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
+    shaping_coef: float = 0.0
+    """potential-based shaping (changes no optimum): each reward gains g * Phi(s') - Phi(s), Phi = -coef x the
+    true reachable free area still unseen (m^2), g the transition's discount; logged returns stay eq. (1)'s"""
     gamma_per_s: Optional[float] = None
     """time-consistent discount (semi-MDP): a decision lasting t seconds is discounted by gamma_per_s**t, and
     GAE's lambda by gae_lambda**t (lambda per second then); None: --gamma and --gae-lambda per decision"""
@@ -518,6 +521,7 @@ def main(args: Args) -> None:
             obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
                                          for k, v in obs.items()}
             ep["start_coverage"][sub] = info["coverage"][sub]
+            ep["potential"][sub] = -args.shaping_coef * info["unseen_free_m2"][sub]  # Phi(s_0) (--shaping-coef)
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
         return obs, episodes_started + len(idx)
 
@@ -541,7 +545,7 @@ def main(args: Args) -> None:
     # TRY NOT TO MODIFY: start the game
     n_local = args.local_num_envs
     ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local))
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local))
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
     skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
     if resume is not None:
@@ -596,9 +600,15 @@ def main(args: Args) -> None:
             # TRY NOT TO MODIFY: execute the game and log data.
             next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
             done = np.logical_or(terminations, truncations)
-            rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
             ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
             durations[step] = torch.as_tensor(infos["duration_s"], dtype=torch.float32, device=device)
+            if args.shaping_coef:
+                phi_next = -args.shaping_coef * np.asarray(infos["unseen_free_m2"], np.float64)
+                shaped = shaped_reward(reward, ep["potential"], phi_next, transition_gamma(args, infos["duration_s"]))
+                ep["potential"] = phi_next
+                rewards[step] = torch.as_tensor(shaped, dtype=torch.float32, device=device)
+            else:
+                rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
@@ -737,6 +747,18 @@ def discounts(args: Args, durations):
     if args.gamma_per_s is None:
         return args.gamma, args.gae_lambda
     return args.gamma_per_s ** durations, args.gae_lambda ** durations
+
+
+def transition_gamma(args: Args, duration_s) -> np.ndarray:
+    """Each transition's discount as numpy (the one GAE uses: per decision, or gamma_per_s ** seconds)."""
+    d = np.asarray(duration_s, np.float64)
+    return np.full(d.shape, args.gamma) if args.gamma_per_s is None else args.gamma_per_s ** d
+
+
+def shaped_reward(reward, phi, phi_next, gamma):
+    """Potential-based shaping (Ng et al. 1999): r + gamma * Phi(s') - Phi(s); over an episode the discounted sum
+    of the added terms telescopes to gamma^T Phi(s_T) - Phi(s_0), so no policy's ranking changes."""
+    return np.asarray(reward, np.float64) + np.asarray(gamma) * phi_next - phi
 
 
 def compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda):
@@ -1060,7 +1082,7 @@ def restore_run(resume: dict, state: dict, agent: nn.Module, optimizer, ep: dict
     torch.set_rng_state(resume["torch_rng_state"])
     random.setstate(state["python_rng"])
     np.random.set_state(state["numpy_rng"])
-    ep.update({k: state["episode"][k] for k in ep})
+    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints: no potential)
     counters = tuple(resume[k] for k in ("global_step", "iteration", "episodes_started", "episodes_finished",
                                          "skipped_updates"))
     if not state["env_states"]:

@@ -129,3 +129,41 @@ def test_duration_s_adds_up_to_the_episodes_clock(hz):
         if term or trunc:
             break
     env.close()
+
+
+# --------------------------------------------------------------------------- potential-based shaping
+
+@pytest.mark.parametrize("gamma_per_s", [None, 0.99])
+def test_shaping_adds_exactly_the_telescoped_potential_over_an_episode(gamma_per_s):
+    """sum_t G_t (shaped_t - r_t) = G_T Phi(s_T) - Phi(s_0), G_t the discount up to step t: the shaped return
+    differs from eq. (1)'s by a term no decision after s_0 can change."""
+    a = args(shaping_coef=1e-3, gamma=0.97, gamma_per_s=gamma_per_s)
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20.0, res_m=0.4, sensor_range_m=8.0,
+                   decision_hz=0.5, max_decisions=60).unwrapped
+    obs, info = env.reset(seed=1)
+    phi0 = phi = -a.shaping_coef * info["unseen_free_m2"]
+    discount, added, steps = 1.0, 0.0, 0
+    while True:
+        obs, r, term, trunc, info = env.step(int(np.flatnonzero(obs["action_mask"])[-1]))
+        phi_next = -a.shaping_coef * info["unseen_free_m2"]
+        g = float(ph.transition_gamma(a, [info["duration_s"]])[0])
+        added += discount * (float(ph.shaped_reward(r, phi, phi_next, g)) - r)
+        discount *= g
+        phi, steps = phi_next, steps + 1
+        if term or trunc:
+            break
+    assert steps > 5 and phi0 < phi <= 0
+    assert added == pytest.approx(discount * phi - phi0, abs=1e-12)
+
+
+def test_unseen_free_area_is_the_reachable_free_cells_the_belief_does_not_know():
+    from explore_env.maps import UNKNOWN
+
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24.0, res_m=0.4,
+                   sensor_range_m=6.0).unwrapped
+    obs, info = env.reset(seed=2)
+    for _ in range(4):
+        unseen = np.count_nonzero(env._reach & (env.belief == UNKNOWN)) * 0.4 ** 2
+        assert info["unseen_free_m2"] == pytest.approx(unseen, rel=1e-12)
+        obs, _, _, _, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
+    assert info["unseen_free_m2"] < np.count_nonzero(env._reach) * 0.16  # some was seen
