@@ -439,6 +439,12 @@ def env_kwargs(args: Args, map_side_m=None) -> dict:
     return kw
 
 
+def run_map_side(args: Args):
+    """The training envs' map_side_m: one side, or the (lo, hi) range each episode draws from."""
+    lo, hi = args.map_side_m
+    return lo if lo == hi else (lo, hi)
+
+
 def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
     """A thunk for the vector env; `state` (a pickled unwrapped env) restores it mid-episode on --resume."""
 
@@ -460,7 +466,7 @@ def main(args: Args) -> None:
     world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
     args, resume, state, init_weights = prepare_run(args, world_size)  # checked, runtime fields filled
-    kw = env_kwargs(args, args.map_side_m[0] if args.map_side_m[0] == args.map_side_m[1] else tuple(args.map_side_m))
+    kw = env_kwargs(args, run_map_side(args))
     run_name, run_dir, ckpt_path = run_paths(args)
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda
@@ -1064,7 +1070,7 @@ def prepare_run(args: Args, world_size: int):
     except ValueError as e:
         fail(str(e))
     try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
-        gym.make(args.env_id, **env_kwargs(args, args.map_side_m[0])).close()
+        gym.make(args.env_id, **env_kwargs(args, run_map_side(args))).close()
     except ValueError as e:
         fail(f"bad environment argument: {e}")
     return args, resume, state, init_weights

@@ -205,6 +205,15 @@ class HetGraphExploreEnv(gym.Env):
             lo, hi = (map_side_m, map_side_m) if np.isscalar(map_side_m) else tuple(map_side_m)
             if not (lo > 0 and hi >= lo):
                 raise ValueError(f"map_side_m must be positive (or a (lo, hi) range), got {map_side_m!r}")
+        if map_path is None:  # every scene at both ends of the size range: refused here, not at a later reset
+            sides = (None,) if map_side_m is None else \
+                ((map_side_m,) if np.isscalar(map_side_m) else tuple(map_side_m))
+            for sc in scenes:
+                for side in sides:
+                    try:
+                        scenes_mod.check_scene_args(sc, side, side, res_m)
+                    except ValueError as e:
+                        raise ValueError(f"scene {sc!r}, map_side_m {map_side_m!r}, res_m {res_m!r}: {e}") from None
         self.scenes = scenes
         self.map_path = map_path
         self.map_side_m = map_side_m

@@ -339,6 +339,29 @@ _GENERATORS = {"pillars": _pillars, "partitions": _partitions, "maze": _maze,
                "office": office.office, "warehouse": warehouse.warehouse, "cave": caves.cave}
 
 
+def check_scene_args(scene: str, width_m: float | None, height_m: float | None, res_m: float):
+    """``make_scene``'s checks of everything but the seed (the env runs them at construction, so that a scene it
+    could never draw is refused before any reset): ValueError naming the argument. Returns (width_m, height_m,
+    res_m, rows, cols)."""
+    if scene not in SCENES:
+        raise ValueError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
+    default_w, default_h = DEFAULT_EXTENT_M[scene]
+    width_m = _check_number(default_w if width_m is None else width_m, "width_m")
+    height_m = _check_number(default_h if height_m is None else height_m, "height_m")
+    res_m = _check_number(res_m, "res_m")
+    if res_m > MAX_RES_M:
+        raise ValueError(f"res_m must be at most {MAX_RES_M} m for a generated scene, got {res_m}")
+    if min(width_m, height_m) < MIN_EXTENT_M:
+        raise ValueError(
+            f"width_m and height_m must be at least {MIN_EXTENT_M} m, got {width_m} x {height_m}"
+        )
+    h, w = int(round(height_m / res_m)), int(round(width_m / res_m))
+    if h * w > MAX_CELLS:
+        raise ValueError(f"a {width_m} x {height_m} m map at {res_m} m has {h * w} cells "
+                         f"(more than {MAX_CELLS}); use a coarser res_m")
+    return width_m, height_m, res_m, h, w
+
+
 def make_scene(
     scene: str,
     seed: int,
@@ -368,24 +391,9 @@ def make_scene(
     place where a robot of radius 0.25 m fits is reachable with that clearance. The
     start is a random free cell with 0.5 m clearance.
     """
-    if scene not in SCENES:
-        raise ValueError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    default_w, default_h = DEFAULT_EXTENT_M[scene]
-    width_m = _check_number(default_w if width_m is None else width_m, "width_m")
-    height_m = _check_number(default_h if height_m is None else height_m, "height_m")
-    res_m = _check_number(res_m, "res_m")
-    if res_m > MAX_RES_M:
-        raise ValueError(f"res_m must be at most {MAX_RES_M} m for a generated scene, got {res_m}")
-    if min(width_m, height_m) < MIN_EXTENT_M:
-        raise ValueError(
-            f"width_m and height_m must be at least {MIN_EXTENT_M} m, got {width_m} x {height_m}"
-        )
-    h, w = int(round(height_m / res_m)), int(round(width_m / res_m))
-    if h * w > MAX_CELLS:
-        raise ValueError(f"a {width_m} x {height_m} m map at {res_m} m has {h * w} cells "
-                         f"(more than {MAX_CELLS}); use a coarser res_m")
+    width_m, height_m, res_m, h, w = check_scene_args(scene, width_m, height_m, res_m)
     rng = np.random.default_rng(seed)
     occ = _fill_pockets(two_cells_thick(_GENERATORS[scene](rng, h, w, res_m)))
     gm = GridMap(occ, res_m, name=f"{scene}-{seed}",

@@ -176,6 +176,27 @@ CLI_CASES = [
      r"ppo_hetgraph: bad environment argument: res_m must be a positive number, got 0.0", None),
     ("cli-scene", "--scenes forest", lambda t: ["--scenes", "forest"],
      r"ppo_hetgraph: bad environment argument: scene 'forest' is unknown", None),
+    # every option the envs would refuse only at a reset, in a worker, is refused here first, in one line
+    ("cli-side-small", "--map-side-m 3 3 (below a scene's smallest)", lambda t: ["--map-side-m", "3", "3"],
+     r"ppo_hetgraph: bad environment argument: scene 'pillars', map_side_m 3.0, res_m [0-9.]+: width_m and height_m "
+     r"must be at least 8.0 m, got 3.0 x 3.0", None),
+    ("cli-side-cells", "--map-side-m 30 5000 (too many cells at its far end)",
+     lambda t: ["--map-side-m", "30", "5000"], r"ppo_hetgraph: bad environment argument: .*5000.0 x 5000.0 m map "
+     r"at [0-9.]+ m has [0-9]+ cells \(more than 25000000\); use a coarser res_m", None),
+    ("cli-res-coarse", "--res-m 0.9 (coarser than a generated scene allows)", lambda t: ["--res-m", "0.9"],
+     r"ppo_hetgraph: bad environment argument: .*res_m must be at most 0.5 m for a generated scene, got 0.9", None),
+    ("cli-max-nodes", "--max-nodes 1", lambda t: ["--max-nodes", "1"],
+     r"ppo_hetgraph: bad environment argument: max_nodes must be at least 2, got 1", None),
+    ("cli-coverage", "--coverage-goal 1.5", lambda t: ["--coverage-goal", "1.5"],
+     r"ppo_hetgraph: bad environment argument: coverage_goal must be in \(0, 1\], got 1.5", None),
+    ("cli-sensor", "--sensor-range-m -1", lambda t: ["--sensor-range-m", "-1"],
+     r"ppo_hetgraph: bad environment argument: sensor_range_m must be a positive number, got -1.0", None),
+    ("cli-max-decisions", "--max-decisions 0", lambda t: ["--max-decisions", "0"],
+     r"ppo_hetgraph: bad environment argument: max_decisions must be None or a positive integer, got 0", None),
+    ("cli-stage-shares", "--stage-shares 0.5 0.5 0.1 0.1", lambda t: ["--stage-shares", "0.5", "0.5", "0.1", "0.1"],
+     r"ppo_hetgraph: --stage-shares takes 4 positive shares that sum to 1, got 0.5 0.5 0.1 0.1", None),
+    ("cli-gamma-per-s", "--gamma-per-s 1.5", lambda t: ["--gamma-per-s", "1.5"],
+     r"ppo_hetgraph: --gamma-per-s must be in \(0, 1\], got 1.5", None),
 ]
 
 
