@@ -5,6 +5,10 @@ import os
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "ppo_hetgraph_ablations.py")
 TINY = "--map-side-m 14 16 --res-m 0.4 --sensor-range-m 8 --num-envs 2 --num-steps 64 --no-async-envs"

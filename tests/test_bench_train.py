@@ -3,7 +3,11 @@
 import json
 import os
 
+import pytest
+
 from benchmarks import bench_train
+
+pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

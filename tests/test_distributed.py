@@ -10,6 +10,10 @@ import sys
 
 import torch
 
+import pytest
+
+pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "ppo_hetgraph.py")
 FORMAT1 = os.path.join(ROOT, "tests", "data", "checkpoint_format1.pt")  # written by the pre-torchrun script

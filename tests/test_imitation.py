@@ -3,11 +3,15 @@
 import os
 
 import numpy as np
+
+import pytest
 import torch
 
 import ppo_hetgraph as P
 import ppo_hetgraph_imitate as I
 from test_ppo_e2e import ROOT, TINY, ok, only_run_dir, run, scalars
+
+pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 
 IMITATE = os.path.join(ROOT, "ppo_hetgraph_imitate.py")
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 
 
 @pytest.fixture(scope="module")

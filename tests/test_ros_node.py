@@ -24,7 +24,7 @@ try:
 except ImportError as e:
     HAVE_ROS, WHY = False, str(e)
 
-pytestmark = pytest.mark.skipif(not HAVE_ROS, reason=f"ROS 1 is not installed: {WHY}")
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not HAVE_ROS, reason=f"ROS 1 is not installed: {WHY}")]
 
 
 def free_port() -> int:
