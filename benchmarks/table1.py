@@ -402,6 +402,17 @@ def load_merge(path: str, args: Args) -> dict:
     return dict(episodes=episodes, maps=maps, command=prev["meta"].get("command", "?"))
 
 
+def thin_path(path, step_m: float = 0.5) -> list:
+    """A trajectory for results.json: its points at least ``step_m`` apart (and the last), to the centimetre."""
+    p = np.asarray(path, np.float64).reshape(-1, 2)
+    keep, last = [0], p[0]
+    for i in range(1, len(p)):
+        if np.hypot(*(p[i] - last)) >= step_m or i == len(p) - 1:
+            keep.append(i)
+            last = p[i]
+    return np.round(p[keep], 2).tolist()
+
+
 def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]:
     """The earlier run's episodes joined to this run's (a row this run produced again is dropped from the
     earlier run), and the earlier run's oracle numbers given to this run's map records where it computed none.
@@ -492,6 +503,9 @@ def main(args: Args) -> dict:
     if prev is not None:
         merged = merge_runs(prev, [r for r in results if r["method"] != "map"],
                             [r for r in results if r["method"] == "map"])
+        for e in merged:  # an earlier run's drawn trajectory (its figure trial's) comes back as an array
+            if e.get("path") is not None:
+                e["path"] = np.asarray(e["path"], np.float64).reshape(-1, 2)
         results += merged
     relabel_shared_labels(results)
     rank = {scene: q for q, (scene, _) in enumerate(sources)}
@@ -519,8 +533,12 @@ def main(args: Args) -> dict:
         meta["merged_from"] = dict(path=args.merge, command=prev["command"],
                                    rows=sorted({e["label"] for e in merged}))
     strip = ("path", "truth")
+    # the figure trial's trajectories stay in the JSON (every 0.5 m, to the cm), so that a later --merge draws
+    # every row of trajectories.png, not only its own
     js = dict(meta=meta,
-              episodes=[{k: v for k, v in e.items() if k not in strip} for e in episodes],
+              episodes=[{**{k: v for k, v in e.items() if k not in strip},
+                         **({"path": thin_path(e["path"])} if e.get("path") is not None else {})}
+                        for e in episodes],
               maps=[{k: v for k, v in m.items() if k not in strip} for m in maps],
               summary=summary)
     write_json(out / "results.json", js)
@@ -537,8 +555,10 @@ def main(args: Args) -> dict:
             f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
             f"Command: `python benchmarks/{meta['command']}`\n\n"
             + (f"Rows {', '.join(meta['merged_from']['rows'])} come from the earlier run `python benchmarks/"
-               f"{prev['command']}` (same protocol and maps; their runtimes were measured in that run, and the "
-               f"trajectory figure shows only this run's rows).\n\n" if prev is not None and merged else "") +
+               f"{prev['command']}` (same protocol and maps; their runtimes were measured in that run"
+               + ("" if all(e.get("path") is not None for e in merged if e["trial"] == args.fig_trial) else
+                  ", and the trajectory figure shows only the rows whose trajectories that run kept")
+               + ").\n\n" if prev is not None and merged else "") +
             "Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "
             "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
             "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "

@@ -180,7 +180,7 @@ def test_two_checkpoints_of_one_encoder_get_their_own_rows_on_the_env_graph_size
 def test_merge_adds_a_new_row_to_an_earlier_run_without_rerunning_it(quick, tmp_path):
     """--merge: the earlier run's planner rows and oracle join this run's policy row in one table (the same
     numbers as in the earlier table), a row this run produces again replaces the earlier one, and the
-    trajectory figure draws only this run's rows."""
+    trajectory figure draws every row."""
     prev = json.loads((quick / "results.json").read_text())
     run("--quick", "--methods", "fael", "--scenes", *SCENES, "--no-oracle", "--checkpoint",
         str(ROOT / "checkpoints" / "proposed.pt"), "--merge", str(quick / "results.json"), "--out", str(tmp_path))
@@ -197,6 +197,12 @@ def test_merge_adds_a_new_row_to_an_earlier_run_without_rerunning_it(quick, tmp_
     md = (tmp_path / "table1.md").read_text()
     assert "come from the earlier run" in md
     assert {m for _, m, _ in table_rows(md)} == {"Nearest frontier", "FAEL-like", "TARE-like", "Proposed", "Oracle"}
+    # the trajectory figure draws every row, the earlier run's too (their trajectories came back from its JSON)
+    assert all(isinstance(e.get("path"), list) and len(e["path"]) > 2 for e in js["episodes"] if e["trial"] == 0)
+    assert "trajectory figure shows only" not in md
+    import imageio.v3 as iio
+
+    assert iio.imread(tmp_path / "trajectories.png").shape[1] == round(3.2 * 4 * 110)  # one column per method
 
 
 def test_merge_refuses_another_protocol_or_a_broken_file(quick, tmp_path):
