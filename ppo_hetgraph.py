@@ -65,7 +65,8 @@ class Args:
     rank_checksum_dir: Optional[str] = None
     """at the end each rank writes rank{r}.sha256 (its final weights' SHA-256) here"""
     save_model: bool = False
-    """write runs/{run_name}/checkpoint.pt every `save_every` iterations and at the end"""
+    """write runs/{run_name}/checkpoint.pt every `save_every` iterations and at the end (with the curriculum also
+    the policy as each stage after the first began, stage<k>_start.pt)"""
     save_every: int = 10
     """iterations between checkpoints (with --save-model)"""
     resume: Optional[str] = None
@@ -705,6 +706,12 @@ def main(args: Args) -> None:
                           global_step)
         writer.add_scalar("charts/SPS", int((global_step - start_step) / (time.time() - start_time)), global_step)
 
+        stage_now = curriculum_stage(args, episodes_started * world_size, global_step)
+        if args.save_model and is_main_process and args.curriculum and args.stage is None:
+            stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")
+            if stage_now > 1 and not os.path.exists(stage_file):  # the policy as the stage began (for comparisons)
+                save_checkpoint(stage_file, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
+                                                 args=asdict(args), global_step=global_step, iteration=iteration))
         if args.save_model and is_main_process and iteration % args.save_every == 0:
             checkpoint(iteration)
             saved_iteration = iteration

@@ -93,8 +93,11 @@ def compare_runs(args: Args) -> None:
     import matplotlib.pyplot as plt
 
     panels = [("charts/episodic_return", "episodic return"), ("charts/travel_distance", "travel distance (m)"),
-              ("charts/completed", "completed (share of episodes)"), ("losses/entropy", "policy entropy (nats)")]
-    fig, axes = plt.subplots(1, len(panels), figsize=(18, 3.8))
+              ("charts/completed", "completed (share of episodes)"), ("losses/entropy", "policy entropy (nats)"),
+              ("losses/approx_kl", "approx. KL per update"), ("losses/explained_variance", "explained variance"),
+              ("charts/learning_rate", "learning rate"), ("charts/curriculum_stage", "curriculum stage")]
+    fig, axes = plt.subplots(2, len(panels) // 2, figsize=(18, 7.2))
+    axes = axes.ravel()
     summary = {}
     for i, run in enumerate([args.run_dir] + list(args.compare)):
         s, label, colour = read(run), run_label(run), f"C{i}"
@@ -103,7 +106,7 @@ def compare_runs(args: Args) -> None:
             if tag not in s:
                 continue
             x, y = s[tag]
-            w = 1 if tag.startswith("losses/") else args.window
+            w = 1 if tag.startswith(("losses/", "charts/learning_rate", "charts/curriculum_stage")) else args.window
             ax.plot(x, y, color=colour, alpha=0.12, lw=0.8)
             ax.plot(x, smooth(y, w), color=colour, lw=2, label=label)
             ax.set_title(title)
