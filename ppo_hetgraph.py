@@ -154,6 +154,10 @@ class Args:
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
+    critic_inputs: Literal["none", "map"] = "none"
+    """asymmetric actor-critic: map: the value head also reads what only the simulator knows (the true reachable
+    free area still unseen, in 1,000 m^2, and its share of the reachable free area), added to h_agg through a zero-initialised linear map;
+    the actor never sees them and a checkpoint acts without them"""
     shaping_coef: float = 0.0
     """potential-based shaping (changes no optimum): each reward gains g * Phi(s') - Phi(s), Phi = -coef x the
     true reachable free area still unseen (m^2), g the transition's discount; logged returns stay eq. (1)'s"""
@@ -197,6 +201,7 @@ class Args:
 
 
 NUM_NODE_TYPES = 5  # 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot
+CRITIC_INPUTS = 2  # --critic-inputs map: the true unseen reachable free area (1,000 m^2) and its share
 CLEARANCE_SCALE_M = 5.0  # skeleton clearance d is divided by this (d is rarely above ~5 m indoors)
 
 
@@ -327,6 +332,8 @@ class Agent(nn.Module):
         self.decoder = Decoder(d, args.n_heads)
         self.pointer = layer_init(nn.Linear(d, d), std=0.01)  # small: the first policy is near uniform
         self.critic = nn.Sequential(layer_init(nn.Linear(d, d)), nn.Tanh(), layer_init(nn.Linear(d, 1), std=1.0))
+        if args.critic_inputs == "map":  # zero-initialised: a run --init-from a plain critic starts with its values
+            self.critic_map = layer_init(nn.Linear(CRITIC_INPUTS, d), std=0.0)
 
     def encode(self, obs: dict):
         """h_o (B, n, d) and h_agg (B, d) over the first n node slots, n = the batch's last real node + 1."""
@@ -351,8 +358,17 @@ class Agent(nn.Module):
         h_agg = self.decoder(h_c, h_o, node_mask)  # eq. (6)
         return h_o, h_agg
 
+    def value(self, h_agg, obs: dict):
+        """The critic; with --critic-inputs map it also reads obs["critic_x"] (B, CRITIC_INPUTS), zeros when the
+        caller has none (acting: the value is not used)."""
+        if hasattr(self, "critic_map"):
+            x = obs.get("critic_x")
+            if x is not None:
+                h_agg = h_agg + self.critic_map(x.float())
+        return self.critic(h_agg)
+
     def get_value(self, obs: dict):
-        return self.critic(self.encode(obs)[1])
+        return self.value(self.encode(obs)[1], obs)
 
     def policy(self, obs: dict, chunked: bool = False):
         """Masked logits (B, max_nodes), log-probabilities, entropy and value. chunked: run the batch as chunks
@@ -375,7 +391,7 @@ class Agent(nn.Module):
         # an observation without a valid action (never produced by the env) falls back to its real nodes
         action_mask = torch.where(action_mask.any(1, keepdim=True), action_mask, obs["node_mask"].bool())
         logits, logp, entropy = masked_categorical(logits, action_mask)
-        return logits, logp, entropy, self.critic(h_agg)
+        return logits, logp, entropy, self.value(h_agg, obs)
 
     def get_action_and_value(self, obs: dict, action=None):
         logits, logp, entropy, value = self.policy(obs)
@@ -496,7 +512,12 @@ def main(args: Args) -> None:
 
     agent = Agent(args).to(device)
     if init_weights is not None:
-        agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
+        # the same network (NETWORK_FIELDS agree with the checkpoint's); a map-reading critic's extra input starts
+        # at zero when the checkpoint had none
+        missing, unexpected = agent.load_state_dict(init_weights, strict=False)
+        if unexpected or any(not k.startswith("critic_map.") for k in missing):
+            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r}: its weights do not fit this network "
+                     f"(missing {missing}, unexpected {unexpected})")
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
         flat = nn.utils.parameters_to_vector(agent.parameters())
@@ -509,6 +530,17 @@ def main(args: Args) -> None:
     # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values, durations) = rollout_storage(args, envs, device)
+    with_critic_x = args.critic_inputs == "map"
+    if with_critic_x:
+        obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
+
+    def observe(obs, critic_x):
+        """The network's input: the envs' observation, plus the critic's privileged inputs when it has them."""
+        t = obs_to_tensors(obs, device)
+        if with_critic_x:
+            t["critic_x"] = torch.as_tensor(critic_x, dtype=torch.float32, device=device)
+        return t
+
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -529,6 +561,7 @@ def main(args: Args) -> None:
                                          for k, v in obs.items()}
             ep["start_coverage"][sub] = info["coverage"][sub]
             ep["potential"][sub] = -args.shaping_coef * info["unseen_free_m2"][sub]  # Phi(s_0) (--shaping-coef)
+            ep["critic_x"][sub] = critic_inputs(info)[sub]
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
         return obs, episodes_started + len(idx)
 
@@ -552,7 +585,8 @@ def main(args: Args) -> None:
     # TRY NOT TO MODIFY: start the game
     n_local = args.local_num_envs
     ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local))
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local),
+              critic_x=np.zeros((n_local, CRITIC_INPUTS)))
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
     skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
     if resume is not None:
@@ -593,7 +627,7 @@ def main(args: Args) -> None:
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs
-            obs_t = obs_to_tensors(next_obs, device)
+            obs_t = observe(next_obs, ep["critic_x"])
             for k in obs_buf:
                 obs_buf[k][step] = obs_t[k]
 
@@ -619,11 +653,13 @@ def main(args: Args) -> None:
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
+            if with_critic_x:
+                ep["critic_x"] = critic_inputs(infos)
             if done.any():
                 time_limit = np.logical_and(truncations, ~terminations)
                 if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
                     with torch.no_grad():
-                        v_final = agent.get_value(obs_to_tensors(next_obs, device)).flatten()
+                        v_final = agent.get_value(observe(next_obs, critic_inputs(infos))).flatten()
                     bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
                 for i in np.flatnonzero(done):
                     episodes_finished += 1
@@ -638,7 +674,7 @@ def main(args: Args) -> None:
 
         # bootstrap value if not done
         with torch.no_grad():
-            next_value = agent.get_value(obs_to_tensors(next_obs, device)).reshape(1, -1)
+            next_value = agent.get_value(observe(next_obs, ep["critic_x"])).reshape(1, -1)
             gamma, gae_lambda = discounts(args, durations)
             advantages = compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda)
             returns = advantages + values
@@ -760,6 +796,12 @@ def discounts(args: Args, durations):
     if args.gamma_per_s is None:
         return args.gamma, args.gae_lambda
     return args.gamma_per_s ** durations, args.gae_lambda ** durations
+
+
+def critic_inputs(info: dict) -> np.ndarray:
+    """--critic-inputs map: (E, CRITIC_INPUTS) from the envs' infos (ground truth: the simulator's alone)."""
+    return np.stack([np.asarray(info["unseen_free_m2"], np.float64) / 1000.0,
+                     1.0 - np.asarray(info["coverage"], np.float64)], 1)
 
 
 def transition_gamma(args: Args, duration_s) -> np.ndarray:

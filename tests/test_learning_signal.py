@@ -167,3 +167,45 @@ def test_unseen_free_area_is_the_reachable_free_cells_the_belief_does_not_know()
         assert info["unseen_free_m2"] == pytest.approx(unseen, rel=1e-12)
         obs, _, _, _, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
     assert info["unseen_free_m2"] < np.count_nonzero(env._reach) * 0.16  # some was seen
+
+
+# --------------------------------------------------------------------------- the critic that knows the map
+
+def test_the_actor_never_reads_the_critics_map_inputs_and_acting_needs_none():
+    from test_ppo_network import batch, random_graph_obs
+
+    torch.manual_seed(0)
+    agent = ph.Agent(ph.Args(critic_inputs="map"))
+    with torch.no_grad():
+        agent.critic_map.weight.normal_()  # as after training: the inputs matter to the value
+    rng = np.random.default_rng(4)
+    obs = ph.obs_to_tensors(batch([random_graph_obs(rng, 20, 32), random_graph_obs(rng, 9, 32)]))
+    with torch.no_grad():
+        a = agent.policy({**obs, "critic_x": torch.tensor([[0.5, 0.9], [3.0, 0.1]])})
+        b = agent.policy({**obs, "critic_x": torch.tensor([[9.0, 0.0], [0.0, 1.0]])})
+        c = agent.policy(obs)  # acting (explore.py, Table I): no privileged inputs at all
+    for x, y, z in zip(a[:3], b[:3], c[:3]):  # logits, log-probabilities, entropy
+        torch.testing.assert_close(x, y, rtol=0, atol=0)
+        torch.testing.assert_close(x, z, rtol=0, atol=0)
+    assert not torch.allclose(a[3], b[3])  # the value does read them
+    plain = ph.Agent(ph.Args())
+    assert not hasattr(plain, "critic_map")
+
+
+def test_a_fresh_map_reading_critic_starts_with_the_plain_critics_values():
+    from test_ppo_network import batch, random_graph_obs
+
+    torch.manual_seed(1)
+    plain = ph.Agent(ph.Args())
+    agent = ph.Agent(ph.Args(critic_inputs="map"))
+    missing, unexpected = agent.load_state_dict(plain.state_dict(), strict=False)
+    assert sorted(missing) == ["critic_map.bias", "critic_map.weight"] and not unexpected
+    obs = ph.obs_to_tensors(batch([random_graph_obs(np.random.default_rng(5), 15, 24)]))
+    with torch.no_grad():
+        torch.testing.assert_close(agent.get_value({**obs, "critic_x": torch.tensor([[2.0, 0.4]])}),
+                                   plain.get_value(obs))
+
+
+def test_critic_inputs_are_the_true_unseen_area_in_thousands_of_m2_and_its_share():
+    x = ph.critic_inputs({"unseen_free_m2": np.array([2500.0, 0.0]), "coverage": np.array([0.5, 1.0])})
+    assert x.tolist() == [[2.5, 0.5], [0.0, 0.0]]
