@@ -26,6 +26,7 @@ import tyro
 from tqdm import tqdm
 
 from explore_env.policy import DEFAULT_CHECKPOINT, PolicyPlanner
+from explore_env.env import DEFAULT_DECISION_HZ
 
 @dataclass
 class Args:
@@ -41,7 +42,7 @@ class Args:
     """map resolution in metres per cell (default: the YAML's, or 0.2 for a PNG)"""
     sensor_range_m: float = 40.0
     """LiDAR range in metres"""
-    decision_hz: Optional[float] = 2.0
+    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
     """decisions per second of motion; None means drive to each chosen viewpoint"""
     coverage_goal: float = 0.95
     """stop when this fraction of the free space reachable from the start is known"""

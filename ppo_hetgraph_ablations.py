@@ -33,6 +33,8 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
+from explore_env.env import DEFAULT_DECISION_HZ, hz_label
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 TRAIN_SCRIPT = os.path.join(HERE, "ppo_hetgraph.py")
 
@@ -61,7 +63,7 @@ class Args:
     """evaluation episodes per run; the same episode seeds (maps, scenes, starts) for every variant and seed"""
     eval_seed: int = 12345
     """seed of the evaluation episodes (episode e uses ppo_hetgraph.episode_seed(eval_seed, e))"""
-    eval_decision_hz: Optional[float] = 2.0
+    eval_decision_hz: Optional[float] = DEFAULT_DECISION_HZ
     """decision frequency of the evaluation (the paper's 2 Hz target); None is full traversal"""
     eval_map_side_m: Optional[float] = None
     """map side of the evaluation episodes in metres; None draws from the training range"""
@@ -297,7 +299,7 @@ def draw(name: str, variants: list, results: dict, args: Args, path: str):
         if vals:
             ax.bar(i, np.mean(vals), yerr=np.std(vals), capsize=4)
     ax.set_xticks(range(len(variants)), [lab for lab, _ in variants], rotation=15, fontsize=8)
-    hz = "full traversal" if args.eval_decision_hz is None else f"{args.eval_decision_hz:g} Hz"
+    hz = hz_label(args.eval_decision_hz)
     ax.set_title(f"eval return ({args.eval_episodes} fixed episodes, {hz})", fontsize=9)
     fig.suptitle(f"{FIGURE[name]} ablation: {name} ({args.total_timesteps} steps, {len(args.seeds)} seed(s))",
                  fontsize=10)
@@ -329,7 +331,7 @@ def write_markdown(summary: dict, path: str):
              "± std over seeds; wall time and peak memory are per training run. Written by "
              "`ppo_hetgraph_ablations.py`.", ""]
     for name, s in summary.items():
-        hz = "full traversal" if s["eval_decision_hz"] is None else f"{s['eval_decision_hz']:g} Hz"
+        hz = hz_label(s["eval_decision_hz"])
         lines += [f"## {name} ({s['figure']})", "",
                   f"{s['total_timesteps']} training steps, seeds {s['seeds']}, train args `{s['train_args']}`; "
                   f"{s['eval_episodes']} evaluation episodes (seed {s['eval_seed']}) at {hz}, at most "

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 import ppo_hetgraph as ph
 from explore_env.checkpoint import save_checkpoint
+from explore_env.env import DEFAULT_DECISION_HZ, check_decision_hz
 from explore_env.planners import make_planner
 from explore_env.training import default_update_threads, guarded_step
 
@@ -38,7 +39,7 @@ class Args(ph.Args):
     """passes over the expert's decisions (minibatches of `minibatch_size`)"""
     bc_learning_rate: float = 1e-3
     """Adam learning rate of the cloning, annealed linearly to 0 over its passes"""
-    decision_hz: Optional[float] = 2.0
+    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
     """decision frequency of the expert episodes (Hz); None: full traversal"""
     dagger_rounds: int = 0
     """DAgger rounds after the first fit: the network drives, the planner labels, one more pass"""
@@ -211,7 +212,9 @@ def main(args: Args) -> str:
             sys.exit(f"ppo_hetgraph_imitate: --{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.dagger_rounds < 0:
         sys.exit(f"ppo_hetgraph_imitate: --dagger-rounds must be at least 0, got {args.dagger_rounds}")
-    if args.decision_hz is not None and not 0 < args.decision_hz < float("inf"):
+    try:
+        check_decision_hz(args.decision_hz)
+    except ValueError:
         sys.exit(f"ppo_hetgraph_imitate: --decision-hz must be a positive frequency or None, got {args.decision_hz}")
     if not args.bc_learning_rate > 0:
         sys.exit(f"ppo_hetgraph_imitate: --bc-learning-rate must be positive, got {args.bc_learning_rate}")

@@ -24,6 +24,7 @@ import tyro
 from tqdm import tqdm
 
 from explore_env.report import machine_info, write_json
+from explore_env.env import DEFAULT_DECISION_HZ
 
 
 @dataclass
@@ -38,7 +39,7 @@ class Args:
     """seed of trial 0 (1000: held out from Table I's 0-9)"""
     map_side_m: float | None = None
     """side of the generated maps in metres; None is the paper's size"""
-    decision_hz: float = 2.0
+    decision_hz: float = DEFAULT_DECISION_HZ
     """decision frequency of every episode"""
     workers: int = 2
     """worker processes (one episode each at a time)"""

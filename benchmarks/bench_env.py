@@ -29,6 +29,7 @@ import tyro
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
+from explore_env.env import DEFAULT_DECISION_HZ
 from explore_env.report import machine_info, write_json
 
 STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "reach", "delaunay", "edge_checks", "paths", "bridges",
@@ -45,7 +46,7 @@ class Args:
     """cap on decisions per episode"""
     res_m: float = 0.2
     """map resolution (m/cell)"""
-    decision_hz: float = 2.0
+    decision_hz: float = DEFAULT_DECISION_HZ
     """decision frequency"""
     sensor_range_m: float = 40.0
     """the LiDAR range in metres"""

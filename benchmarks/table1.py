@@ -41,6 +41,7 @@ import numpy as np
 import tyro
 
 from explore_env.report import machine_info, write_json
+from explore_env.env import DEFAULT_DECISION_HZ, hz_label
 
 
 
@@ -67,7 +68,7 @@ class Args:
     """seed of trial 0"""
     map_side_m: Optional[float] = None
     """side of the generated maps in metres; None is the paper's size"""
-    decision_hz: Optional[float] = 2.0
+    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
     """decision frequency in Hz for every method; None is full traversal (drive to each goal)"""
     coverage_goal: float = 0.95
     """an episode ends at this coverage"""
@@ -542,7 +543,7 @@ def main(args: Args) -> dict:
               maps=[{k: v for k, v in m.items() if k not in strip} for m in maps],
               summary=summary)
     write_json(out / "results.json", js)
-    hz = "full traversal" if args.decision_hz is None else f"{args.decision_hz:g} Hz"
+    hz = hz_label(args.decision_hz)
     size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
     table = markdown(summary)
     grid = "".join(f", {v:g} {u}" for v, u in ((args.res_m, "m/cell"), (args.sensor_range_m, "m LiDAR")) if v is not None)

@@ -36,6 +36,20 @@ from .skeleton import ESDFCache
 from .spaces import MaskedDiscrete, observation_space
 from .viewpoints import GainCache
 
+DEFAULT_DECISION_HZ = 2.0  # the paper's evaluation frequency: every script's default
+
+
+def check_decision_hz(hz) -> None:
+    """ValueError unless ``hz`` is None (full traversal: drive to each goal) or a positive finite frequency."""
+    if hz is not None and (isinstance(hz, bool) or not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz > 0)):
+        raise ValueError(f"decision_hz must be None (full traversal) or a positive frequency, got {hz!r}")
+
+
+def hz_label(hz) -> str:
+    """How tables and plots name a decision frequency: "full traversal" or "N Hz"."""
+    return "full traversal" if hz is None else f"{hz:g} Hz"
+
+
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
 
 
@@ -155,7 +169,7 @@ class HetGraphExploreEnv(gym.Env):
         map_side_m: float | tuple[float, float] | None = None,
         res_m: float = 0.2,
         sensor_range_m: float = 40.0,
-        decision_hz: float | None = 2.0,
+        decision_hz: float | None = DEFAULT_DECISION_HZ,
         max_nodes: int = 2048,
         graph: str = "hetero",
         action_mask: str = "viewpoint",
@@ -200,7 +214,7 @@ class HetGraphExploreEnv(gym.Env):
             raise ValueError(f"r_f (completion reward) must be a finite number, got {r_f!r}")
         if max_decisions is not None and not (isinstance(max_decisions, (int, np.integer)) and max_decisions >= 1):
             raise ValueError(f"max_decisions must be None or a positive integer, got {max_decisions!r}")
-        self._check_hz(decision_hz)
+        check_decision_hz(decision_hz)
         if map_side_m is not None:
             lo, hi = (map_side_m, map_side_m) if np.isscalar(map_side_m) else tuple(map_side_m)
             if not (lo > 0 and hi >= lo):
@@ -243,10 +257,6 @@ class HetGraphExploreEnv(gym.Env):
         self.graph: HetGraph | None = None
 
     # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _check_hz(hz):
-        if hz is not None and not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz > 0):
-            raise ValueError(f"decision_hz must be None (full traversal) or a positive frequency, got {hz!r}")
 
     @property
     def max_decisions(self) -> int:
@@ -329,7 +339,7 @@ class HetGraphExploreEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options and "decision_hz" in options:
-            self._check_hz(options["decision_hz"])
+            check_decision_hz(options["decision_hz"])
             self.decision_hz = options["decision_hz"]
         self.gm = self._new_map()
         self.truth = np.ascontiguousarray(self.gm.occupied, dtype=bool)
