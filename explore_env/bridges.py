@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .lidar import segment_is_free
+from .grid import segment_is_free
 
 
 @njit(cache=True, nogil=True)

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import Delaunay, QhullError
 
-from .lidar import segment_is_free
+from .grid import segment_is_free, unique_rows
 
 
 @njit(cache=True, nogil=True)
@@ -84,20 +84,6 @@ def delaunay_edges(pos: np.ndarray, backend: str = "auto", return_triangles: boo
     e = first[e_u]  # unique-point index -> first original index
     edges = unique_edges(np.concatenate([e, twins]), n)
     return (edges, tri) if return_triangles else edges
-
-
-def unique_rows(pos: np.ndarray):
-    """``np.unique(pos, axis=0, return_index=True, return_inverse=True)`` for an (N, 2) array, the same
-    three arrays (rows sorted by x then y; the first occurrence's index; each row's unique index), by one
-    stable lexsort instead of numpy's sort of structured rows (about 8x faster at 2,000 rows)."""
-    order = np.lexsort((pos[:, 1], pos[:, 0]))
-    sp = pos[order]
-    new = np.ones(len(pos), bool)
-    new[1:] = (sp[1:, 0] != sp[:-1, 0]) | (sp[1:, 1] != sp[:-1, 1])
-    group = np.cumsum(new) - 1
-    inv = np.empty(len(pos), np.int64)
-    inv[order] = group
-    return sp[new], order[new], inv
 
 
 def containing_triangles(pos: np.ndarray, tri: np.ndarray, p: np.ndarray, eps: float = 1e-9) -> np.ndarray:

@@ -27,10 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from .grid import ROBOT_RADIUS_M, WALL_M
 from .occupancy import largest_region, two_cells_thick
 
-WALL_M = 0.4
-ROBOT_RADIUS_M = 0.25
 REACH_CLEARANCE_M = 0.3  # clearance of the path from a door into its room (or the door's)
 DOOR_M = (0.8, 1.2)
 DOOR_APRON_M = 1.5  # no clutter this deep in front of a door, on both sides

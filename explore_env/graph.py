@@ -44,10 +44,11 @@ import numpy as np
 from .axis import AxisCache
 from .boundaries import BoundaryCache, boundary_masks, thin_cells
 from .bridges import bridge, graph_dijkstra
-from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges, unique_rows
+from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
+from .grid import ROBOT_RADIUS_M, coarse_belief, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
-from .viewpoints import GainCache, coarse_belief, extract_viewpoints, gain_m2, nms
+from .viewpoints import GainCache, extract_viewpoints, gain_m2, nms
 
 FRONTIER, BORDER, SKELETON, VIEWPOINT, ROBOT = 0, 1, 2, 3, 4
 NODE_TYPES = ("frontier", "border", "skeleton", "viewpoint", "robot")
@@ -73,7 +74,7 @@ class GraphParams:
     robot_in_delaunay: bool = False
     visited_m: float = 0.5
     delaunay_backend: str = "auto"
-    robot_radius_m: float = 0.25
+    robot_radius_m: float = ROBOT_RADIUS_M
     bridges: bool = True
     bridge_stretch: float = 1.2
     bridge_slack_m: float = 1.0

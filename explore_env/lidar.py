@@ -19,26 +19,13 @@ import math
 import numpy as np
 from numba import njit
 
+from .grid import axis_step
 from .maps import FREE, OCCUPIED, UNKNOWN
 
 
 def num_rays(range_cells: float) -> int:
     """Rays per 360-degree scan so that adjacent rays are <= 0.7 cells apart at range."""
     return max(64, int(math.ceil(2.0 * math.pi * range_cells / 0.7)))
-
-
-@njit(cache=True, nogil=True, inline="always")
-def axis_step(p0, cell, d):
-    """One axis of the 4-connected grid walk (Amanatides & Woo) from coordinate ``p0`` in
-    cell ``cell`` along direction component ``d``: (step, parameter per cell, parameter to
-    the first cell boundary); (0, 1e30, 1e30) when the ray is parallel to the axis."""
-    if d > 0:
-        td = 1.0 / d
-        return 1, td, (cell + 1.0 - p0) * td
-    if d < 0:
-        td = -1.0 / d
-        return -1, td, (p0 - cell) * td
-    return 0, 1e30, 1e30
 
 
 @njit(cache=True, nogil=True)
@@ -93,46 +80,3 @@ def scan(truth: np.ndarray, belief: np.ndarray, xy_m, range_m: float, res_m: flo
     y = float(xy_m[1]) / res_m
     range_cells = float(range_m) / res_m
     return int(_scan(truth, belief, x, y, range_cells, num_rays(range_cells)))
-
-
-@njit(cache=True, nogil=True)
-def segment_is_free(belief, x0, y0, x1, y1):
-    """True when every cell a segment (cell units, continuous) crosses is FREE.
-
-    The same 4-connected walk as the rays; at an exact corner crossing both side cells
-    are checked, so a segment never squeezes between two diagonal obstacle cells.
-    """
-    H, W = belief.shape
-    cx = int(math.floor(x0))
-    cy = int(math.floor(y0))
-    ex = int(math.floor(x1))
-    ey = int(math.floor(y1))
-    if cx < 0 or cx >= W or cy < 0 or cy >= H or ex < 0 or ex >= W or ey < 0 or ey >= H:
-        return False
-    dx = x1 - x0
-    dy = y1 - y0
-    sx, tdx, tmx = axis_step(x0, cx, dx)
-    sy, tdy, tmy = axis_step(y0, cy, dy)
-    n = abs(ex - cx) + abs(ey - cy)
-    for _ in range(n + 1):
-        if belief[cy, cx] != FREE:
-            return False
-        if cx == ex and cy == ey:
-            return True
-        if abs(tmx - tmy) < 1e-12:
-            # exact corner: both side cells must be free too
-            if belief[cy, cx + sx] != FREE or belief[cy + sy, cx] != FREE:
-                return False
-            tmx += tdx
-            tmy += tdy
-            cx += sx
-            cy += sy
-        elif tmx < tmy:
-            tmx += tdx
-            cx += sx
-        else:
-            tmy += tdy
-            cy += sy
-        if cx < 0 or cx >= W or cy < 0 or cy >= H:
-            return False
-    return belief[ey, ex] == FREE

@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
+from .grid import ROBOT_RADIUS_M
 from .maps import GridMap, _check_number, random_start, validate_map
 
 IMAGE_EXTS = (".png", ".pgm", ".ppm", ".bmp", ".gif", ".jpg", ".jpeg", ".tif", ".tiff")
@@ -151,7 +152,7 @@ def load_map(
     seed: int | None = None,
     start_xy=None,
     *,
-    robot_radius_m: float = 0.25,
+    robot_radius_m: float = ROBOT_RADIUS_M,
 ) -> GridMap:
     """Read a map file into a validated GridMap (rows flipped: row 0 = image bottom).
 

@@ -41,9 +41,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from .grid import FREE, OCCUPIED, ROBOT_RADIUS_M, UNKNOWN  # noqa: F401  (the cell codes live in grid)
 from .occupancy import largest_region
-
-UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 
 
 @dataclass
@@ -129,7 +128,7 @@ def random_start(gm: GridMap, rng, clearance_m: float = 0.5) -> tuple[float, flo
 SEALED_SHARE = 0.1  # a start whose region is under this share of the largest is sealed off
 
 
-def validate_map(gm: GridMap, robot_radius_m: float = 0.25) -> None:
+def validate_map(gm: GridMap, robot_radius_m: float = ROBOT_RADIUS_M) -> None:
     """Raise ValueError, naming `gm.name` and the problem, unless `gm` is explorable:
     a 2-D bool grid, a positive resolution, some free cell where a robot of
     `robot_radius_m` fits, and a start (if set) inside the map, in free space, with

@@ -41,6 +41,7 @@ from .axis import AxisCache
 from .boundaries import BoundaryCache
 from .env import DEFAULT_DECISION_HZ, action_mask, decision_observation, mark_scanned, route_to
 from .graph import GraphParams, build_graph
+from .grid import ROBOT_RADIUS_M
 from .maps import FREE, OCCUPIED, UNKNOWN
 from .motion import polyline_cum
 from .planners import METHODS, make_planner
@@ -80,7 +81,7 @@ class OnlineExplorer:
     Attributes a planner reads, in the explorer's own canvas frame (metres from the canvas's corner):
     ``belief``, ``graph``, ``pos``, ``res_m``, ``sensor_range_m``; ``to_world`` / ``to_canvas`` convert."""
 
-    def __init__(self, planner: str = "policy", checkpoint: str | None = None, robot_radius_m: float = 0.25,
+    def __init__(self, planner: str = "policy", checkpoint: str | None = None, robot_radius_m: float = ROBOT_RADIUS_M,
                  sensor_range_m: float = 40.0, decision_hz: float = DEFAULT_DECISION_HZ, max_nodes: int = 2048,
                  loop_breaker: bool = True, free_thresh: int = FREE_THRESH, occupied_thresh: int = OCCUPIED_THRESH,
                  sense_every_m: float = 0.5, canvas_margin_m: float = 20.0, threads: int | None = 1,

@@ -18,6 +18,7 @@ from scipy import ndimage as ndi
 from scipy.sparse.csgraph import dijkstra
 
 from .bridges import string_pull
+from .grid import ROBOT_RADIUS_M
 from .lidar import scan
 from .maps import FREE, UNKNOWN, grid_graph
 from .motion import points_at, polyline_cum
@@ -49,7 +50,7 @@ class _TrueMap:
     """The oracle's view of the true map: reachable cells, an 8-connected grid graph
     (no corner cutting), scans as bit sets over the reachable cells."""
 
-    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float, radius_m: float = 0.25):
+    def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float, radius_m: float = ROBOT_RADIUS_M):
         self.truth = np.ascontiguousarray(truth, bool)
         self.res_m, self.range_m = float(res_m), float(range_m)
         self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))

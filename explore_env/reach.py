@@ -24,8 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .lidar import segment_is_free
-from .maps import FREE
+from .grid import segment_is_free
+from .maps import FREE, OCCUPIED
 
 SIDE, DIAG = 5, 7  # chamfer step costs, fifths of a cell
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], np.int64)
@@ -196,7 +196,7 @@ def true_standing(occupied: np.ndarray, start_rc, res_m: float, radius_m: float)
 
     from .skeleton import esdf
 
-    truth_belief = np.where(occupied, 2, FREE).astype(np.int8)
+    truth_belief = np.where(occupied, OCCUPIED, FREE).astype(np.int8)
     clear = esdf(truth_belief, res_m)
     r0, c0 = int(start_rc[0]), int(start_rc[1])
     xy = ((c0 + 0.5) * res_m, (r0 + 0.5) * res_m)

@@ -64,6 +64,7 @@ class ExplorerNode:
         from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
         from std_msgs.msg import String
 
+        from .grid import ROBOT_RADIUS_M
         from .online import OnlineExplorer
 
         self.rospy = rospy
@@ -77,7 +78,7 @@ class ExplorerNode:
         self.base_frame = str(p("base_frame", "base_link"))
         checkpoint = p("checkpoint", "") or None
         self.explorer = OnlineExplorer(str(p("planner", "policy")), checkpoint,
-                                       robot_radius_m=float(p("robot_radius", 0.25)),
+                                       robot_radius_m=float(p("robot_radius", ROBOT_RADIUS_M)),
                                        sensor_range_m=float(p("sensor_range", 40.0)), decision_hz=self.hz,
                                        threads=int(p("threads", 1)))
         self.lock = threading.Lock()

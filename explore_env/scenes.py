@@ -26,6 +26,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from . import caves, office, warehouse
+from .grid import WALL_M
 from .maps import GridMap, _check_number, complexity, random_start, validate_map
 from .occupancy import two_cells_thick
 
@@ -47,7 +48,6 @@ MIN_EXTENT_M = 8.0  # smallest scene side that still holds a room and a start
 MAX_RES_M = 0.5  # coarser grids cannot draw 1.5 m gaps and 2-cell walls faithfully
 MAX_CELLS = 25_000_000
 
-WALL_M = 0.4  # outer border and partition walls
 
 # Pillars: a forest of square boxes and cylinders on a lattice of PILLAR_PITCH_M (sides in
 # PILLAR_SIDE_M, centres jittered by up to PILLAR_JITTER of the pitch), each at least

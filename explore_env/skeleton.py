@@ -20,7 +20,7 @@ from numba import njit
 from .axis import AxisCache, medial_axis
 from .boundaries import thin_cell_list
 from .maps import FREE
-from .viewpoints import coarse_belief
+from .grid import coarse_belief
 
 
 @njit(cache=True, nogil=True)

@@ -27,11 +27,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .edges import unique_rows
-from .lidar import axis_step
+from .grid import axis_step, coarse_belief, unique_rows
 from .maps import FREE, OCCUPIED, UNKNOWN
 
-assert (UNKNOWN, FREE, OCCUPIED) == (0, 1, 2), "_coarse ranks the cell codes by x ^ 1"
 
 
 @njit(cache=True, nogil=True)
@@ -197,39 +195,6 @@ class GainCache:
         self.sums, self.stops = sums[first], stops[first]
         self.coarse, self.params = coarse.copy(), params
         return g
-
-
-@njit(cache=True, nogil=True)
-def _coarse(belief, k):
-    # UNKNOWN, FREE, OCCUPIED = 0, 1, 2: x ^ 1 ranks them FREE 0 < UNKNOWN 1 < OCCUPIED 3, so a block's
-    # coarse value is the largest rank among its cells (branch-free), mapped back by ^ 1
-    H, W = belief.shape
-    Hc = (H + k - 1) // k
-    Wc = (W + k - 1) // k
-    out = np.empty((Hc, Wc), np.int8)
-    for R in range(Hc):
-        if (R + 1) * k > H:
-            out[R, :] = OCCUPIED  # the block runs off the map
-            continue
-        for C in range(Wc):
-            if (C + 1) * k > W:
-                out[R, C] = OCCUPIED
-                continue
-            m = 0
-            for r in range(R * k, R * k + k):
-                for c in range(C * k, C * k + k):
-                    m = max(m, belief[r, c] ^ 1)
-            out[R, C] = m ^ 1
-    return out
-
-
-def coarse_belief(belief: np.ndarray, k: int) -> np.ndarray:
-    """Belief on a ``k``-times coarser grid: OCCUPIED if any fine cell is (or the block
-    runs off the map), else UNKNOWN if any fine cell is, else FREE (so a coarse ray is
-    never more optimistic about walls than a fine one)."""
-    if k <= 1:
-        return belief
-    return _coarse(np.ascontiguousarray(belief), int(k))
 
 
 def gain_m2(belief: np.ndarray, cells: np.ndarray, range_m: float, res_m: float, n_rays: int = 60,

@@ -5,9 +5,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from explore_env.boundaries import border_cells, boundary_masks, frontier_cells, thin_cells
-from explore_env.edges import unique_edges, unique_rows
+from explore_env.edges import unique_edges
+from explore_env.grid import unique_rows
 from explore_env.maps import FREE, OCCUPIED, UNKNOWN
-from explore_env.viewpoints import coarse_belief
+from explore_env.grid import coarse_belief
 
 CODES = np.array([UNKNOWN, FREE, OCCUPIED], np.int8)
 

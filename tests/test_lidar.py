@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from explore_env.lidar import num_rays, scan, segment_is_free
+from explore_env.grid import segment_is_free
+from explore_env.lidar import num_rays, scan
 from explore_env.maps import FREE, OCCUPIED, UNKNOWN
 
 

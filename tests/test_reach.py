@@ -216,7 +216,7 @@ def unreached_frontier(env):
     nb[:, 1:] |= unk[:, :-1]
     nb[:, :-1] |= unk[:, 1:]
     fr = np.argwhere(free & nb)
-    from explore_env.lidar import segment_is_free
+    from explore_env.grid import segment_is_free
 
     k = int(math.ceil(1.5 / res))
     left = 0

@@ -50,7 +50,7 @@ def test_skeleton_nodes_lie_in_free_space_with_their_clearance():
 
 def test_axis_inputs_are_the_block_centres_clearance_bit_for_bit():
     from explore_env.skeleton import axis_inputs
-    from explore_env.viewpoints import coarse_belief
+    from explore_env.grid import coarse_belief
 
     rng = np.random.default_rng(5)
     b = np.where(rng.random((41, 57)) < 0.9, FREE, np.where(rng.random((41, 57)) < 0.5, OCCUPIED, UNKNOWN))
