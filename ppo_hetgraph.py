@@ -65,8 +65,7 @@ class Args:
     rank_checksum_dir: Optional[str] = None
     """at the end each rank writes rank{r}.sha256 (its final weights' SHA-256) here"""
     save_model: bool = False
-    """write runs/{run_name}/checkpoint.pt every `save_every` iterations and at the end (with the curriculum also
-    the policy as each stage after the first began, stage<k>_start.pt)"""
+    """write runs/{run_name}/checkpoint.pt every `save_every` iterations and at the end (and stage<k>_start.pt)"""
     save_every: int = 10
     """iterations between checkpoints (with --save-model)"""
     resume: Optional[str] = None
@@ -148,22 +147,17 @@ class Args:
     anneal_lr: bool = True
     """toggle learning rate annealing"""
     lr_schedule: Literal["run", "stage"] = "run"
-    """with --anneal-lr: run: linearly to zero over the whole run; stage: from the full rate to zero within each
-    curriculum stage (every stage gets the same steps)"""
+    """with --anneal-lr: run: to zero over the whole run; stage: from the full rate to zero within each stage"""
     gamma: float = 0.99
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
     critic_inputs: Literal["none", "map"] = "none"
-    """asymmetric actor-critic: map: the value head also reads what only the simulator knows (the true reachable
-    free area still unseen, in 1,000 m^2, and its share of the reachable free area), added to h_agg through a zero-initialised linear map;
-    the actor never sees them and a checkpoint acts without them"""
+    """map: the value head also reads the true unseen reachable area and its share (simulator only; never the actor)"""
     shaping_coef: float = 0.0
-    """potential-based shaping (changes no optimum): each reward gains g * Phi(s') - Phi(s), Phi = -coef x the
-    true reachable free area still unseen (m^2), g the transition's discount; logged returns stay eq. (1)'s"""
+    """potential shaping: reward + g Phi(s') - Phi(s), Phi = -coef x true unseen reachable m^2; logs keep eq. (1)"""
     gamma_per_s: Optional[float] = None
-    """time-consistent discount (semi-MDP): a decision lasting t seconds is discounted by gamma_per_s**t, and
-    GAE's lambda by gae_lambda**t (lambda per second then); None: --gamma and --gae-lambda per decision"""
+    """semi-MDP discount: a t-second decision counts gamma_per_s**t and gae_lambda**t; None: both per decision"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4

@@ -347,7 +347,8 @@ class OnlineExplorer:
 
 
 def _positive(v, name) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v <= 0:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) \
+            or v <= 0:
         raise ValueError(f"{name} must be a positive number, got {v!r}")
     return float(v)
 
