@@ -1,12 +1,12 @@
 """Bridges: polyline edges that keep the graph connected through doors and clutter, and the
-graph-side searches they need (CSR adjacency, a binary heap, Dijkstra, string pulling).
+string pulling they need (their shortest paths: ``explore_env.dijkstra``).
 
 In:  ``belief`` (H, W) int8, the graph's nodes and straight edges with their graph distances
      from the robot, and the grid distances and predecessors over the standing space
      (``explore_env.reach.grid_distance``).
 Out: bridge edges (polylines that follow the grid's shortest path) that make every standing
      node reachable in the graph within ``stretch`` x its grid distance + ``slack_m``
-     (``bridge``); shortest paths over weighted undirected edges (``graph_dijkstra``).
+     (``bridge``).
 
 A bridge from node ``j`` to node ``i`` is the grid shortest path from a cell ``c`` near
 ``j`` to ``i``'s cell, string-pulled by line of sight over FREE cells (so it is a few
@@ -21,132 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .dijkstra import csr, relax_from
 from .grid import segment_is_free
-
-
-@njit(cache=True, nogil=True)
-def _heap_push(hk, hv, n, key, val):
-    i = n
-    hk[i] = key
-    hv[i] = val
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
-            break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
-        i = p
-    return n + 1
-
-
-@njit(cache=True, nogil=True)
-def _heap_pop(hk, hv, n):
-    key = hk[0]
-    val = hv[0]
-    n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
-    i = 0
-    while True:
-        a = 2 * i + 1
-        if a >= n:
-            break
-        b = a + 1
-        m = b if (b < n and hk[b] < hk[a]) else a
-        if hk[i] <= hk[m]:
-            break
-        hk[m], hk[i] = hk[i], hk[m]
-        hv[m], hv[i] = hv[i], hv[m]
-        i = m
-    return key, val, n
-
-
-@njit(cache=True, nogil=True)
-def _csr(n, ea, eb, w):
-    """Undirected edges (ea, eb, w) as CSR arrays (indptr, neighbours, weights)."""
-    deg = np.zeros(n + 1, np.int64)
-    for k in range(ea.size):
-        deg[ea[k] + 1] += 1
-        deg[eb[k] + 1] += 1
-    for i in range(n):
-        deg[i + 1] += deg[i]
-    fill = deg[:-1].copy()
-    nbr = np.empty(2 * ea.size, np.int64)
-    wt = np.empty(2 * ea.size)
-    for k in range(ea.size):
-        a = ea[k]
-        b = eb[k]
-        nbr[fill[a]] = b
-        wt[fill[a]] = w[k]
-        fill[a] += 1
-        nbr[fill[b]] = a
-        wt[fill[b]] = w[k]
-        fill[b] += 1
-    return deg, nbr, wt
-
-
-@njit(cache=True, nogil=True)
-def _dijkstra(n, ea, eb, w, source):
-    indptr, nbr, wt = _csr(n, ea, eb, w)
-    dist = np.full(n, np.inf)
-    pred = np.full(n, -9999, np.int64)
-    cap = 2 * ea.size + 2
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
-    dist[source] = 0.0
-    m = _heap_push(hk, hv, 0, 0.0, source)
-    while m > 0:
-        d, u, m = _heap_pop(hk, hv, m)
-        if d > dist[u]:
-            continue
-        for e in range(indptr[u], indptr[u + 1]):
-            v = nbr[e]
-            nd = d + wt[e]
-            if nd < dist[v]:
-                dist[v] = nd
-                pred[v] = u
-                m = _heap_push(hk, hv, m, nd, v)
-    return dist, pred
-
-
-def graph_dijkstra(n: int, edges: np.ndarray, weights: np.ndarray, source: int):
-    """Shortest paths from ``source`` over undirected weighted edges: (dist (N,), inf where
-    unreachable; pred (N,), -9999 at the source and where unreachable). Ties go to the
-    first relaxation (edges in their given order)."""
-    e = np.ascontiguousarray(edges, np.int64).reshape(-1, 2)
-    return _dijkstra(int(n), np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]),
-                     np.ascontiguousarray(weights, np.float64), int(source))
-
-
-@njit(cache=True, nogil=True)
-def _relax_from(src, dist, indptr, nbr, wt, ba, bb, bw, nb):
-    """Dijkstra relaxation outwards from ``src`` (its ``dist`` just lowered), over the CSR
-    edges and the first ``nb`` bridges (ba, bb, bw)."""
-    cap = 4 * (len(nbr) + 2 * nb) + 16
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
-    n = _heap_push(hk, hv, 0, dist[src], src)
-    while n > 0:
-        d, u, n = _heap_pop(hk, hv, n)
-        if d > dist[u]:
-            continue
-        for e in range(indptr[u], indptr[u + 1]):
-            v = nbr[e]
-            nd = d + wt[e]
-            if nd < dist[v] and n < cap:
-                dist[v] = nd
-                n = _heap_push(hk, hv, n, nd, v)
-        for e in range(nb):
-            if ba[e] == u:
-                v = bb[e]
-            elif bb[e] == u:
-                v = ba[e]
-            else:
-                continue
-            nd = d + bw[e]
-            if nd < dist[v] and n < cap:
-                dist[v] = nd
-                n = _heap_push(hk, hv, n, nd, v)
 
 
 @njit(cache=True, nogil=True)
@@ -254,7 +130,7 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
     node_at[rows, cols] = np.arange(n)  # later nodes win a shared cell
     # CSR of the straight edges (cell units for the walk, metres for the relaxation)
     e = np.ascontiguousarray(edges, np.int64).reshape(-1, 2)
-    indptr, nbr, wt = _csr(n, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]),
+    indptr, nbr, wt = csr(n, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]),
                            np.ascontiguousarray(weights, np.float64))
     cap = max(4, len(todo))
     ba = np.zeros(cap, np.int64)
@@ -289,8 +165,8 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
         nb += 1
         polys.append(pts * res_m)
         dist[i] = dist[j] + length
-        _relax_from(int(i), dist, indptr, nbr, wt, ba, bb, bw, nb)
+        relax_from(int(i), dist, np.zeros(0, np.int64), indptr, nbr, wt, ba, bb, bw, nb)
     return np.stack([ba[:nb], bb[:nb]], 1), bw[:nb].copy(), polys
 
 
-__all__ = ["graph_dijkstra", "string_pull", "bridge"]
+__all__ = ["string_pull", "bridge"]

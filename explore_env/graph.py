@@ -43,7 +43,8 @@ import numpy as np
 
 from .axis import AxisCache
 from .boundaries import BoundaryCache, boundary_masks, thin_cells
-from .bridges import bridge, graph_dijkstra
+from .bridges import bridge
+from .dijkstra import graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
 from .grid import ROBOT_RADIUS_M, coarse_belief, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
