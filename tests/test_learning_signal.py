@@ -1,5 +1,5 @@
-"""The learning signal's options in ppo_hetgraph.py (issue 26): the learning-rate schedules, the curriculum's
-stage shares and the time-consistent (semi-MDP) discount, each checked against values worked out by hand; and
+"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options, the learning-rate
+schedules, the curriculum's stage shares and the time-consistent (semi-MDP) discount, each checked against values worked out by hand; and
 the env's per-decision duration that the discount reads, against the motion model's own clock."""
 
 import math
@@ -18,6 +18,20 @@ def args(**kw):
     a = ph.Args(**kw)
     check_run_args(a, 1, len(ph.CURRICULUM))
     return a
+
+
+# --------------------------------------------------------------------------- the curriculum (Algorithm 1)
+
+def test_curriculum_splits_episodes_0625_0125_0125_0125():
+    args = ph.Args(total_episodes=16)
+    stages = [ph.curriculum_stage(args, e, 0) for e in range(16)]
+    assert stages == [1] * 10 + [2] * 2 + [3] * 2 + [4] * 2
+    assert [ph.STAGE_HZ[s - 1] for s in (1, 2, 3, 4)] == [None, 0.125, 0.5, 2.0]
+    by_steps = ph.Args(total_timesteps=1000)
+    assert [ph.curriculum_stage(by_steps, 0, s) for s in (0, 624, 625, 749, 750, 875, 999, 5000)] == \
+        [1, 1, 2, 2, 3, 4, 4, 4]
+    assert ph.curriculum_stage(ph.Args(curriculum=False), 0, 0) == 4
+    assert ph.curriculum_stage(ph.Args(stage=2), 15, 10**9) == 2
 
 
 # --------------------------------------------------------------------------- learning-rate schedules

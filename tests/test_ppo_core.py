@@ -1,7 +1,6 @@
 """The PPO core of ppo_hetgraph.py as the training loop calls it (compute_gae, ppo_loss, kl_says_stop), checked
-against values worked out by hand; the decoder's robot query; and the boundary values of the world and of Table I
-that a careless edit would shift by one (coverage exactly at the goal, a cell exactly at the LiDAR range, a
-decision period that ends exactly on arrival, means over completed and uncompleted episodes)."""
+against values worked out by hand; the decoder's robot query; and the learner's pinned weights. (The world's and
+Table I's boundary values: tests/test_references.py.)"""
 
 from pathlib import Path
 
@@ -147,62 +146,6 @@ def test_a_trained_policys_logits_follow_the_robot_when_its_index_moves():
     valid = obs["action_mask"][:n].astype(bool)
     torch.testing.assert_close(b[inv[:n]][valid], a[valid], rtol=1e-4, atol=1e-4)
     assert a[valid].std() > 1e-3  # the trained logits are not flat, so a wrong query would show
-
-
-# --------------------------------------------------------------------------- boundary values
-
-def test_a_cell_exactly_at_the_lidar_range_is_seen_and_the_next_one_is_not():
-    from explore_env.lidar import scan
-    from explore_env.maps import FREE, UNKNOWN
-
-    t = np.zeros((41, 41), bool)
-    t[0], t[-1], t[:, 0], t[:, -1] = True, True, True, True
-    b = np.zeros(t.shape, np.int8)
-    scan(t, b, (20.5 * 0.1, 20.5 * 0.1), range_m=1.2, res_m=0.1)  # 12 cells from the centre of cell (20, 20)
-    for at, beyond in (((20, 32), (20, 33)), ((20, 8), (20, 7)), ((32, 20), (33, 20)), ((8, 20), (7, 20))):
-        assert b[at] == FREE, at  # its centre lies exactly at the range
-        assert b[beyond] == UNKNOWN, beyond
-
-
-def test_coverage_exactly_at_the_goal_completes_the_episode():
-    from explore_env.env import HetGraphExploreEnv
-
-    kw = dict(scene="maze", map_side_m=24.0, sensor_range_m=6.0, decision_hz=2.0)
-    probe = HetGraphExploreEnv(coverage_goal=0.999, **kw)
-    obs, _ = probe.reset(seed=3)
-    a = int(np.flatnonzero(obs["action_mask"])[0])
-    _, _, _, _, info = probe.step(a)
-    reached = info["coverage"]
-    env = HetGraphExploreEnv(coverage_goal=reached, **kw)  # the goal set to exactly the coverage this step reaches
-    env.reset(seed=3)
-    _, reward, terminated, _, info = env.step(a)
-    assert info["coverage"] == reached and info["completed"] and terminated
-
-
-def test_a_decision_period_ending_exactly_on_arrival_arrives():
-    from explore_env.motion import drive
-
-    path = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 2.0]])
-    full = drive(path, 0.0, 0.0)
-    assert full.reached
-    exact = drive(path, 0.0, 0.0, duration_s=full.time_s)
-    assert exact.reached and exact.speed == 0.0 and np.allclose(exact.pos, path[-1])
-    short = drive(path, 0.0, 0.0, duration_s=full.time_s - 1e-3)
-    assert not short.reached
-
-
-def test_table1_means_count_every_episode_completed_or_not():
-    from benchmarks.table1 import summarise
-
-    maps = [dict(scene="maze", trial=t, area_m2=100.0, complexity=1.0) for t in range(3)]
-    eps = [dict(scene="maze", trial=t, label="FAEL-like", exploration_time_s=s, distance_m=d, runtime_s=0.01,
-                completed=c, coverage=cov, goal_switches=0, decisions=10)
-           for t, (s, d, c, cov) in enumerate([(100.0, 200.0, True, 0.95), (300.0, 600.0, False, 0.6),
-                                               (200.0, 400.0, True, 0.96)])]
-    row = summarise(eps, maps, ["FAEL-like"])["maze"]["rows"]["FAEL-like"]
-    assert row["dist_avg"] == pytest.approx(400.0) and row["time_avg"] == pytest.approx(200.0)
-    assert row["completed"] == 2 and row["n"] == 3
-    assert row["dist_std"] == pytest.approx(200.0)
 
 
 # --------------------------------------------------------------------------- the learner, pinned

@@ -5,7 +5,6 @@ observation contract says (see explore_env.env.HetGraphExploreEnv).
 """
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -332,18 +331,6 @@ def test_homogeneous_graph_uses_only_the_first_type_mlp():
         torch.testing.assert_close(agent.policy(ph.obs_to_tensors(obs))[0], ref)
 
 
-def test_curriculum_splits_episodes_0625_0125_0125_0125():
-    args = ph.Args(total_episodes=16)
-    stages = [ph.curriculum_stage(args, e, 0) for e in range(16)]
-    assert stages == [1] * 10 + [2] * 2 + [3] * 2 + [4] * 2
-    assert [ph.STAGE_HZ[s - 1] for s in (1, 2, 3, 4)] == [None, 0.125, 0.5, 2.0]
-    by_steps = ph.Args(total_timesteps=1000)
-    assert [ph.curriculum_stage(by_steps, 0, s) for s in (0, 624, 625, 749, 750, 875, 999, 5000)] == \
-        [1, 1, 2, 2, 3, 4, 4, 4]
-    assert ph.curriculum_stage(ph.Args(curriculum=False), 0, 0) == 4
-    assert ph.curriculum_stage(ph.Args(stage=2), 15, 10**9) == 2
-
-
 def test_guarded_step_leaves_weights_untouched_on_nan_loss_or_gradient():
     torch.manual_seed(0)
     net = torch.nn.Linear(3, 1)
@@ -358,45 +345,6 @@ def test_guarded_step_leaves_weights_untouched_on_nan_loss_or_gradient():
     assert not opt.state  # Adam never stepped
     assert guarded_step(net, opt, net(torch.randn(2, 3)).sum(), 0.5)
     assert not torch.equal(net.bias, before[1])
-
-
-def test_checkpoint_round_trip_and_clear_errors(tmp_path):
-    args = ph.Args(encoder="gcn", embed_dim=32)
-    agent = ph.Agent(args)
-    payload = dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=ph.asdict(args),
-                   global_step=10, iteration=1)
-    path = str(tmp_path / "run" / "checkpoint.pt")
-    ph.save_checkpoint(path, payload)
-    assert os.listdir(tmp_path / "run") == ["checkpoint.pt"]  # no temp file left behind
-    loaded, loaded_args = ph.load_policy(path)
-    assert loaded_args == args
-    for (k, a), (_, b) in zip(agent.state_dict().items(), loaded.state_dict().items()):
-        assert torch.equal(a, b), k
-
-    raw = open(path, "rb").read()
-    (tmp_path / "truncated.pt").write_bytes(raw[: len(raw) // 2])
-    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all")
-    for name in ("truncated.pt", "garbage.pt", "missing.pt"):
-        with pytest.raises(ph.CheckpointError, match="corrupt|does not exist"):
-            ph.load_policy(str(tmp_path / name))
-    torch.save({"weights": 1}, tmp_path / "foreign.pt")
-    with pytest.raises(ph.CheckpointError, match="not a ppo_hetgraph"):
-        ph.load_policy(str(tmp_path / "foreign.pt"))
-    wrong = dict(payload, args=ph.asdict(ph.Args(encoder="hybrid", embed_dim=32)))
-    ph.save_checkpoint(str(tmp_path / "wrong.pt"), wrong)
-    with pytest.raises(ph.CheckpointError, match="does not match"):
-        ph.load_policy(str(tmp_path / "wrong.pt"))
-
-
-def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
-    saved = ph.Args(encoder="gcn", seed=3, total_timesteps=1000)
-    with pytest.raises(ph.CheckpointError, match="--encoder"):
-        ph.resumed_args(ph.Args(encoder="mha", resume="x"), saved)
-    merged = ph.resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
-    assert (merged.encoder, merged.seed, merged.total_timesteps, merged.exit_after_iterations) == ("gcn", 3, 5000, 2)
-    interrupted = ph.Args(encoder="gcn", seed=3, total_timesteps=1000, exit_after_iterations=1, save_model=True)
-    merged = ph.resumed_args(ph.Args(resume="x"), interrupted)  # defaults on the command line: the run's own
-    assert (merged.total_timesteps, merged.save_model, merged.exit_after_iterations) == (1000, True, None)
 
 
 def test_exploration_rate_is_percent_of_map_per_metre():

@@ -1,4 +1,4 @@
-"""The previous goal in the observation ("prev_goal"), and checkpoints of removed network options. (The network
+"""The previous goal in the observation ("prev_goal"), and that the shipped network does not read it. (The network
 input that read the flag, --goal-memory, and the kernel global attention, --global-attention kernel, were measured
 not to help and removed: docs/training/issue17.)"""
 
@@ -6,7 +6,6 @@ import os
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import torch
 
 import explore_env  # noqa: F401
@@ -72,21 +71,3 @@ def test_the_shipped_network_does_not_read_the_previous_goal():
     agent, _ = ph.load_policy(PROPOSED)
     obs, moved = real_obs()
     assert torch.equal(logits(agent, obs), logits(agent, moved))
-
-
-@pytest.mark.parametrize("field, used, unused, flag", [
-    ("goal_memory", True, False, "--goal-memory"),
-    ("global_attention", "kernel", "paper", "--global-attention kernel"),
-])
-def test_a_checkpoint_trained_with_a_removed_network_option_is_refused_by_name(tmp_path, field, used, unused, flag):
-    from explore_env.checkpoint import CheckpointError
-
-    ckpt = torch.load(PROPOSED, weights_only=True)
-    ckpt["args"] = dict(ckpt["args"], **{field: used})
-    path = tmp_path / "removed.pt"
-    torch.save(ckpt, path)
-    with pytest.raises(CheckpointError, match=flag):
-        ph.load_policy(str(path))
-    ckpt["args"][field] = unused  # the field of runs before its removal: ignored
-    torch.save(ckpt, path)
-    ph.load_policy(str(path))

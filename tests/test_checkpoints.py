@@ -1,0 +1,70 @@
+"""Checkpoints of ppo_hetgraph.py: a policy's round trip, corrupt, foreign and mismatched files refused with a clear
+error, --resume's rules for the command line, and checkpoints of network options this version removed refused by
+name. (Every bad checkpoint the scripts meet, end to end: tests/test_bad_inputs.py.)"""
+
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+import ppo_hetgraph as ph
+
+PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt")
+
+
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    args = ph.Args(encoder="gcn", embed_dim=32)
+    agent = ph.Agent(args)
+    payload = dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=ph.asdict(args),
+                   global_step=10, iteration=1)
+    path = str(tmp_path / "run" / "checkpoint.pt")
+    ph.save_checkpoint(path, payload)
+    assert os.listdir(tmp_path / "run") == ["checkpoint.pt"]  # no temp file left behind
+    loaded, loaded_args = ph.load_policy(path)
+    assert loaded_args == args
+    for (k, a), (_, b) in zip(agent.state_dict().items(), loaded.state_dict().items()):
+        assert torch.equal(a, b), k
+
+    raw = open(path, "rb").read()
+    (tmp_path / "truncated.pt").write_bytes(raw[: len(raw) // 2])
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint at all")
+    for name in ("truncated.pt", "garbage.pt", "missing.pt"):
+        with pytest.raises(ph.CheckpointError, match="corrupt|does not exist"):
+            ph.load_policy(str(tmp_path / name))
+    torch.save({"weights": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(ph.CheckpointError, match="not a ppo_hetgraph"):
+        ph.load_policy(str(tmp_path / "foreign.pt"))
+    wrong = dict(payload, args=ph.asdict(ph.Args(encoder="hybrid", embed_dim=32)))
+    ph.save_checkpoint(str(tmp_path / "wrong.pt"), wrong)
+    with pytest.raises(ph.CheckpointError, match="does not match"):
+        ph.load_policy(str(tmp_path / "wrong.pt"))
+
+
+def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
+    saved = ph.Args(encoder="gcn", seed=3, total_timesteps=1000)
+    with pytest.raises(ph.CheckpointError, match="--encoder"):
+        ph.resumed_args(ph.Args(encoder="mha", resume="x"), saved)
+    merged = ph.resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
+    assert (merged.encoder, merged.seed, merged.total_timesteps, merged.exit_after_iterations) == ("gcn", 3, 5000, 2)
+    interrupted = ph.Args(encoder="gcn", seed=3, total_timesteps=1000, exit_after_iterations=1, save_model=True)
+    merged = ph.resumed_args(ph.Args(resume="x"), interrupted)  # defaults on the command line: the run's own
+    assert (merged.total_timesteps, merged.save_model, merged.exit_after_iterations) == (1000, True, None)
+
+
+@pytest.mark.parametrize("field, used, unused, flag", [
+    ("goal_memory", True, False, "--goal-memory"),
+    ("global_attention", "kernel", "paper", "--global-attention kernel"),
+])
+def test_a_checkpoint_trained_with_a_removed_network_option_is_refused_by_name(tmp_path, field, used, unused, flag):
+    from explore_env.checkpoint import CheckpointError
+
+    ckpt = torch.load(PROPOSED, weights_only=True)
+    ckpt["args"] = dict(ckpt["args"], **{field: used})
+    path = tmp_path / "removed.pt"
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match=flag):
+        ph.load_policy(str(path))
+    ckpt["args"][field] = unused  # the field of runs before its removal: ignored
+    torch.save(ckpt, path)
+    ph.load_policy(str(path))
