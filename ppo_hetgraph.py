@@ -155,9 +155,7 @@ class Args:
     critic_inputs: Literal["none", "map"] = "none"
     """map: the value head also reads the true unseen reachable area and its share (simulator only; never the actor)"""
     shaping_coef: float = 0.0
-    """potential shaping: reward + g Phi(s') - Phi(s), Phi = -coef x true unseen reachable m^2; logs keep eq. (1)"""
-    gamma_per_s: Optional[float] = None
-    """semi-MDP discount: a t-second decision counts gamma_per_s**t and gae_lambda**t; None: both per decision"""
+    """potential shaping: reward + gamma Phi(s') - Phi(s), Phi = -coef x true unseen reachable m^2; logs keep eq. (1)"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4
@@ -523,7 +521,7 @@ def main(args: Args) -> None:
 
     # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
-    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values, durations) = rollout_storage(args, envs, device)
+    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
     with_critic_x = args.critic_inputs == "map"
     if with_critic_x:
         obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
@@ -636,10 +634,9 @@ def main(args: Args) -> None:
             next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
             done = np.logical_or(terminations, truncations)
             ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
-            durations[step] = torch.as_tensor(infos["duration_s"], dtype=torch.float32, device=device)
             if args.shaping_coef:
                 phi_next = -args.shaping_coef * np.asarray(infos["unseen_free_m2"], np.float64)
-                shaped = shaped_reward(reward, ep["potential"], phi_next, transition_gamma(args, infos["duration_s"]))
+                shaped = shaped_reward(reward, ep["potential"], phi_next, args.gamma)
                 ep["potential"] = phi_next
                 rewards[step] = torch.as_tensor(shaped, dtype=torch.float32, device=device)
             else:
@@ -669,8 +666,7 @@ def main(args: Args) -> None:
         # bootstrap value if not done
         with torch.no_grad():
             next_value = agent.get_value(observe(next_obs, ep["critic_x"])).reshape(1, -1)
-            gamma, gae_lambda = discounts(args, durations)
-            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda)
+            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, args.gamma, args.gae_lambda)
             returns = advantages + values
 
         # flatten the batch
@@ -775,33 +771,19 @@ def run_paths(args: Args):
 
 def rollout_storage(args: Args, envs, device):
     """The rollout buffers: observations (a dict of (T, E, ...) tensors), then actions, log-probabilities,
-    rewards, ends, bootstrap values, values and decision durations in seconds (T, E)."""
+    rewards, ends, bootstrap values and values (T, E)."""
     space, shape = envs.single_observation_space, (args.num_steps, args.local_num_envs)
     obs = {k: torch.zeros(shape + space[k].shape, dtype=torch.from_numpy(np.zeros(0, space[k].dtype)).dtype,
                           device=device) for k in space.keys()}
     return obs, [torch.zeros(shape, dtype=torch.long, device=device)] + [torch.zeros(shape, device=device)
-                                                                         for _ in range(6)]
+                                                                         for _ in range(5)]
 
 
 # ------------------------------------------------------------------------------------------------ PPO update
-def discounts(args: Args, durations):
-    """Each transition's gamma and GAE lambda: per decision (floats), or with --gamma-per-s raised to the
-    decision's duration in seconds ((T, E) tensors), so that every decision frequency means the same horizon."""
-    if args.gamma_per_s is None:
-        return args.gamma, args.gae_lambda
-    return args.gamma_per_s ** durations, args.gae_lambda ** durations
-
-
 def critic_inputs(info: dict) -> np.ndarray:
     """--critic-inputs map: (E, CRITIC_INPUTS) from the envs' infos (ground truth: the simulator's alone)."""
     return np.stack([np.asarray(info["unseen_free_m2"], np.float64) / 1000.0,
                      1.0 - np.asarray(info["coverage"], np.float64)], 1)
-
-
-def transition_gamma(args: Args, duration_s) -> np.ndarray:
-    """Each transition's discount as numpy (the one GAE uses: per decision, or gamma_per_s ** seconds)."""
-    d = np.asarray(duration_s, np.float64)
-    return np.full(d.shape, args.gamma) if args.gamma_per_s is None else args.gamma_per_s ** d
 
 
 def shaped_reward(reward, phi, phi_next, gamma):
@@ -810,19 +792,16 @@ def shaped_reward(reward, phi, phi_next, gamma):
     return np.asarray(reward, np.float64) + np.asarray(gamma) * phi_next - phi
 
 
-def compute_gae(rewards, values, ends, bootstrap, next_value, gamma, gae_lambda):
+def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_lambda: float):
     """Advantages (T, E) by GAE. ends[t] = 1 where transition t ended its episode; its successor's value is then
-    bootstrap[t] (0 on termination, V(final observation) on truncation), and the recursion restarts there.
-    gamma and gae_lambda are floats, or (T, E) tensors of each transition's own (a semi-MDP's)."""
+    bootstrap[t] (0 on termination, V(final observation) on truncation), and the recursion restarts there."""
     advantages = torch.zeros_like(rewards)
     lastgaelam = 0
     for t in reversed(range(rewards.shape[0])):
-        g = gamma[t] if torch.is_tensor(gamma) else gamma
-        lam = gae_lambda[t] if torch.is_tensor(gae_lambda) else gae_lambda
         nextvalues = next_value if t == rewards.shape[0] - 1 else values[t + 1]
         nextvalues = torch.where(ends[t].bool(), bootstrap[t], nextvalues)
-        delta = rewards[t] + g * nextvalues - values[t]
-        advantages[t] = lastgaelam = delta + g * lam * (1.0 - ends[t]) * lastgaelam
+        delta = rewards[t] + gamma * nextvalues - values[t]
+        advantages[t] = lastgaelam = delta + gamma * gae_lambda * (1.0 - ends[t]) * lastgaelam
     return advantages
 
 
@@ -1051,7 +1030,8 @@ REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "glob
 # fields of older checkpoints that no longer exist: ignored (the removed network options once checked)
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
-                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal"} | set(REMOVED_NETWORK_OPTIONS)
+                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal",
+                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS)
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")

@@ -434,7 +434,7 @@ class HetGraphExploreEnv(gym.Env):
             reward += self.r_f
             self._done_reward_given = True
         info = self._info(coverage, cost, compute)
-        info["duration_s"] = self.clock_s - clock_before  # this decision's time (a semi-MDP's step length)
+        info["duration_s"] = self.clock_s - clock_before  # this decision's simulated seconds
         return self._obs(), float(reward), terminated, truncated, info
 
     def _route_to(self, a: int) -> np.ndarray:

@@ -34,8 +34,6 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
         raise ValueError(f"--gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "
                          f"{args.gae_lambda}")
-    if getattr(args, "gamma_per_s", None) is not None and not 0 < args.gamma_per_s <= 1:
-        raise ValueError(f"--gamma-per-s must be in (0, 1], got {args.gamma_per_s}")
     shares = getattr(args, "stage_shares", None)
     if shares is not None and (len(shares) != n_stages or min(shares) <= 0 or abs(sum(shares) - 1.0) > 1e-6):
         raise ValueError(f"--stage-shares takes {n_stages} positive shares that sum to 1, got "

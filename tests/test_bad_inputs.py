@@ -195,8 +195,6 @@ CLI_CASES = [
      r"ppo_hetgraph: bad environment argument: max_decisions must be None or a positive integer, got 0", None),
     ("cli-stage-shares", "--stage-shares 0.5 0.5 0.1 0.1", lambda t: ["--stage-shares", "0.5", "0.5", "0.1", "0.1"],
      r"ppo_hetgraph: --stage-shares takes 4 positive shares that sum to 1, got 0.5 0.5 0.1 0.1", None),
-    ("cli-gamma-per-s", "--gamma-per-s 1.5", lambda t: ["--gamma-per-s", "1.5"],
-     r"ppo_hetgraph: --gamma-per-s must be in \(0, 1\], got 1.5", None),
 ]
 
 

@@ -1,6 +1,7 @@
-"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options, the learning-rate
-schedules, the curriculum's stage shares and the time-consistent (semi-MDP) discount, each checked against values worked out by hand; and
-the env's per-decision duration that the discount reads, against the motion model's own clock."""
+"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options (the learning-rate
+schedules, the stage shares, potential-based shaping, the critic that knows the map), each checked against values
+worked out by hand; and the env's per-decision duration and true unseen area, against the clock and a direct
+count. (The time-consistent discount, --gamma-per-s, lost its screen and was removed: docs/training/issue26.)"""
 
 import math
 
@@ -81,49 +82,6 @@ def test_bad_stage_shares_are_refused_by_name(shares):
         args(stage_shares=shares)
 
 
-@pytest.mark.parametrize("g", [0.0, 1.5, -0.1])
-def test_bad_gamma_per_second_is_refused_by_name(g):
-    with pytest.raises(ValueError, match="--gamma-per-s"):
-        args(gamma_per_s=g)
-
-
-# --------------------------------------------------------------------------- the semi-MDP discount
-
-def test_per_decision_discounts_are_the_plain_floats():
-    assert ph.discounts(args(gamma=0.9, gae_lambda=0.8), torch.ones(3, 2)) == (0.9, 0.8)
-
-
-def test_time_consistent_discount_is_gamma_and_lambda_to_the_power_of_each_decisions_seconds():
-    d = torch.tensor([[0.5, 10.0], [0.0, 2.0]])
-    g, lam = ph.discounts(args(gamma_per_s=0.9, gae_lambda=0.8), d)
-    assert torch.allclose(g, torch.tensor([[0.9 ** 0.5, 0.9 ** 10], [1.0, 0.81]]))
-    assert torch.allclose(lam, torch.tensor([[0.8 ** 0.5, 0.8 ** 10], [1.0, 0.64]]))
-
-
-def test_gae_with_per_step_discounts_equals_the_hand_worked_semi_mdp_return():
-    """Two steps of 1 s and 2 s with gamma_s = 0.5, lambda = 1 (so the advantage is the discounted return minus
-    V): R0 = r0 + 0.5**1 * (r1 + 0.5**2 * V_next) = 1 + 0.5 * (2 + 0.25 * 8) = 3; A0 = 3 - V0 = 3 - 1 = 2;
-    A1 = 2 + 0.25 * 8 - 1 = 3."""
-    col = lambda v: torch.tensor(v, dtype=torch.float32).view(-1, 1)  # noqa: E731
-    g, lam = ph.discounts(args(gamma_per_s=0.5, gae_lambda=1.0), col([1.0, 2.0]))
-    adv = ph.compute_gae(col([1.0, 2.0]), col([1.0, 1.0]), col([0.0, 0.0]), col([0.0, 0.0]),
-                         torch.tensor([[8.0]]), g, lam)
-    assert adv.view(-1).tolist() == [2.0, 3.0]
-
-
-def test_time_consistent_discount_gives_every_frequency_the_same_horizon_in_seconds():
-    """A bonus 300 s away is worth gamma_s**300 whether it is 600 decisions of 0.5 s or 30 of 10 s away."""
-    for dt, n in ((0.5, 600), (10.0, 30)):
-        col = lambda v: torch.tensor(v, dtype=torch.float32).view(-1, 1)  # noqa: E731
-        rewards = col([0.0] * (n - 1) + [10.0])
-        ends = col([0.0] * (n - 1) + [1.0])
-        g, lam = ph.discounts(args(gamma_per_s=0.996, gae_lambda=1.0), col([dt] * n))
-        adv = ph.compute_gae(rewards, torch.zeros_like(rewards), ends, torch.zeros_like(rewards),
-                             torch.zeros(1, 1), g, lam)
-        # the bonus arrives with the last decision: discounted over the n - 1 decisions before it
-        assert adv[0, 0].item() == pytest.approx(10 * 0.996 ** (dt * (n - 1)), rel=1e-4)
-
-
 # --------------------------------------------------------------------------- the env's decision durations
 
 @pytest.mark.parametrize("hz", [2.0, 0.5, None])
@@ -147,11 +105,10 @@ def test_duration_s_adds_up_to_the_episodes_clock(hz):
 
 # --------------------------------------------------------------------------- potential-based shaping
 
-@pytest.mark.parametrize("gamma_per_s", [None, 0.99])
-def test_shaping_adds_exactly_the_telescoped_potential_over_an_episode(gamma_per_s):
-    """sum_t G_t (shaped_t - r_t) = G_T Phi(s_T) - Phi(s_0), G_t the discount up to step t: the shaped return
-    differs from eq. (1)'s by a term no decision after s_0 can change."""
-    a = args(shaping_coef=1e-3, gamma=0.97, gamma_per_s=gamma_per_s)
+def test_shaping_adds_exactly_the_telescoped_potential_over_an_episode():
+    """sum_t gamma^t (shaped_t - r_t) = gamma^T Phi(s_T) - Phi(s_0): the shaped return differs from eq. (1)'s by a
+    term no decision after s_0 can change."""
+    a = args(shaping_coef=1e-3, gamma=0.97)
     env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20.0, res_m=0.4, sensor_range_m=8.0,
                    decision_hz=0.5, max_decisions=60).unwrapped
     obs, info = env.reset(seed=1)
@@ -160,7 +117,7 @@ def test_shaping_adds_exactly_the_telescoped_potential_over_an_episode(gamma_per
     while True:
         obs, r, term, trunc, info = env.step(int(np.flatnonzero(obs["action_mask"])[-1]))
         phi_next = -a.shaping_coef * info["unseen_free_m2"]
-        g = float(ph.transition_gamma(a, [info["duration_s"]])[0])
+        g = a.gamma
         added += discount * (float(ph.shaped_reward(r, phi, phi_next, g)) - r)
         discount *= g
         phi, steps = phi_next, steps + 1
