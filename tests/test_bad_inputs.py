@@ -283,6 +283,7 @@ def test_bad_map_or_env_argument_gets_its_error(case, tmp_path):
         call(str(tmp_path))
 
 
+@pytest.mark.slow  # a script process a case
 @pytest.mark.parametrize("case", CLI_CASES, ids=[c[0] for c in CLI_CASES])
 def test_bad_command_line_gets_its_error(case, tmp_path):
     _, _, argv, match, _ = case
@@ -294,6 +295,7 @@ def test_bad_command_line_gets_its_error(case, tmp_path):
     assert not os.path.exists(tmp_path / "runs") or not os.listdir(tmp_path / "runs")  # rejected before any run
 
 
+@pytest.mark.slow  # a script process a case
 @pytest.mark.parametrize("case", CKPT_CASES, ids=[c[0] for c in CKPT_CASES])
 def test_bad_checkpoint_gets_its_error(case, tmp_path):
     _, _, flag, kind, match, _ = case

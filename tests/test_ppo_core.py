@@ -97,6 +97,7 @@ def test_kl_stop_compares_the_approximate_kl_with_the_target():
     assert not ph.kl_says_stop(torch.tensor(0.01), 0.02, 1)
 
 
+@pytest.mark.slow  # a training run
 def test_target_kl_stops_the_update_after_the_first_epoch(tmp_path):
     """With a large learning rate the first epoch moves the policy far past a small target KL, so 1 and 6 update
     epochs train the same weights: the stop fired after the first epoch. Without it six epochs move further."""
