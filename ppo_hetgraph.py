@@ -735,7 +735,7 @@ def main(args: Args) -> None:
         stage_now = curriculum_stage(args, episodes_started * world_size, global_step)
         if args.save_model and is_main_process and args.curriculum and args.stage is None:
             stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")
-            if stage_now > 1 and not os.path.exists(stage_file):  # the policy as the stage began (for comparisons)
+            if stage_now > 1 and not os.path.exists(stage_file) and weights_are_finite(agent):  # as the stage began
                 save_checkpoint(stage_file, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
                                                  args=asdict(args), global_step=global_step, iteration=iteration))
         if args.save_model and is_main_process and iteration % args.save_every == 0:

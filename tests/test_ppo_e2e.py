@@ -216,7 +216,8 @@ def test_sigkill_at_a_random_moment_then_resume_ends_with_the_same_weights(unint
         proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     part = os.path.join(only_run_dir(tmp_path, "full"), "checkpoint.pt")
-    assert [f for f in os.listdir(os.path.dirname(part)) if f.endswith(".pt") and f != "checkpoint.pt"] == []
+    left = os.listdir(os.path.dirname(part))  # no stray copy beside the checkpoint and the stage-start policies
+    assert [f for f in left if f.endswith(".pt") and f != "checkpoint.pt" and not f.startswith("stage")] == []
     ok(run(["--resume", part, "--no-progress-bar"], tmp_path))
     a = torch.load(os.path.join(uninterrupted, "checkpoint.pt"), weights_only=True)
     b = torch.load(part, weights_only=True)
