@@ -533,7 +533,6 @@ def main(args: Args) -> None:
             t["critic_x"] = torch.as_tensor(critic_x, dtype=torch.float32, device=device)
         return t
 
-
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
         stage's decision frequency (Algorithm 1, line 5). Returns the merged observation and the episode count."""

@@ -25,12 +25,10 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from explore_env.env import HetGraphExploreEnv  # noqa: E402
-from explore_env.maps import FREE, UNKNOWN  # noqa: E402
-from explore_env.online import OnlineExplorer  # noqa: E402
-from explore_env.report import machine_info, write_json  # noqa: E402
+from explore_env.env import HetGraphExploreEnv
+from explore_env.maps import FREE, UNKNOWN
+from explore_env.online import OnlineExplorer
+from explore_env.report import machine_info, write_json
 
 
 @dataclass

@@ -16,8 +16,8 @@ Parameters (private, ``_name:=value`` on the command line or the parameter serve
 ``~map_frame`` (the map message's frame, else map), ``~base_frame`` (base_link), ``~threads`` (1).
 
 ROS itself is not a dependency of the package: Debian ships ROS 1 (``apt-get install python3-rospy
-python3-rosmaster python3-nav-msgs python3-geometry-msgs python3-tf2-ros``); inside a virtual environment this
-module finds Debian's packages by itself, after the environment's own (so their numpy never shadows the venv's).
+python3-rosmaster python3-nav-msgs python3-geometry-msgs python3-tf2-ros``); a virtual environment sees them through a ``.pth`` file appended after its
+own packages (``import_rospy`` says how).
 """
 
 from __future__ import annotations
@@ -25,32 +25,25 @@ from __future__ import annotations
 import math
 import sys
 import threading
-from pathlib import Path
 
-#: where Debian (and a ROS distribution) put rospy, tried in order when it is not importable as it is
-ROS_PYTHON_PATHS = ("/usr/lib/python3/dist-packages", "/opt/ros/noetic/lib/python3/dist-packages")
+#: where Debian puts ROS 1's Python packages
+DEBIAN_ROS_PATH = "/usr/lib/python3/dist-packages"
 
 
 def import_rospy():
-    """rospy, finding Debian's or /opt/ros's packages when the running Python (a venv) does not see them.
-    ImportError saying what to install when there is none."""
+    """rospy, or ImportError saying how to get it. Inside a virtual environment Debian's ROS packages are seen
+    through a .pth file appended after the environment's own packages (so Debian's numpy never shadows the
+    venv's): ``echo /usr/lib/python3/dist-packages > "$(python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/zz_ros.pth"``
+    (README; ``.ci/run`` does it)."""
     try:
         import rospy
 
         return rospy
     except ImportError:
-        pass
-    for p in ROS_PYTHON_PATHS:
-        if (Path(p) / "rospy" / "__init__.py").is_file() and p not in sys.path:
-            sys.path.append(p)  # after the environment's own packages
-            try:
-                import rospy
-
-                return rospy
-            except ImportError:
-                sys.path.remove(p)
-    raise ImportError("rospy not found: install ROS 1 (Debian: apt-get install python3-rospy python3-rosmaster "
-                      "python3-nav-msgs python3-geometry-msgs python3-tf2-ros)")
+        raise ImportError(
+            "rospy not found: install ROS 1 (Debian: apt-get install python3-rospy python3-rosmaster "
+            "python3-nav-msgs python3-geometry-msgs python3-tf2-ros) and, inside a venv, make Debian's packages "
+            f"visible after the venv's own: echo {DEBIAN_ROS_PATH} > <venv site-packages>/zz_ros.pth") from None
 
 
 def yaw_of(q) -> float:

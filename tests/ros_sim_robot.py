@@ -3,7 +3,7 @@
 base_link), drives one decision period along every route the explorer publishes, and writes what happened as
 JSON when the map is explored, the explorer says done, or time is up.
 
-    python tests/ros_sim_robot.py OUT.json POSE_SOURCE SCENE SEED SIDE_M RANGE_M TIMEOUT_S
+    python -m tests.ros_sim_robot OUT.json POSE_SOURCE SCENE SEED SIDE_M RANGE_M TIMEOUT_S   (from the checkout)
 """
 
 import json
@@ -13,11 +13,9 @@ import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from explore_env.ros_node import import_rospy  # noqa: E402
-from explore_env.scenes import make_scene  # noqa: E402
-from tests.sim_robot import SimRobot  # noqa: E402
+from explore_env.ros_node import import_rospy
+from explore_env.scenes import make_scene
+from tests.sim_robot import SimRobot
 
 
 def main():

@@ -65,7 +65,7 @@ def test_the_node_explores_a_map_through_ros_messages_alone(master, tmp_path, pl
                             cwd=ROOT, env=master, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     out = tmp_path / "robot.json"
     try:
-        robot = subprocess.run([sys.executable, str(ROOT / "tests" / "ros_sim_robot.py"), str(out), pose_source,
+        robot = subprocess.run([sys.executable, "-m", "tests.ros_sim_robot", str(out), pose_source,
                                 scene, "2", "20", "8.0", "150"], cwd=ROOT, env=master, capture_output=True,
                                text=True, timeout=240)
     finally:
