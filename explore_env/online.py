@@ -142,9 +142,8 @@ class OnlineExplorer:
 
     def to_canvas(self, xy) -> np.ndarray:
         """Map-frame (x, y) -> the explorer's canvas frame."""
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        x, y = np.asarray(xy, np.float64)[..., 0], np.asarray(xy, np.float64)[..., 1]
-        return np.stack([c * x + s * y, -s * x + c * y], -1) - self.corner
+        xy = np.asarray(xy, np.float64)
+        return np.stack(_unrotate(xy[..., 0], xy[..., 1], self.yaw), -1) - self.corner
 
     def to_world(self, xy) -> np.ndarray:
         """The explorer's canvas frame -> map-frame (x, y)."""
@@ -168,6 +167,7 @@ class OnlineExplorer:
         if self.res_m is not None and abs(math.remainder(oyaw - self.yaw, 2 * math.pi)) > 1e-6:
             raise ValueError(f"the map origin's yaw changed from {self.yaw} to {oyaw} rad mid-run; call reset()")
         px, py = _pose(pose)
+        given = None if scan_points is None else _scan_array(scan_points)
         belief = np.full(grid.shape, UNKNOWN, np.int8)
         belief[(grid >= 0) & (grid <= self.free_thresh)] = FREE
         belief[grid >= self.occupied_thresh] = OCCUPIED
@@ -175,16 +175,15 @@ class OnlineExplorer:
             raise ValueError(f"the map has no free cell (all {grid.size} cells unknown or occupied, free means "
                              f"0..{self.free_thresh}): nothing to explore from yet")
         h, w = grid.shape
-        # the map's pose in its own grid: is the robot on it?
-        c, s = math.cos(oyaw), math.sin(oyaw)
-        lx, ly = c * (px - ox) + s * (py - oy), -s * (px - ox) + c * (py - oy)
+        # the robot in the map's own grid: is it on it?
+        lx, ly = _unrotate(px - ox, py - oy, oyaw)
         if not (0 <= lx < w * res and 0 <= ly < h * res):
             raise ValueError(f"pose ({px:.3f}, {py:.3f}) is outside the map ({w} x {h} cells of {res} m from origin "
                              f"({ox:.3f}, {oy:.3f}))")
         first = self.res_m is None
         if first:
-            corner = np.array([c * ox + s * oy, -s * ox + c * oy])
-            canvas, scanned, off, shift = belief.copy(), np.zeros(belief.shape, bool), (0, 0), None
+            corner = np.array(_unrotate(ox, oy, oyaw))
+            canvas, scanned, off, shift = belief, np.zeros(belief.shape, bool), (0, 0), None
         else:
             corner, canvas, scanned, off, shift = self._place(belief, ox, oy, res)
         rr, cc = int(ly // res) + off[0], int(lx // res) + off[1]
@@ -197,7 +196,7 @@ class OnlineExplorer:
         elif shift is not None:
             self._shift(corner, shift, res)
         self.belief, self.scanned_from = canvas, scanned
-        points = self._scan_points(pos, scan_points)
+        points = self._scan_points(pos, given)
         self.pos = pos
         for p in points:
             mark_scanned(self.scanned_from, p, self.graph_params.visited_m, res)
@@ -256,8 +255,7 @@ class OnlineExplorer:
     def _place(self, belief, ox, oy, res):
         """(canvas corner, canvas belief, scanned mask, the map's (row, col) offset in it, the canvas's shift in
         cells or None): the map pasted into the canvas, grown where it does not fit. Nothing is committed."""
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        o = np.array([c * ox + s * oy, -s * ox + c * oy]) - self.corner
+        o = np.array(_unrotate(ox, oy, self.yaw)) - self.corner
         r0, c0 = int(round(o[1] / res)), int(round(o[0] / res))
         h, w = belief.shape
         H, W = self.belief.shape
@@ -313,11 +311,8 @@ class OnlineExplorer:
     def _scan_points(self, pos, scan_points) -> list:
         """Canvas-frame positions to mark as scanned from: the given ones, or the straight path from the last
         pose every sense_every_m (a jump longer than the sensor range marks the new pose alone)."""
-        if scan_points is not None:
-            pts = np.asarray(scan_points, np.float64).reshape(-1, 2)
-            if not np.isfinite(pts).all():
-                raise ValueError("scan_points must be finite (x, y) positions")
-            return [p for p in self.to_canvas(pts)]
+        if scan_points is not None:  # checked before anything was committed (_scan_array)
+            return list(self.to_canvas(scan_points))
         prev = self.pos
         if prev is None:
             return [pos]
@@ -344,6 +339,22 @@ class OnlineExplorer:
             return None
         rest = np.concatenate([self.pos[None], route[k + 1:]])
         return (goal, rest) if polyline_cum(rest)[-1] > 1e-9 else None
+
+
+def _unrotate(x, y, yaw):
+    """(x, y) in the map frame -> the frame of a grid whose origin has this yaw (a rotation by -yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * x + s * y, -s * x + c * y
+
+
+def _scan_array(scan_points) -> np.ndarray:
+    try:
+        pts = np.asarray(scan_points, np.float64).reshape(-1, 2)
+    except (TypeError, ValueError):
+        raise ValueError(f"scan_points must be (x, y) positions, got {scan_points!r}") from None
+    if not np.isfinite(pts).all():
+        raise ValueError("scan_points must be finite (x, y) positions")
+    return pts
 
 
 def _positive(v, name) -> float:

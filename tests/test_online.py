@@ -196,6 +196,7 @@ g0[1:-1, 30:-1] = -1
     (lambda ex: ex.update(g0, 0.2, (0.0, 0.0, 0.5), pose0), "yaw changed"),
     (lambda ex: ex.update(g0, 0.2, (0.0, math.inf), pose0), "origin must be"),
     (lambda ex: ex.update(np.zeros((0, 5), np.int8), 0.2, (0.0, 0.0), pose0), "empty"),
+    (lambda ex: ex.update(g0, 0.2, (0.0, 0.0), pose0, scan_points=[(1.0, math.nan)]), "scan_points must be finite"),
 ])
 def test_bad_input_is_refused_by_name_and_leaves_the_state_as_it_was(call, match):
     ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0)
