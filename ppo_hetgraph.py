@@ -10,12 +10,11 @@
 # The run's argument checks, the NaN-guarded optimiser step and torchrun's all-reduce: explore_env/training.py.
 import math
 import os
-import pickle
 import random
 import sys
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Literal, Optional
 
 import gymnasium as gym
@@ -25,13 +24,14 @@ import torch.distributed as dist
 import torch.nn as nn
 import torch.nn.functional as F
 import tyro
-from torch.utils.tensorboard import SummaryWriter
 
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
-from explore_env.checkpoint import (CheckpointError, dataclass_from_dict, env_pickles, load_checkpoint, merge_resumed,
-                                    read_resume_state, save_checkpoint)
-from explore_env.training import (check_run_args, default_update_threads, guarded_step, init_distributed, size_chunks,
-                                  weights_are_finite, weights_checksum)
+from explore_env.checkpoint import CheckpointError, env_pickles, load_checkpoint, read_resume_state
+from explore_env import resume as resume_rules
+from explore_env.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS, restore_env,
+                                restore_run, resumed_args, save_policy, save_run)
+from explore_env.training import (check_run_args, default_update_threads, guarded_step, init_distributed, make_writer,
+                                  size_chunks, weights_are_finite, weights_checksum)
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
 
@@ -156,6 +156,11 @@ class Args:
     """map: the value head also reads the true unseen reachable area and its share (simulator only; never the actor)"""
     shaping_coef: float = 0.0
     """potential shaping: reward + gamma Phi(s') - Phi(s), Phi = -coef x true unseen reachable m^2; logs keep eq. (1)"""
+    teacher_coef: float = 0.0
+    """DAgger: the learner drives, a teacher that knows the true map labels each decision, and this weight times the
+    policy's cross-entropy to the label joins the loss (simulator only; the policy never reads the map)"""
+    teacher_decay: float = 0.5
+    """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4
@@ -190,6 +195,369 @@ class Args:
     """the batch size of each rank (computed in runtime)"""
     local_minibatch_size: int = 0
     """the mini-batch size of each rank (computed in runtime)"""
+
+
+# ------------------------------------------------------------------------------------------------ curriculum
+# Algorithm 1: stage k's share of the episodes and its decision frequency in Hz (None: full traversal).
+CURRICULUM = ((0.625, None), (0.125, 0.125), (0.125, 0.5), (0.125, 2.0))
+STAGE_SHARES = tuple(share for share, _ in CURRICULUM)
+STAGE_HZ = tuple(hz for _, hz in CURRICULUM)
+
+
+def stage_shares(args: Args) -> tuple:
+    return tuple(args.stage_shares) if args.stage_shares is not None else STAGE_SHARES
+
+
+def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
+    """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
+    if args.stage is not None:
+        return args.stage
+    if not args.curriculum:
+        return len(CURRICULUM)
+    progress = episode_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
+    return 1 + int(np.searchsorted(np.cumsum(stage_shares(args)), progress, side="right").clip(0, len(CURRICULUM) - 1))
+
+
+def lr_fraction(args: Args, progress: float) -> float:
+    """The learning rate's fraction of --learning-rate when a fraction `progress` (0-1) of the run is done."""
+    if not args.anneal_lr:
+        return 1.0
+    if args.lr_schedule == "stage" and args.curriculum and args.stage is None:
+        edges = np.concatenate([[0.0], np.cumsum(stage_shares(args))])
+        k = int(np.searchsorted(edges, progress, side="right").clip(1, len(CURRICULUM))) - 1
+        lo, hi = edges[k], edges[k + 1]
+        return float(np.clip(1.0 - (progress - lo) / (hi - lo), 0.0, 1.0))
+    return float(np.clip(1.0 - progress, 0.0, 1.0))
+
+
+def episode_seed(seed: int, episode_index: int) -> int:
+    """Each episode's map and start are a function of (seed, episode index) only."""
+    return int(np.random.SeedSequence([seed, episode_index]).generate_state(1)[0])
+
+
+def env_kwargs(args: Args, map_side_m=None) -> dict:
+    """The env's constructor arguments; None-valued Args fall back to the env's own defaults."""
+    kw = dict(scene=tuple(args.scenes), map_side_m=map_side_m, res_m=args.res_m, sensor_range_m=args.sensor_range_m,
+              max_nodes=args.max_nodes, graph=args.graph, action_mask=args.action_mask,
+              coverage_goal=args.coverage_goal, gamma=args.gamma)
+    kw.update({k: getattr(args, k) for k in ("lam", "r_f", "max_decisions") if getattr(args, k) is not None})
+    return kw
+
+
+def run_map_side(args: Args):
+    """The training envs' map_side_m: one side, or the (lo, hi) range each episode draws from."""
+    lo, hi = args.map_side_m
+    return lo if lo == hi else (lo, hi)
+
+
+def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
+    """A thunk for the vector env; `state` (a pickled unwrapped env) restores it mid-episode on --resume."""
+
+    def thunk():
+        env = gym.make(env_id, **kwargs)
+        return env if state is None else restore_env(env, state)
+
+    return thunk
+
+
+# ------------------------------------------------------------------------------------------------ training
+def main(args: Args) -> None:
+    # torchrun sets WORLD_SIZE, RANK and LOCAL_RANK; without them this is one process
+    world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
+    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+    args, resume, state, init_weights = prepare_run(args, world_size)  # checked, envs split over the ranks
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.local_batch_size = int(args.local_num_envs * args.num_steps)
+    args.local_minibatch_size = int(args.local_batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    kw = env_kwargs(args, run_map_side(args))
+    if args.teacher_coef:  # the training envs label each decision (evaluation envs never do)
+        kw["teacher"] = True
+    run_name, run_dir, ckpt_path = run_paths(args)
+    is_main_process = rank == 0  # only rank 0 logs, tracks and saves
+    use_cuda = torch.cuda.is_available() and args.cuda
+    if world_size > 1:
+        init_distributed(args.backend, rank, local_rank, use_cuda, world_size, args.local_num_envs)
+    writer = make_writer(args, run_name, run_dir, is_main_process)
+
+    # TRY NOT TO MODIFY: seeding
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.torch_threads)
+    update_threads = args.update_threads or default_update_threads()
+    device = torch.device(f"cuda:{local_rank}" if world_size > 1 and use_cuda else "cuda" if use_cuda else "cpu")
+    env_seed = args.seed + rank * RANK_SEED_OFFSET  # rank r's episodes; rank 0 (and one process): args.seed
+
+    # env setup: autoreset is disabled and finished envs are reset below, so every stored step is a real
+    # transition (gymnasium 1.x's NEXT_STEP autoreset step never enters the rollout)
+    env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.local_num_envs
+    envs_picklable = args.save_model and env_pickles(lambda: gym.make(args.env_id, **kw), args.seed)
+    vector_env = gym.vector.AsyncVectorEnv if args.async_envs else gym.vector.SyncVectorEnv
+    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.local_num_envs)],
+                      autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
+
+    agent = Agent(args).to(device)
+    if init_weights is not None:
+        # the same network (NETWORK_FIELDS agree with the checkpoint's); a map-reading critic's extra input starts
+        # at zero when the checkpoint had none
+        missing, unexpected = agent.load_state_dict(init_weights, strict=False)
+        if unexpected or any(not k.startswith("critic_map.") for k in missing):
+            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r}: its weights do not fit this network "
+                     f"(missing {missing}, unexpected {unexpected})")
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
+        flat = nn.utils.parameters_to_vector(agent.parameters())
+        dist.broadcast(flat, src=0)
+        nn.utils.vector_to_parameters(flat, agent.parameters())
+        random.seed(env_seed)
+        np.random.seed(env_seed % 2**32)
+        torch.manual_seed(env_seed)
+
+    # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
+    # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
+    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
+    with_critic_x = args.critic_inputs == "map"
+    if with_critic_x:
+        obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
+
+    teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
+
+    def observe(obs, critic_x):
+        """The network's input: the envs' observation, plus the critic's privileged inputs when it has them."""
+        t = obs_to_tensors(obs, device)
+        if with_critic_x:
+            t["critic_x"] = torch.as_tensor(critic_x, dtype=torch.float32, device=device)
+        return t
+
+    def start_episodes(mask, obs, global_step, episodes_started, ep):
+        """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
+        stage's decision frequency (Algorithm 1, line 5). Returns the merged observation and the episode count."""
+        idx = np.flatnonzero(mask)
+        for n, i in enumerate(idx):
+            ep["index"][i] = episodes_started + n
+            # rank r's k-th episode stands for episode k * world_size + r of the whole run
+            ep["stage"][i] = curriculum_stage(args, (episodes_started + n) * world_size + rank, global_step)
+        hz_of = {i: STAGE_HZ[ep["stage"][i] - 1] for i in idx}
+        for hz in dict.fromkeys(hz_of.values()):  # one masked reset per decision frequency
+            sub = np.zeros(args.local_num_envs, dtype=bool)
+            sub[[i for i in idx if hz_of[i] == hz]] = True
+            seeds = [episode_seed(env_seed, int(ep["index"][i])) if sub[i] else None
+                     for i in range(args.local_num_envs)]
+            o, info = envs.reset(seed=seeds, options={"reset_mask": sub, "decision_hz": hz})
+            obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
+                                         for k, v in obs.items()}
+            ep["start_coverage"][sub] = info["coverage"][sub]
+            ep["potential"][sub] = -args.shaping_coef * info["unseen_free_m2"][sub]  # Phi(s_0) (--shaping-coef)
+            ep["critic_x"][sub] = critic_inputs(info)[sub]
+            if args.teacher_coef:
+                ep["teacher"][sub] = info["teacher_action"][sub]
+        ep["ret"][idx], ep["len"][idx] = 0.0, 0
+        return obs, episodes_started + len(idx)
+
+    def checkpoint(iteration):  # everything a resumed run needs (explore_env/resume.py)
+        save_run(ckpt_path, agent, optimizer, args, dict(global_step=global_step, iteration=iteration,
+                 episodes_started=episodes_started, episodes_finished=episodes_finished,
+                 skipped_updates=skipped_updates), envs, envs_picklable, next_obs, ep)
+
+    # TRY NOT TO MODIFY: start the game
+    n_local = args.local_num_envs
+    ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local),
+              critic_x=np.zeros((n_local, CRITIC_INPUTS)), teacher=np.full(n_local, -1, dtype=np.int64))
+    global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
+    skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
+    if resume is not None:
+        try:
+            counters, next_obs = restore_run(resume, state, agent, optimizer, ep, envs.single_observation_space)
+        except CheckpointError as e:
+            envs.close()
+            sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} {e}")
+        global_step, iteration, episodes_started, episodes_finished, skipped_updates = counters.values()
+    if next_obs is None:
+        if resume is not None:
+            print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
+        next_obs, episodes_started = start_episodes(np.ones(n_local, bool), None, global_step, episodes_started, ep)
+
+    pbar = None
+    if args.progress_bar and is_main_process:
+        from tqdm import tqdm
+
+        pbar = tqdm(total=args.num_iterations * args.batch_size, initial=global_step, unit="step", dynamic_ncols=True)
+    start_time, start_step, first_iteration, saved_iteration = time.time(), global_step, iteration + 1, iteration
+    stopped_early = False
+    while iteration < args.num_iterations:
+        finished_all = episodes_finished  # episodes ended on all ranks: they must agree on when to stop
+        if world_size > 1 and args.total_episodes:
+            t = torch.tensor([episodes_finished], dtype=torch.float64, device=device)
+            dist.all_reduce(t, op=dist.ReduceOp.SUM)
+            finished_all = int(t.item())
+        if args.total_episodes and finished_all >= args.total_episodes:
+            break
+        if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
+            break
+        iteration += 1
+        # Annealing the rate if instructed to do so (over the run, or within each curriculum stage).
+        progress = (iteration - 1.0) / args.num_iterations
+        if args.total_episodes:
+            progress = max(progress, finished_all / args.total_episodes)
+        optimizer.param_groups[0]["lr"] = lr_fraction(args, progress) * args.learning_rate
+
+        for step in range(0, args.num_steps):
+            global_step += args.num_envs
+            obs_t = observe(next_obs, ep["critic_x"])
+            for k in obs_buf:
+                obs_buf[k][step] = obs_t[k]
+            teacher_labels[step] = torch.as_tensor(ep["teacher"], device=device)
+
+            # ALGO LOGIC: action logic
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(obs_t)
+                values[step] = value.flatten()
+            actions[step] = action
+            logprobs[step] = logprob
+
+            # TRY NOT TO MODIFY: execute the game and log data.
+            next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
+            done = np.logical_or(terminations, truncations)
+            ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
+            if args.shaping_coef:
+                phi_next = -args.shaping_coef * np.asarray(infos["unseen_free_m2"], np.float64)
+                shaped = shaped_reward(reward, ep["potential"], phi_next, args.gamma)
+                ep["potential"] = phi_next
+                rewards[step] = torch.as_tensor(shaped, dtype=torch.float32, device=device)
+            else:
+                rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
+            bootstrap[step] = 0.0
+            ep["ret"] += reward
+            ep["len"] += 1
+            if with_critic_x:
+                ep["critic_x"] = critic_inputs(infos)
+            if args.teacher_coef:
+                ep["teacher"] = np.asarray(infos["teacher_action"], np.int64)
+            if done.any():
+                time_limit = np.logical_and(truncations, ~terminations)
+                if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
+                    with torch.no_grad():
+                        v_final = agent.get_value(observe(next_obs, critic_inputs(infos))).flatten()
+                    bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
+                for i in np.flatnonzero(done):
+                    episodes_finished += 1
+                    last_return = float(ep["ret"][i])
+                    log_episode(writer, global_step, last_return, ep["len"][i], ep["start_coverage"][i],
+                                {k: infos[k][i] for k in EPISODE_INFO})
+                next_obs, episodes_started = start_episodes(done, next_obs, global_step, episodes_started, ep)
+            if pbar is not None:
+                pbar.update(args.num_envs)
+                pbar.set_postfix(stage=int(ep["stage"].max()), episodes=episodes_finished, ret=f"{last_return:.2f}",
+                                 refresh=False)
+
+        # bootstrap value if not done
+        with torch.no_grad():
+            next_value = agent.get_value(observe(next_obs, ep["critic_x"])).reshape(1, -1)
+            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, args.gamma, args.gae_lambda)
+            returns = advantages + values
+
+        # flatten the batch
+        b_obs = {k: v.reshape((-1,) + v.shape[2:]) for k, v in obs_buf.items()}
+        b_logprobs = logprobs.reshape(-1)
+        b_actions = actions.reshape(-1)
+        b_advantages = advantages.reshape(-1)
+        b_returns = returns.reshape(-1)
+        b_values = values.reshape(-1)
+        b_teacher = teacher_labels.reshape(-1)
+        teacher_coef = args.teacher_coef * max(0.0, 1.0 - progress / args.teacher_decay)
+
+        # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
+        # may use their cores (same seed, same thread counts: the same curve)
+        torch.set_num_threads(update_threads)
+        b_inds = np.arange(args.local_batch_size)
+        clipfracs = []
+        for epoch in range(args.update_epochs):
+            np.random.shuffle(b_inds)
+            for start in range(0, args.local_batch_size, args.local_minibatch_size):
+                end = start + args.local_minibatch_size
+                mb_inds = torch.as_tensor(b_inds[start:end], device=device)
+
+                mb_obs = {k: v[mb_inds] for k, v in b_obs.items()}
+                _, logp_all, entropy, newvalue = agent.policy(mb_obs, chunked=args.chunk_minibatches)
+                newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
+                loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
+                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
+                if teacher_coef > 0:  # DAgger: the teacher's label for the learner's own state
+                    stats["teacher_ce"], stats["teacher_agree"] = teacher_loss(logp_all, b_teacher[mb_inds])
+                    loss = loss + teacher_coef * stats["teacher_ce"]
+                clipfracs += [stats["clipfrac"]]
+
+                # a non-finite loss or gradient is counted and skipped, never applied to the weights
+                if guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size):
+                    consecutive_skips = 0
+                else:
+                    skipped_updates += 1
+                    consecutive_skips += 1
+                    if consecutive_skips >= args.max_skipped_updates:
+                        stopped_early = True
+                        break
+            if stopped_early:
+                break
+            if args.target_kl is not None and kl_says_stop(stats["approx_kl"], args.target_kl, world_size):
+                break
+
+        torch.set_num_threads(args.torch_threads)
+        if stopped_early:
+            writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
+            print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "
+                  f"non-finite loss or gradient and were skipped; the last good checkpoint is "
+                  f"{ckpt_path if os.path.exists(ckpt_path) else '(none was written)'}", file=sys.stderr)
+            break
+
+        y_pred, y_true = b_values.cpu().numpy(), b_returns.cpu().numpy()
+        var_y = np.var(y_true)
+        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+
+        # TRY NOT TO MODIFY: record rewards for plotting purposes
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        for k in ("value_loss", "policy_loss", "entropy", "old_approx_kl", "approx_kl"):
+            writer.add_scalar(f"losses/{k}", stats[k].item(), global_step)
+        if teacher_coef > 0:
+            writer.add_scalar("losses/teacher_ce", stats["teacher_ce"].item(), global_step)
+            writer.add_scalar("charts/teacher_agreement", stats["teacher_agree"].item(), global_step)
+            writer.add_scalar("charts/teacher_coef", teacher_coef, global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
+        writer.add_scalar("charts/curriculum_stage", curriculum_stage(args, episodes_started, global_step),
+                          global_step)
+        writer.add_scalar("charts/SPS", int((global_step - start_step) / (time.time() - start_time)), global_step)
+
+        stage_now = curriculum_stage(args, episodes_started * world_size, global_step)
+        if args.save_model and is_main_process and args.curriculum and args.stage is None:
+            stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")
+            if stage_now > 1 and not os.path.exists(stage_file) and weights_are_finite(agent):  # as the stage began
+                save_policy(stage_file, agent, args, global_step, iteration)
+        if args.save_model and is_main_process and iteration % args.save_every == 0:
+            checkpoint(iteration)
+            saved_iteration = iteration
+
+    if args.save_model and is_main_process and not stopped_early:
+        if saved_iteration != iteration:
+            checkpoint(iteration)
+        print(f"model saved to {ckpt_path}")
+    if pbar is not None:
+        pbar.close()
+    if args.rank_checksum_dir:
+        os.makedirs(args.rank_checksum_dir, exist_ok=True)
+        with open(os.path.join(args.rank_checksum_dir, f"rank{rank}.sha256"), "w") as f:
+            f.write(weights_checksum(agent) + "\n")
+    envs.close()
+    writer.close()
+    if world_size > 1:
+        dist.destroy_process_group()
+    if stopped_early:
+        sys.exit(1)
 
 
 NUM_NODE_TYPES = 5  # 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot
@@ -401,364 +769,6 @@ class Agent(nn.Module):
         return action if np.ndim(obs["node_mask"]) == 2 else action[0]
 
 
-# ------------------------------------------------------------------------------------------------ curriculum
-# Algorithm 1: stage k's share of the episodes and its decision frequency in Hz (None: full traversal).
-CURRICULUM = ((0.625, None), (0.125, 0.125), (0.125, 0.5), (0.125, 2.0))
-STAGE_SHARES = tuple(share for share, _ in CURRICULUM)
-STAGE_HZ = tuple(hz for _, hz in CURRICULUM)
-
-
-def stage_shares(args: Args) -> tuple:
-    return tuple(args.stage_shares) if args.stage_shares is not None else STAGE_SHARES
-
-
-def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
-    """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
-    if args.stage is not None:
-        return args.stage
-    if not args.curriculum:
-        return len(CURRICULUM)
-    progress = episode_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
-    return 1 + int(np.searchsorted(np.cumsum(stage_shares(args)), progress, side="right").clip(0, len(CURRICULUM) - 1))
-
-
-def lr_fraction(args: Args, progress: float) -> float:
-    """The learning rate's fraction of --learning-rate when a fraction `progress` (0-1) of the run is done."""
-    if not args.anneal_lr:
-        return 1.0
-    if args.lr_schedule == "stage" and args.curriculum and args.stage is None:
-        edges = np.concatenate([[0.0], np.cumsum(stage_shares(args))])
-        k = int(np.searchsorted(edges, progress, side="right").clip(1, len(CURRICULUM))) - 1
-        lo, hi = edges[k], edges[k + 1]
-        return float(np.clip(1.0 - (progress - lo) / (hi - lo), 0.0, 1.0))
-    return float(np.clip(1.0 - progress, 0.0, 1.0))
-
-
-def episode_seed(seed: int, episode_index: int) -> int:
-    """Each episode's map and start are a function of (seed, episode index) only."""
-    return int(np.random.SeedSequence([seed, episode_index]).generate_state(1)[0])
-
-
-def env_kwargs(args: Args, map_side_m=None) -> dict:
-    """The env's constructor arguments; None-valued Args fall back to the env's own defaults."""
-    kw = dict(scene=tuple(args.scenes), map_side_m=map_side_m, res_m=args.res_m, sensor_range_m=args.sensor_range_m,
-              max_nodes=args.max_nodes, graph=args.graph, action_mask=args.action_mask,
-              coverage_goal=args.coverage_goal, gamma=args.gamma)
-    kw.update({k: getattr(args, k) for k in ("lam", "r_f", "max_decisions") if getattr(args, k) is not None})
-    return kw
-
-
-def run_map_side(args: Args):
-    """The training envs' map_side_m: one side, or the (lo, hi) range each episode draws from."""
-    lo, hi = args.map_side_m
-    return lo if lo == hi else (lo, hi)
-
-
-def make_env(env_id: str, kwargs: dict, state: Optional[bytes] = None):
-    """A thunk for the vector env; `state` (a pickled unwrapped env) restores it mid-episode on --resume."""
-
-    def thunk():
-        env = gym.make(env_id, **kwargs)
-        if state is not None:
-            env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
-            space = env.unwrapped.observation_space  # this version's (an older pickle may lack a key)
-            env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
-            env.unwrapped.observation_space = space
-        return env
-
-    return thunk
-
-
-# ------------------------------------------------------------------------------------------------ training
-def main(args: Args) -> None:
-    # torchrun sets WORLD_SIZE, RANK and LOCAL_RANK; without them this is one process
-    world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
-    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    args, resume, state, init_weights = prepare_run(args, world_size)  # checked, runtime fields filled
-    kw = env_kwargs(args, run_map_side(args))
-    run_name, run_dir, ckpt_path = run_paths(args)
-    is_main_process = rank == 0  # only rank 0 logs, tracks and saves
-    use_cuda = torch.cuda.is_available() and args.cuda
-    if world_size > 1:
-        init_distributed(args.backend, rank, local_rank, use_cuda, world_size, args.local_num_envs)
-    writer = make_writer(args, run_name, run_dir, is_main_process)
-
-    # TRY NOT TO MODIFY: seeding
-    random.seed(args.seed)
-    np.random.seed(args.seed)
-    torch.manual_seed(args.seed)
-    torch.backends.cudnn.deterministic = args.torch_deterministic
-    torch.set_num_threads(args.torch_threads)
-    update_threads = args.update_threads or default_update_threads()
-    device = torch.device(f"cuda:{local_rank}" if world_size > 1 and use_cuda else "cuda" if use_cuda else "cpu")
-    env_seed = args.seed + rank * RANK_SEED_OFFSET  # rank r's episodes; rank 0 (and one process): args.seed
-
-    # env setup: autoreset is disabled and finished envs are reset below, so every stored step is a real
-    # transition (gymnasium 1.x's NEXT_STEP autoreset step never enters the rollout)
-    env_states = state["env_states"] if state is not None and state["env_states"] else [None] * args.local_num_envs
-    envs_picklable = args.save_model and env_pickles(lambda: gym.make(args.env_id, **kw), args.seed)
-    vector_env = gym.vector.AsyncVectorEnv if args.async_envs else gym.vector.SyncVectorEnv
-    envs = vector_env([make_env(args.env_id, kw, env_states[i]) for i in range(args.local_num_envs)],
-                      autoreset_mode=gym.vector.AutoresetMode.DISABLED)
-    assert isinstance(envs.single_action_space, gym.spaces.Discrete), "only discrete action space is supported"
-
-    agent = Agent(args).to(device)
-    if init_weights is not None:
-        # the same network (NETWORK_FIELDS agree with the checkpoint's); a map-reading critic's extra input starts
-        # at zero when the checkpoint had none
-        missing, unexpected = agent.load_state_dict(init_weights, strict=False)
-        if unexpected or any(not k.startswith("critic_map.") for k in missing):
-            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r}: its weights do not fit this network "
-                     f"(missing {missing}, unexpected {unexpected})")
-    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
-    if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
-        flat = nn.utils.parameters_to_vector(agent.parameters())
-        dist.broadcast(flat, src=0)
-        nn.utils.vector_to_parameters(flat, agent.parameters())
-        random.seed(env_seed)
-        np.random.seed(env_seed % 2**32)
-        torch.manual_seed(env_seed)
-
-    # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
-    # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
-    obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
-    with_critic_x = args.critic_inputs == "map"
-    if with_critic_x:
-        obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
-
-    def observe(obs, critic_x):
-        """The network's input: the envs' observation, plus the critic's privileged inputs when it has them."""
-        t = obs_to_tensors(obs, device)
-        if with_critic_x:
-            t["critic_x"] = torch.as_tensor(critic_x, dtype=torch.float32, device=device)
-        return t
-
-    def start_episodes(mask, obs, global_step, episodes_started, ep):
-        """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
-        stage's decision frequency (Algorithm 1, line 5). Returns the merged observation and the episode count."""
-        idx = np.flatnonzero(mask)
-        for n, i in enumerate(idx):
-            ep["index"][i] = episodes_started + n
-            # rank r's k-th episode stands for episode k * world_size + r of the whole run
-            ep["stage"][i] = curriculum_stage(args, (episodes_started + n) * world_size + rank, global_step)
-        hz_of = {i: STAGE_HZ[ep["stage"][i] - 1] for i in idx}
-        for hz in dict.fromkeys(hz_of.values()):  # one masked reset per decision frequency
-            sub = np.zeros(args.local_num_envs, dtype=bool)
-            sub[[i for i in idx if hz_of[i] == hz]] = True
-            seeds = [episode_seed(env_seed, int(ep["index"][i])) if sub[i] else None
-                     for i in range(args.local_num_envs)]
-            o, info = envs.reset(seed=seeds, options={"reset_mask": sub, "decision_hz": hz})
-            obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
-                                         for k, v in obs.items()}
-            ep["start_coverage"][sub] = info["coverage"][sub]
-            ep["potential"][sub] = -args.shaping_coef * info["unseen_free_m2"][sub]  # Phi(s_0) (--shaping-coef)
-            ep["critic_x"][sub] = critic_inputs(info)[sub]
-        ep["ret"][idx], ep["len"][idx] = 0.0, 0
-        return obs, episodes_started + len(idx)
-
-    def checkpoint(iteration):
-        """Everything a resumed run needs to go on as if it had never stopped; non-finite weights are never
-        written (the last good checkpoint stays)."""
-        if not weights_are_finite(agent):
-            print(f"ppo_hetgraph: iteration {iteration}: the weights are not finite; {ckpt_path} is not overwritten",
-                  file=sys.stderr)
-            return
-        env_states = [pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL) for e in envs.get_attr("unwrapped")] \
-            if envs_picklable else None
-        blob = pickle.dumps(dict(env_states=env_states, next_obs=next_obs, episode=ep, python_rng=random.getstate(),
-                                 numpy_rng=np.random.get_state()), protocol=pickle.HIGHEST_PROTOCOL)
-        save_checkpoint(ckpt_path, dict(
-            format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), optimizer_state_dict=optimizer.state_dict(),
-            args=asdict(args), global_step=global_step, iteration=iteration, episodes_started=episodes_started,
-            episodes_finished=episodes_finished, skipped_updates=skipped_updates,
-            torch_rng_state=torch.get_rng_state(), resume_state=blob))
-
-    # TRY NOT TO MODIFY: start the game
-    n_local = args.local_num_envs
-    ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local),
-              critic_x=np.zeros((n_local, CRITIC_INPUTS)))
-    global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
-    skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
-    if resume is not None:
-        try:
-            counters, next_obs = restore_run(resume, state, agent, optimizer, ep, envs.single_observation_space)
-        except CheckpointError as e:
-            envs.close()
-            sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} {e}")
-        global_step, iteration, episodes_started, episodes_finished, skipped_updates = counters
-    if next_obs is None:
-        if resume is not None:
-            print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
-        next_obs, episodes_started = start_episodes(np.ones(n_local, bool), None, global_step, episodes_started, ep)
-
-    pbar = None
-    if args.progress_bar and is_main_process:
-        from tqdm import tqdm
-
-        pbar = tqdm(total=args.num_iterations * args.batch_size, initial=global_step, unit="step", dynamic_ncols=True)
-    start_time, start_step, first_iteration, saved_iteration = time.time(), global_step, iteration + 1, iteration
-    stopped_early = False
-    while iteration < args.num_iterations:
-        finished_all = episodes_finished  # episodes ended on all ranks: they must agree on when to stop
-        if world_size > 1 and args.total_episodes:
-            t = torch.tensor([episodes_finished], dtype=torch.float64, device=device)
-            dist.all_reduce(t, op=dist.ReduceOp.SUM)
-            finished_all = int(t.item())
-        if args.total_episodes and finished_all >= args.total_episodes:
-            break
-        if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
-            break
-        iteration += 1
-        # Annealing the rate if instructed to do so (over the run, or within each curriculum stage).
-        progress = (iteration - 1.0) / args.num_iterations
-        if args.total_episodes:
-            progress = max(progress, finished_all / args.total_episodes)
-        optimizer.param_groups[0]["lr"] = lr_fraction(args, progress) * args.learning_rate
-
-        for step in range(0, args.num_steps):
-            global_step += args.num_envs
-            obs_t = observe(next_obs, ep["critic_x"])
-            for k in obs_buf:
-                obs_buf[k][step] = obs_t[k]
-
-            # ALGO LOGIC: action logic
-            with torch.no_grad():
-                action, logprob, _, value = agent.get_action_and_value(obs_t)
-                values[step] = value.flatten()
-            actions[step] = action
-            logprobs[step] = logprob
-
-            # TRY NOT TO MODIFY: execute the game and log data.
-            next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
-            done = np.logical_or(terminations, truncations)
-            ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
-            if args.shaping_coef:
-                phi_next = -args.shaping_coef * np.asarray(infos["unseen_free_m2"], np.float64)
-                shaped = shaped_reward(reward, ep["potential"], phi_next, args.gamma)
-                ep["potential"] = phi_next
-                rewards[step] = torch.as_tensor(shaped, dtype=torch.float32, device=device)
-            else:
-                rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
-            bootstrap[step] = 0.0
-            ep["ret"] += reward
-            ep["len"] += 1
-            if with_critic_x:
-                ep["critic_x"] = critic_inputs(infos)
-            if done.any():
-                time_limit = np.logical_and(truncations, ~terminations)
-                if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
-                    with torch.no_grad():
-                        v_final = agent.get_value(observe(next_obs, critic_inputs(infos))).flatten()
-                    bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
-                for i in np.flatnonzero(done):
-                    episodes_finished += 1
-                    last_return = float(ep["ret"][i])
-                    log_episode(writer, global_step, last_return, ep["len"][i], ep["start_coverage"][i],
-                                {k: infos[k][i] for k in EPISODE_INFO})
-                next_obs, episodes_started = start_episodes(done, next_obs, global_step, episodes_started, ep)
-            if pbar is not None:
-                pbar.update(args.num_envs)
-                pbar.set_postfix(stage=int(ep["stage"].max()), episodes=episodes_finished, ret=f"{last_return:.2f}",
-                                 refresh=False)
-
-        # bootstrap value if not done
-        with torch.no_grad():
-            next_value = agent.get_value(observe(next_obs, ep["critic_x"])).reshape(1, -1)
-            advantages = compute_gae(rewards, values, ends, bootstrap, next_value, args.gamma, args.gae_lambda)
-            returns = advantages + values
-
-        # flatten the batch
-        b_obs = {k: v.reshape((-1,) + v.shape[2:]) for k, v in obs_buf.items()}
-        b_logprobs = logprobs.reshape(-1)
-        b_actions = actions.reshape(-1)
-        b_advantages = advantages.reshape(-1)
-        b_returns = returns.reshape(-1)
-        b_values = values.reshape(-1)
-
-        # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
-        # may use their cores (same seed, same thread counts: the same curve)
-        torch.set_num_threads(update_threads)
-        b_inds = np.arange(args.local_batch_size)
-        clipfracs = []
-        for epoch in range(args.update_epochs):
-            np.random.shuffle(b_inds)
-            for start in range(0, args.local_batch_size, args.local_minibatch_size):
-                end = start + args.local_minibatch_size
-                mb_inds = torch.as_tensor(b_inds[start:end], device=device)
-
-                mb_obs = {k: v[mb_inds] for k, v in b_obs.items()}
-                _, logp_all, entropy, newvalue = agent.policy(mb_obs, chunked=args.chunk_minibatches)
-                newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
-                loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
-                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
-                clipfracs += [stats["clipfrac"]]
-
-                # a non-finite loss or gradient is counted and skipped, never applied to the weights
-                if guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size):
-                    consecutive_skips = 0
-                else:
-                    skipped_updates += 1
-                    consecutive_skips += 1
-                    if consecutive_skips >= args.max_skipped_updates:
-                        stopped_early = True
-                        break
-            if stopped_early:
-                break
-            if args.target_kl is not None and kl_says_stop(stats["approx_kl"], args.target_kl, world_size):
-                break
-
-        torch.set_num_threads(args.torch_threads)
-        if stopped_early:
-            writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
-            print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "
-                  f"non-finite loss or gradient and were skipped; the last good checkpoint is "
-                  f"{ckpt_path if os.path.exists(ckpt_path) else '(none was written)'}", file=sys.stderr)
-            break
-
-        y_pred, y_true = b_values.cpu().numpy(), b_returns.cpu().numpy()
-        var_y = np.var(y_true)
-        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
-
-        # TRY NOT TO MODIFY: record rewards for plotting purposes
-        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
-        for k in ("value_loss", "policy_loss", "entropy", "old_approx_kl", "approx_kl"):
-            writer.add_scalar(f"losses/{k}", stats[k].item(), global_step)
-        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
-        writer.add_scalar("losses/explained_variance", explained_var, global_step)
-        writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
-        writer.add_scalar("charts/curriculum_stage", curriculum_stage(args, episodes_started, global_step),
-                          global_step)
-        writer.add_scalar("charts/SPS", int((global_step - start_step) / (time.time() - start_time)), global_step)
-
-        stage_now = curriculum_stage(args, episodes_started * world_size, global_step)
-        if args.save_model and is_main_process and args.curriculum and args.stage is None:
-            stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")
-            if stage_now > 1 and not os.path.exists(stage_file) and weights_are_finite(agent):  # as the stage began
-                save_checkpoint(stage_file, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
-                                                 args=asdict(args), global_step=global_step, iteration=iteration))
-        if args.save_model and is_main_process and iteration % args.save_every == 0:
-            checkpoint(iteration)
-            saved_iteration = iteration
-
-    if args.save_model and is_main_process and not stopped_early:
-        if saved_iteration != iteration:
-            checkpoint(iteration)
-        print(f"model saved to {ckpt_path}")
-    if pbar is not None:
-        pbar.close()
-    if args.rank_checksum_dir:
-        os.makedirs(args.rank_checksum_dir, exist_ok=True)
-        with open(os.path.join(args.rank_checksum_dir, f"rank{rank}.sha256"), "w") as f:
-            f.write(weights_checksum(agent) + "\n")
-    envs.close()
-    writer.close()
-    if world_size > 1:
-        dist.destroy_process_group()
-    if stopped_early:
-        sys.exit(1)
-
-
 def run_paths(args: Args):
     """(run name, run folder, checkpoint path): a resumed run writes back to its own checkpoint."""
     if args.resume:
@@ -833,6 +843,17 @@ def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue,
                       approx_kl=approx_kl, clipfrac=clipfrac)
 
 
+def teacher_loss(logp_all, labels):
+    """The policy's mean cross-entropy to the teacher's labels and how often its greedy choice is the label, over
+    the decisions that have one (label >= 0); zeros when none has."""
+    has = labels >= 0
+    if not bool(has.any()):
+        zero = logp_all.new_zeros(())
+        return zero, zero
+    lp, lab = logp_all[has], labels[has]
+    return -lp.gather(1, lab.view(-1, 1)).mean(), (lp.argmax(1) == lab).float().mean()
+
+
 def kl_says_stop(approx_kl, target_kl: float, world_size: int) -> bool:
     """The target_kl early stop; under torchrun on the ranks' mean KL, so all ranks stop together."""
     if world_size > 1:
@@ -860,30 +881,6 @@ def log_episode(writer, global_step: int, ret: float, length: int, start_coverag
                                                                   info["distance_m"]), global_step)
     writer.add_scalar("charts/completed", float(info["completed"]), global_step)
     writer.add_scalar("charts/decision_hz", info["decision_hz"], global_step)
-
-
-def make_writer(args: Args, run_name: str, run_dir: str, is_main_process: bool):
-    """TensorBoard (mirrored to wandb with --track) on rank 0; a writer that drops everything elsewhere."""
-    if args.track and is_main_process:
-        import wandb
-
-        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
-                   name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode)
-    writer = SummaryWriter(run_dir) if is_main_process else NullWriter()
-    writer.add_text(
-        "hyperparameters",
-        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
-    )
-    return writer
-
-
-class NullWriter:
-    """The SummaryWriter of the ranks other than 0: only rank 0 logs."""
-
-    def add_scalar(self, *args, **kwargs):
-        pass
-
-    add_text = close = add_scalar
 
 
 # ------------------------------------------------------------------------------------------------ network ops
@@ -1014,36 +1011,9 @@ def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):
 
 
 # ------------------------------------------------------------------------------------------------ checkpoint
-CHECKPOINT_FORMAT = "ppo_hetgraph/1"
-# On --resume: per-invocation fields come from the command line; run-control fields from it when given there;
-# every other field is the checkpoint's and must not be contradicted.
-INVOCATION_FIELDS = {"resume", "exit_after_iterations", "progress_bar", "torch_threads", "update_threads",
-                     "async_envs", "cuda", "backend", "rank_checksum_dir", "chunk_minibatches"}
-RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skipped_updates", "track",
-                      "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
-                      "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
-NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
-# network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
-# another value is refused by name (its network read something this one cannot)
-REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
-# fields of older checkpoints that no longer exist: ignored (the removed network options once checked)
-DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
-                  "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
-                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal",
-                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS)
-POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
-RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
-            "resume_state")
-RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
-
-
+# What a checkpoint holds, what --resume takes from where, saving and restoring a run: explore_env/resume.py.
 def args_from_dict(d: dict) -> Args:
-    for name, unused in REMOVED_NETWORK_OPTIONS.items():
-        value = d.get(name, unused)
-        if value and value != unused:
-            flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
-            raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
-    return dataclass_from_dict(Args, d, DROPPED_FIELDS)
+    return resume_rules.args_from_dict(Args, d)
 
 
 def load_policy(path: str, device="cpu"):
@@ -1056,10 +1026,6 @@ def load_policy(path: str, device="cpu"):
     except RuntimeError as e:
         raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
     return agent.eval(), args
-
-
-def resumed_args(cli: Args, saved: Args) -> Args:
-    return merge_resumed(cli, saved, INVOCATION_FIELDS, RUN_CONTROL_FIELDS)
 
 
 def prepare_run(args: Args, world_size: int):
@@ -1096,30 +1062,6 @@ def prepare_run(args: Args, world_size: int):
     except ValueError as e:
         fail(f"bad environment argument: {e}")
     return args, resume, state, init_weights
-
-
-def restore_run(resume: dict, state: dict, agent: nn.Module, optimizer, ep: dict, obs_space):
-    """Put a --resume checkpoint back: weights, optimiser, RNGs and the episode bookkeeping `ep` (in place).
-    Returns its counters (global_step, iteration, episodes_started, episodes_finished, skipped_updates) and the
-    envs' last observation, or None when the checkpoint holds no env states (its envs start fresh episodes)."""
-    try:
-        agent.load_state_dict(resume["model_state_dict"])
-        optimizer.load_state_dict(resume["optimizer_state_dict"])
-    except (RuntimeError, ValueError, KeyError) as e:
-        raise CheckpointError(f"does not fit this network and optimiser: {e}") from e
-    torch.set_rng_state(resume["torch_rng_state"])
-    random.setstate(state["python_rng"])
-    np.random.set_state(state["numpy_rng"])
-    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints: no potential)
-    counters = tuple(resume[k] for k in ("global_step", "iteration", "episodes_started", "episodes_finished",
-                                         "skipped_updates"))
-    if not state["env_states"]:
-        return counters, None
-    next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
-    for k, sp in obs_space.items():  # a key older checkpoints lack: none of it yet
-        if k not in next_obs:
-            next_obs[k] = np.zeros((len(ep["ret"]),) + sp.shape, sp.dtype)
-    return counters, next_obs
 
 
 if __name__ == "__main__":

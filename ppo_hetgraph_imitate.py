@@ -23,9 +23,9 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 import ppo_hetgraph as ph
-from explore_env.checkpoint import save_checkpoint
 from explore_env.env import DEFAULT_DECISION_HZ, check_decision_hz
 from explore_env.planners import make_planner
+from explore_env.resume import save_policy
 from explore_env.training import default_update_threads, guarded_step
 
 
@@ -234,8 +234,7 @@ def main(args: Args) -> str:
     agent = ph.Agent(args)
     imitate(args, agent, kw, "cpu", writer, default_update_threads(), args.progress_bar)
     path = os.path.join(run_dir, "imitation.pt")
-    save_checkpoint(path, dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
-                               args=policy_args(args), global_step=0, iteration=0))
+    save_policy(path, agent, policy_args(args))
     writer.close()
     print(f"imitation checkpoint saved to {path} (train on with: python ppo_hetgraph.py --init-from {path})")
     return path

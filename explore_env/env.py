@@ -31,6 +31,7 @@ from .graph import (
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
+from .oracle import TruthTeacher
 from .reach import true_reach
 from .skeleton import ESDFCache
 from .spaces import MaskedDiscrete, observation_space
@@ -157,6 +158,9 @@ class HetGraphExploreEnv(gym.Env):
     - ``lam`` (0.01 per metre), ``r_f`` (10), ``gamma`` (0.99, only for the reward check),
       ``max_decisions`` (None: 400 for full traversal, else 1,500 s of decisions).
     - ``graph_params``: a ``GraphParams`` to tune node spacing and viewpoint extraction.
+    - ``teacher``: label every decision with the choice of a teacher that knows the true map
+      (``explore_env.oracle.TruthTeacher``) in ``info["teacher_action"]``, for imitation while
+      the learner drives (DAgger). Training only: the label reads the ground truth.
     - ``render_mode``: None or "rgb_array".
     """
 
@@ -183,6 +187,7 @@ class HetGraphExploreEnv(gym.Env):
         sense_every_m: float = 0.5,
         graph_params: GraphParams | None = None,
         check_reward_scale: bool = False,
+        teacher: bool = False,
         render_mode: str | None = None,
     ):
         scenes = (scene,) if isinstance(scene, str) else tuple(scene)
@@ -248,6 +253,7 @@ class HetGraphExploreEnv(gym.Env):
         self.sense_every_m = float(sense_every_m)
         self.graph_params = graph_params or GraphParams()
         self.check_reward_scale = bool(check_reward_scale)
+        self.teacher = TruthTeacher() if teacher else None
         self.render_mode = render_mode
         self._file_map = mapio_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 
@@ -295,12 +301,6 @@ class HetGraphExploreEnv(gym.Env):
         return float(np.count_nonzero((self.belief != UNKNOWN) & self._reach)) / self._n_reach  # no gather: 10x
 
     def _rebuild(self) -> None:
-        if getattr(self, "_esdf", None) is None or self._esdf.res_m != self.res_m:  # (envs pickled before it)
-            self._esdf = ESDFCache(self.res_m)
-        if getattr(self, "_gains", None) is None:
-            self._gains = GainCache()
-        if getattr(self, "_axis", None) is None:
-            self._axis, self._boundaries = AxisCache(), BoundaryCache()
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
                         self.scanned_from, self._esdf, self._gains, self._axis, self._boundaries)
         self.graph = g
@@ -310,9 +310,8 @@ class HetGraphExploreEnv(gym.Env):
         self.action_space.valid = valid
 
     def _obs(self) -> dict:
-        route = getattr(self, "_route", None)  # (envs pickled before it)
         return decision_observation(self.graph, self.max_nodes, self._mask, self.graph_kind,
-                                    None if route is None else route[0])
+                                    None if self._route is None else self._route[0])
 
     def _info(self, coverage: float, path_cost: float, compute_s: float) -> dict:
         g = self.graph
@@ -380,7 +379,11 @@ class HetGraphExploreEnv(gym.Env):
             )
         info = self._info(self._coverage(), 0.0, compute)
         info["duration_s"] = 0.0
-        return self._obs(), info
+        obs = self._obs()
+        if self.teacher is not None:
+            self.teacher.reset(self)
+            info["teacher_action"] = int(self.teacher(self, obs))
+        return obs, info
 
     def step(self, action):
         if self.graph is None:
@@ -435,7 +438,10 @@ class HetGraphExploreEnv(gym.Env):
             self._done_reward_given = True
         info = self._info(coverage, cost, compute)
         info["duration_s"] = self.clock_s - clock_before  # this decision's simulated seconds
-        return self._obs(), float(reward), terminated, truncated, info
+        obs = self._obs()
+        if self.teacher is not None:
+            info["teacher_action"] = int(self.teacher(self, obs))
+        return obs, float(reward), terminated, truncated, info
 
     def _route_to(self, a: int) -> np.ndarray:
         """The polyline to drive to node ``a``: the graph's shortest path, or, when ``a`` is the goal the robot
@@ -444,7 +450,7 @@ class HetGraphExploreEnv(gym.Env):
         robot moves (a bridge built from one spot but not from the next), which sent the robot back and forth
         for ever; a robot keeps the shorter of the two. The kept route stays drivable: cells it crosses were
         FREE and FREE cells stay FREE."""
-        return route_to(self.graph, a, getattr(self, "_route", None))  # (envs pickled before _route: None)
+        return route_to(self.graph, a, self._route)
 
     def _keep_route(self, a: int, path: np.ndarray, d) -> None:
         if d.reached:

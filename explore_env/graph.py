@@ -103,11 +103,6 @@ class HetGraph:
     via: dict = field(default_factory=dict)  # (i, j), i < j -> (K, 2) polyline i..j (m), bridges
     n_fallback: int = 0  # viewpoints placed by the fallback rule (no classical one reachable)
 
-    def __setstate__(self, state):  # graphs pickled before bridges existed (old checkpoints)
-        self.__dict__.update(state)
-        self.__dict__.setdefault("via", {})
-        self.__post_init__()
-
     def __post_init__(self):
         if self.weights is None:
             e = self.edges

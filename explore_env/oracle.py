@@ -5,6 +5,10 @@ the reachable free cells by a lattice of candidate viewpoints (what a scan from 
 scans along the tour's legs, see on the true map) until the coverage goal is met, the
 shortest open tour from the start over the chosen ones on geodesic distances, driven and
 cut where the goal is reached: the reference row (a short tour, not a proven optimum).
+
+``TruthTeacher``: a planner that knows the true map, for imitation while the learner drives
+(issue 26's arm 4): each decision, a cost-aware cover of the cells still to see by the
+candidate viewpoints' true scans, and TARE-like's tour over it.
 """
 
 from __future__ import annotations
@@ -22,8 +26,9 @@ from .grid import ROBOT_RADIUS_M
 from .lidar import scan
 from .maps import FREE, UNKNOWN, grid_graph
 from .motion import points_at, polyline_cum
+from .planners import TARE
 from .reach import true_reach
-from .tours import tour_2opt
+from .tours import graph_csr, tour_2opt
 
 @dataclass
 class OracleTour:
@@ -220,3 +225,90 @@ def _drive_until_covered(truth, reach, belief, path_xy, res_m, range_m, goal, ev
         if cov >= goal:
             return np.concatenate([path_xy[: k + 1], p[None]]), float(s), cov
     return path_xy, total, cov
+
+
+# --------------------------------------------------------------------------- the teacher (issue 26, arm 4)
+
+def true_gain_sets(truth: np.ndarray, target: np.ndarray, points_xy: np.ndarray, range_m: float,
+                   res_m: float) -> list[np.ndarray]:
+    """For each point (P, 2) in metres, the flat indices of the ``target`` cells (H, W) bool
+    that one full scan from there sees on the true map ``truth``. Each scan runs in a window
+    of the sensor's range around its point (a ray never leaves it), so a point costs its
+    window, not the map."""
+    H, W = truth.shape
+    R = int(math.ceil(range_m / res_m)) + 1
+    out = []
+    for x, y in np.asarray(points_xy, np.float64).reshape(-1, 2):
+        r, c = int(y // res_m), int(x // res_m)
+        r0, r1, c0, c1 = max(r - R, 0), min(r + R + 1, H), max(c - R, 0), min(c + R + 1, W)
+        seen = np.zeros((r1 - r0, c1 - c0), np.int8)  # UNKNOWN
+        scan(np.ascontiguousarray(truth[r0:r1, c0:c1]), seen, (x - c0 * res_m, y - r0 * res_m), range_m, res_m)
+        rr, cc = np.nonzero((seen != UNKNOWN) & target[r0:r1, c0:c1])
+        out.append((rr + r0) * W + (cc + c0))
+    return out
+
+
+class TruthTeacher(TARE):
+    """Arm 4's teacher: TARE-like's tour, but over stops chosen on the true map.
+
+    Each decision, the candidate viewpoints' true gain sets (the reachable free cells not yet
+    known that a scan from each sees on the true map, ``true_gain_sets``) are covered by a
+    greedy, cost-aware insertion, as ``oracle_tour`` does: each round inserts, at its cheapest
+    place in the tour so far (graph path lengths), the candidate with the most new cells per
+    metre of that insertion plus ``cost_offset_m``, until the cells the episode still needs
+    to reach its coverage goal are covered (a stop must add ``min_new_cells``). The shortest
+    open tour from the robot over those stops (TARE-like's, with its hysteresis) gives the
+    goal. Only candidates whose belief gain is positive are scored (a viewpoint that sees no
+    frontier sees no unseen cell), unless none has any.
+
+    It needs the env itself (``truth``, the reachable cells, the coverage goal): it labels the
+    learner's decisions in training (``HetGraphExploreEnv(teacher=True)`` puts its choice in
+    ``info["teacher_action"]``) and runs as a planner of its own to show what imitating it
+    could reach; it is never a row of Table I (it knows the map).
+    """
+
+    name = "teacher"
+    label = "Teacher (true map)"
+
+    def __init__(self, cost_offset_m: float = 2.0, **kw):
+        super().__init__(**kw)
+        self.cost_offset_m = float(cost_offset_m)
+
+    def stops(self, env, cand: np.ndarray) -> np.ndarray:
+        g = env.graph
+        scored = cand[g.attr[cand, 1] > 0]
+        if len(scored) == 0:
+            scored = cand
+        target = (env.belief == UNKNOWN) & env._reach
+        need = int(math.ceil(env.coverage_goal * env._n_reach)) - (env._n_reach - int(target.sum()))  # still to see
+        if need <= 0:
+            return np.zeros(0, np.int64)
+        sets = true_gain_sets(env.truth, target, g.pos[scored], env.sensor_range_m, env.res_m)
+        if not any(len(s) for s in sets):
+            return np.zeros(0, np.int64)
+        cells, col = np.unique(np.concatenate(sets), return_inverse=True)
+        cover = np.zeros((len(scored), len(cells)), bool)
+        cover[np.repeat(np.arange(len(scored)), [len(s) for s in sets]), col] = True
+        csr = graph_csr(g)
+        nodes = np.append(scored, g.robot)  # index -1: the robot
+        dist = {-1: dijkstra(csr, directed=False, indices=g.robot)[nodes]}
+        tour, left, seen = [-1], np.ones(len(cells), bool), 0
+        need = min(need, len(cells))
+        while seen < need:
+            gain = cover[:, left].sum(1).astype(np.float64)
+            ins = dist[tour[-1]][:-1].copy()  # appended at the end
+            at = np.full(len(scored), len(tour))
+            for q in range(len(tour) - 1):
+                c = dist[tour[q]][:-1] + dist[tour[q + 1]][:-1] - dist[tour[q]][tour[q + 1]]
+                better = c < ins
+                ins[better], at[better] = c[better], q + 1
+            score = np.where((gain >= max(self.min_new_cells, 1.0)) & np.isfinite(ins),
+                             gain / (ins + self.cost_offset_m), -np.inf)
+            k = int(np.argmax(score))
+            if not np.isfinite(score[k]):
+                break
+            tour.insert(int(at[k]), k)
+            dist[k] = dijkstra(csr, directed=False, indices=int(scored[k]))[nodes]
+            seen += int(gain[k])
+            left &= ~cover[k]
+        return scored[np.asarray(tour[1:], np.int64)]

@@ -1,7 +1,7 @@
 """Run plumbing for the training scripts (``ppo_hetgraph.py``, ``ppo_hetgraph_imitate.py``), kept off the PPO file's
 reading path: the checks of a run's command line and its runtime sizes, the optimiser step that skips a non-finite
-loss or gradient, torchrun's gradient all-reduce, weight checksums, and the minibatch chunking by graph size. It knows
-torch and the Args field names used below, not the network.
+loss or gradient, torchrun's gradient all-reduce and rank-0-only logging, weight checksums, and the minibatch
+chunking by graph size. It knows torch and the Args field names used below, not the network.
 
 Under torchrun (WORLD_SIZE > 1) each rank steps its own envs, starts from rank 0's weights and averages gradients with
 one all-reduce per minibatch; a non-finite loss on any rank skips the step on all. Only rank 0 logs, tracks and saves.
@@ -15,14 +15,15 @@ import numpy as np
 import torch
 import torch.distributed as dist
 import torch.nn as nn
+from torch.utils.tensorboard import SummaryWriter
 
 POSITIVE_FIELDS = ("total_timesteps", "num_steps", "num_minibatches", "update_epochs", "save_every",
                    "max_skipped_updates", "torch_threads", "update_threads")
 
 
 def check_run_args(args, world_size: int, n_stages: int) -> None:
-    """Check a run's Args and fill their runtime sizes (world_size, num_envs split over the ranks, batch and
-    minibatch sizes, iterations); ValueError naming the flag on a bad value."""
+    """Check a run's Args and split its envs over the ranks (world_size, num_envs, local_num_envs); ValueError naming
+    the flag on a bad value. The batch sizes are the script's to compute."""
     if args.stage is not None and args.stage not in range(1, n_stages + 1):
         raise ValueError(f"--stage must be 1, 2, 3 or 4, got {args.stage}")
     lo, hi = args.map_side_m
@@ -34,6 +35,9 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
     if not (0 < args.gamma <= 1 and 0 <= args.gae_lambda <= 1):
         raise ValueError(f"--gamma must be in (0, 1] and --gae-lambda in [0, 1], got {args.gamma} and "
                          f"{args.gae_lambda}")
+    if getattr(args, "teacher_coef", 0.0) < 0 or not 0 < getattr(args, "teacher_decay", 1.0) <= 1:
+        raise ValueError(f"--teacher-coef must be at least 0 and --teacher-decay in (0, 1], got {args.teacher_coef} "
+                         f"and {args.teacher_decay}")
     shares = getattr(args, "stage_shares", None)
     if shares is not None and (len(shares) != n_stages or min(shares) <= 0 or abs(sum(shares) - 1.0) > 1e-6):
         raise ValueError(f"--stage-shares takes {n_stages} positive shares that sum to 1, got "
@@ -46,14 +50,9 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
     args.local_num_envs = args.num_envs // world_size
     if args.local_num_envs < 1:
         raise ValueError(f"--num-envs / --local-num-envs must be at least 1, got {args.local_num_envs}")
-    args.batch_size = int(args.num_envs * args.num_steps)
-    args.minibatch_size = int(args.batch_size // args.num_minibatches)
-    args.local_batch_size = int(args.local_num_envs * args.num_steps)
-    args.local_minibatch_size = int(args.local_batch_size // args.num_minibatches)
-    if args.local_minibatch_size < 1:
-        raise ValueError(f"--num-minibatches {args.num_minibatches} is more than the {args.local_batch_size} "
-                         "transitions of a rank's rollout")
-    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    if args.num_minibatches > args.local_num_envs * args.num_steps:
+        raise ValueError(f"--num-minibatches {args.num_minibatches} is more than the "
+                         f"{args.local_num_envs * args.num_steps} transitions of a rank's rollout")
 
 
 def init_distributed(backend, rank: int, local_rank: int, use_cuda: bool, world_size: int, local_num_envs: int,
@@ -142,3 +141,27 @@ def size_chunks(node_mask, overhead_nodes: int = 256) -> list:
         bounds.append((int(split[j]), j))
         j = int(split[j])
     return [order[a:b] for a, b in reversed(bounds)]
+
+
+def make_writer(args, run_name: str, run_dir: str, is_main_process: bool):
+    """TensorBoard (mirrored to wandb with --track) on rank 0; a writer that drops everything elsewhere."""
+    if args.track and is_main_process:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True, config=vars(args),
+                   name=run_name, monitor_gym=False, save_code=True, mode=args.wandb_mode)
+    writer = SummaryWriter(run_dir) if is_main_process else NullWriter()
+    writer.add_text(
+        "hyperparameters",
+        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
+    )
+    return writer
+
+
+class NullWriter:
+    """The SummaryWriter of the ranks other than 0: only rank 0 logs."""
+
+    def add_scalar(self, *args, **kwargs):
+        pass
+
+    add_text = close = add_scalar

@@ -1,7 +1,7 @@
 """Every bad input the project rejects, and the error it gets: the table of docs/bad_inputs.md, row by row.
 
-Maps and env arguments are checked in-process (their own tests in test_maps.py and test_env.py cover them too, and
-are named in the table); ppo_hetgraph.py's command line and checkpoints through the script, in a subprocess, which
+Maps and env arguments are checked in-process (their own tests in test_maps.py, test_mapio.py and test_env.py cover
+them too, and are named in the table); ppo_hetgraph.py's command line and checkpoints through the script, in a subprocess, which
 must exit non-zero with its one-line message and no traceback. `python tests/test_bad_inputs.py` prints the table's
 rows with the messages as they are now.
 """
@@ -97,16 +97,16 @@ MAP_CASES = [
     ("unknown-scene", "unknown scene name", lambda t: make_scene("forest", 0), ValueError,
      r"unknown scene 'forest'; valid scenes: pillars, partitions, maze", "test_maps.py::test_bad_scene_arguments_are_rejected"),
     ("missing-file", "map file that does not exist", lambda t: load_map(os.path.join(t, "nope.png")),
-     FileNotFoundError, r"nope.png", "test_maps.py::test_missing_file_is_a_file_not_found_error"),
+     FileNotFoundError, r"nope.png", "test_mapio.py::test_missing_file_is_a_file_not_found_error"),
     ("unreadable-image", "unreadable image file", lambda t: load_map(write(t, "broken.png", b"\x89PNG not really")),
-     ValueError, r"broken.png: cannot read the image", "test_maps.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
+     ValueError, r"broken.png: cannot read the image", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
     ("bad-extension", "unsupported file type", lambda t: load_map(write(t, "notes.txt", b"hello")), ValueError,
-     r"unsupported map file extension '.txt'", "test_maps.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
+     r"unsupported map file extension '.txt'", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
     ("bad-yaml", "ROS yaml that does not parse", lambda t: load_map(write(t, "bad.yaml", b"image: [unclosed\n")),
-     ValueError, r"bad.yaml: not valid YAML", "test_maps.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
+     ValueError, r"bad.yaml: not valid YAML", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
     ("yaml-bad-resolution", "ROS yaml with resolution <= 0",
      lambda t: load_map(write(t, "res.yaml", b"image: a.pgm\nresolution: -0.1\norigin: [0, 0, 0]\n")), ValueError,
-     r"res.yaml: resolution must be positive", "test_maps.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
+     r"res.yaml: resolution must be positive", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
 ]
 
 ENV_CASES = [
@@ -195,6 +195,9 @@ CLI_CASES = [
      r"ppo_hetgraph: bad environment argument: max_decisions must be None or a positive integer, got 0", None),
     ("cli-stage-shares", "--stage-shares 0.5 0.5 0.1 0.1", lambda t: ["--stage-shares", "0.5", "0.5", "0.1", "0.1"],
      r"ppo_hetgraph: --stage-shares takes 4 positive shares that sum to 1, got 0.5 0.5 0.1 0.1", None),
+    ("cli-teacher", "--teacher-coef -1", lambda t: ["--teacher-coef", "-1"],
+     r"ppo_hetgraph: --teacher-coef must be at least 0 and --teacher-decay in \(0, 1\], got -1.0 and 0.5",
+     "test_learning_signal.py::test_bad_teacher_settings_are_refused_by_name"),
 ]
 
 

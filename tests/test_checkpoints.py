@@ -3,12 +3,14 @@ error, --resume's rules for the command line, and checkpoints of network options
 name. (Every bad checkpoint the scripts meet, end to end: tests/test_bad_inputs.py.)"""
 
 import os
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
 import torch
 
 import ppo_hetgraph as ph
+from explore_env.checkpoint import save_checkpoint
 
 PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt")
 
@@ -16,10 +18,10 @@ PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "propose
 def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     args = ph.Args(encoder="gcn", embed_dim=32)
     agent = ph.Agent(args)
-    payload = dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=ph.asdict(args),
+    payload = dict(format=ph.CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(), args=asdict(args),
                    global_step=10, iteration=1)
     path = str(tmp_path / "run" / "checkpoint.pt")
-    ph.save_checkpoint(path, payload)
+    save_checkpoint(path, payload)
     assert os.listdir(tmp_path / "run") == ["checkpoint.pt"]  # no temp file left behind
     loaded, loaded_args = ph.load_policy(path)
     assert loaded_args == args
@@ -35,8 +37,8 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     torch.save({"weights": 1}, tmp_path / "foreign.pt")
     with pytest.raises(ph.CheckpointError, match="not a ppo_hetgraph"):
         ph.load_policy(str(tmp_path / "foreign.pt"))
-    wrong = dict(payload, args=ph.asdict(ph.Args(encoder="hybrid", embed_dim=32)))
-    ph.save_checkpoint(str(tmp_path / "wrong.pt"), wrong)
+    wrong = dict(payload, args=asdict(ph.Args(encoder="hybrid", embed_dim=32)))
+    save_checkpoint(str(tmp_path / "wrong.pt"), wrong)
     with pytest.raises(ph.CheckpointError, match="does not match"):
         ph.load_policy(str(tmp_path / "wrong.pt"))
 
@@ -68,3 +70,35 @@ def test_a_checkpoint_trained_with_a_removed_network_option_is_refused_by_name(t
     ckpt["args"][field] = unused  # the field of runs before its removal: ignored
     torch.save(ckpt, path)
     ph.load_policy(str(path))
+
+
+def test_an_env_pickled_by_an_older_version_resumes_to_the_same_episode():
+    """An env state without what later versions added (the incremental caches, the route being driven, the
+    teacher; the graph's bridges and edge lengths), restored by resume.restore_env, steps on exactly as the env
+    that was pickled: the caches rebuild the same graph from scratch."""
+    import pickle
+
+    import gymnasium as gym
+    import numpy as np
+
+    from explore_env.resume import restore_env
+
+    def make():
+        return gym.make("explore_env/HetGraphExplore-v0", scene="partitions", map_side_m=20, res_m=0.4)
+
+    env = make()
+    obs, _ = env.reset(seed=2)
+    for _ in range(4):
+        obs, *_ = env.step(int(np.flatnonzero(obs["action_mask"])[-1]))
+    old = pickle.loads(pickle.dumps(env.unwrapped))
+    for name in ("_esdf", "_gains", "_axis", "_boundaries", "_route", "teacher"):
+        del old.__dict__[name]
+    del old.graph.__dict__["via"], old.graph.__dict__["weights"]
+    restored = restore_env(make(), pickle.dumps(old))
+    for _ in range(6):
+        a = int(np.flatnonzero(obs["action_mask"])[-1])
+        obs, r, *_ = env.step(a)
+        obs2, r2, *_ = restored.step(a)
+        assert r == r2
+        for k in obs:
+            assert np.array_equal(obs[k], obs2[k]), k

@@ -9,6 +9,7 @@ import torch
 
 import ppo_hetgraph as P
 import ppo_hetgraph_imitate as I
+from explore_env.training import NullWriter
 from test_ppo_e2e import ROOT, TINY, ok, only_run_dir, run, scalars
 
 pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
@@ -53,14 +54,14 @@ def test_imitation_fits_the_planners_choices_and_is_deterministic():
     torch.manual_seed(0)
     agent = P.Agent(a)
     before = agreement(agent, samples)
-    summary = I.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    summary = I.imitate(a, agent, kw, "cpu", NullWriter(), 1, False)
     after = agreement(agent, samples)
     assert summary["decisions"] == len(samples) and summary["episodes"] == 3
     assert after > before + 0.2 and after > 0.6, (before, after)
     torch.set_num_threads(1)
     torch.manual_seed(0)
     again = P.Agent(a)
-    I.imitate(a, again, kw, "cpu", P.NullWriter(), 1, False)
+    I.imitate(a, again, kw, "cpu", NullWriter(), 1, False)
     for (k, v), w in zip(agent.state_dict().items(), again.state_dict().values()):
         assert torch.equal(v, w), k
 
@@ -101,7 +102,7 @@ def test_dagger_round_adds_network_driven_episodes_labelled_by_the_planner():
     torch.manual_seed(0)
     agent = P.Agent(a)
     expert_only = len(expert_data(a))
-    summary = I.imitate(a, agent, kw, "cpu", P.NullWriter(), 1, False)
+    summary = I.imitate(a, agent, kw, "cpu", NullWriter(), 1, False)
     assert summary["student_episodes"] == 2 and summary["episodes"] == 3
     assert summary["decisions"] > expert_only  # the student's decisions were added
     # the network drives a DAgger episode; the planner labels each of its decisions with a valid action

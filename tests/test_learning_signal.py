@@ -1,7 +1,7 @@
 """The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options (the learning-rate
-schedules, the stage shares, potential-based shaping, the critic that knows the map), each checked against values
-worked out by hand; and the env's per-decision duration and true unseen area, against the clock and a direct
-count. (The time-consistent discount, --gamma-per-s, lost its screen and was removed: docs/training/issue26.)"""
+schedules, the stage shares, potential-based shaping, the critic that knows the map, the teacher that knows the map),
+each checked against values worked out by hand or a plain reference; and the env's per-decision duration and true
+unseen area, against the clock and a direct count. (The time-consistent discount, --gamma-per-s, lost its screen and was removed: docs/training/issue26.)"""
 
 import math
 
@@ -180,3 +180,93 @@ def test_a_fresh_map_reading_critic_starts_with_the_plain_critics_values():
 def test_critic_inputs_are_the_true_unseen_area_in_thousands_of_m2_and_its_share():
     x = ph.critic_inputs({"unseen_free_m2": np.array([2500.0, 0.0]), "coverage": np.array([0.5, 1.0])})
     assert x.tolist() == [[2.5, 0.5], [0.0, 0.0]]
+
+
+# --------------------------------------------------------------------------- arm 4: the teacher that knows the map
+
+def test_teacher_loss_is_the_cross_entropy_to_the_labels_that_exist():
+    logp = torch.log(torch.tensor([[0.5, 0.25, 0.25], [0.1, 0.6, 0.3], [0.2, 0.2, 0.6]]))
+    ce, agree = ph.teacher_loss(logp, torch.tensor([0, 2, -1]))  # the third decision has no label
+    assert ce.item() == pytest.approx(-(math.log(0.5) + math.log(0.3)) / 2)
+    assert agree.item() == pytest.approx(0.5)  # row 0's greedy choice is its label, row 1's (node 1) is not
+    ce, agree = ph.teacher_loss(logp, torch.tensor([-1, -1, -1]))
+    assert ce.item() == 0.0 and agree.item() == 0.0
+
+
+def test_true_gain_sets_equal_a_scan_over_the_whole_map():
+    """The windowed scans against the plain reference: one scan into a map-sized unknown grid, then the target cells
+    it saw; points near the map's edges and corners, where the window is cut."""
+    from explore_env.lidar import scan
+    from explore_env.maps import UNKNOWN
+    from explore_env.oracle import true_gain_sets
+
+    rng = np.random.default_rng(5)
+    truth = rng.random((60, 80)) < 0.08
+    truth[[0, -1], :] = truth[:, [0, -1]] = True
+    target = rng.random(truth.shape) < 0.6
+    pts = np.array([[1.0, 1.0], [31.5, 23.0], [15.2, 2.3], [30.0, 11.9], [4.4, 20.0]])  # metres at 0.4 m/cell
+    got = true_gain_sets(truth, target, pts, 6.0, 0.4)
+    for p, g in zip(pts, got):
+        seen = np.full(truth.shape, UNKNOWN, np.int8)
+        scan(truth, seen, p, 6.0, 0.4)
+        want = np.flatnonzero((seen != UNKNOWN) & target)
+        assert np.array_equal(np.sort(g), want)
+        assert len(want) > 0
+
+
+def test_the_teacher_labels_every_decision_with_a_valid_action_and_only_when_asked():
+    plain = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, res_m=0.4)
+    _, info = plain.reset(seed=4)
+    assert "teacher_action" not in info
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, res_m=0.4, teacher=True)
+    obs, info = env.reset(seed=4)
+    for _ in range(200):
+        a = info["teacher_action"]
+        assert obs["action_mask"][a] == 1
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert info["completed"]  # driven by its own labels, the teacher explores the map to the goal
+
+
+def test_the_teachers_stops_cover_the_cells_the_episode_still_needs():
+    """Reference: the union of the chosen stops' true sets against the cells still needed (or, if short of them,
+    no other candidate that would add at least min_new_cells)."""
+    from explore_env.maps import UNKNOWN
+    from explore_env.oracle import TruthTeacher, true_gain_sets
+
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="partitions", map_side_m=30, res_m=0.4).unwrapped
+    obs, _ = env.reset(seed=8)
+    teacher = TruthTeacher()
+    teacher.reset(env)
+    for _ in range(3):
+        obs, *_ = env.step(teacher(env, obs))
+    cand = teacher.candidates(env, obs)
+    stops = teacher.stops(env, cand)
+    assert len(stops) >= 1 and set(stops) <= set(cand)
+    target = (env.belief == UNKNOWN) & env._reach
+    need = math.ceil(env.coverage_goal * env._n_reach) - (env._n_reach - int(target.sum()))
+    sets = dict(zip(cand, true_gain_sets(env.truth, target, env.graph.pos[cand], env.sensor_range_m, env.res_m)))
+    covered = set().union(*(set(sets[s]) for s in stops))
+    if len(covered) < need:
+        assert all(len(set(sets[c]) - covered) < teacher.min_new_cells for c in cand)
+    assert len(covered) > 0
+
+
+def test_bad_teacher_settings_are_refused_by_name():
+    with pytest.raises(ValueError, match="--teacher-coef"):
+        args(teacher_coef=-1.0)
+    with pytest.raises(ValueError, match="--teacher-decay"):
+        args(teacher_coef=1.0, teacher_decay=0.0)
+
+
+@pytest.mark.slow
+def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
+    from test_ppo_e2e import TINY, only_run_dir, run, scalars
+
+    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    s = scalars(only_run_dir(tmp_path, "t4"))
+    assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
+    assert len(s["losses/teacher_ce"]) == 2 and all(0 < v < 10 for v in s["losses/teacher_ce"])
+    assert all(0 <= v <= 1 for v in s["charts/teacher_agreement"])

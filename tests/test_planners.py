@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import explore_env  # noqa: F401
+from explore_env.checkpoint import save_checkpoint
 from explore_env.episode import run_episode
 from explore_env.oracle import oracle_tour
 from explore_env.planners import FAEL, TARE, NearestFrontier, make_planner
@@ -206,7 +207,7 @@ def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
         torch.manual_seed(0)
         agent = ppo.Agent(args)
         path = tmp_path / f"{encoder}.pt"
-        ppo.save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
+        save_checkpoint(str(path), {"format": ppo.CHECKPOINT_FORMAT, "model_state_dict": agent.state_dict(),
                                         "args": asdict(args), "global_step": 0, "iteration": 0})
         planner = PolicyPlanner(str(path))
         assert planner.label == label and planner.trained_max_nodes == 256 and "max_nodes" not in planner.env_kwargs

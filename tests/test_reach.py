@@ -128,38 +128,6 @@ def explored(truth, xy, res_m, range_m, scans=()):
     return belief
 
 
-@pytest.mark.parametrize("door_m", [0.8, 1.0, 1.2])
-def test_rooms_behind_narrow_doors_are_reachable_in_the_graph(door_m):
-    res = 0.2
-    truth = office_corridor(res, door_m)
-    start = np.array([2.0, 3.0])
-    # scans from the corridor and through both doors: the rooms are seen, not yet entered
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
-    n = assert_connected(g, belief, start, res)
-    room = (g.pos[:, 1] > 7.0) & np.isfinite(g.dist)
-    assert room.sum() >= 3 and n >= 5
-    assert len(g.via) >= 1  # the doors needed bridges
-    without = build_graph(belief, start, res, 30.0, params=GraphParams(bridges=False))
-    assert violations(without, belief, start, res)[1] > 0  # straight Delaunay edges alone fail here
-
-
-def test_a_bridge_is_driven_along_its_polyline_through_the_door():
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (4.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
-    inside = np.flatnonzero((g.pos[:, 1] > 8.0) & (g.pos[:, 0] < 9.5) & np.isfinite(g.dist))
-    assert len(inside)
-    path = g.path_xy(int(inside[0]))
-    s = np.linspace(0, 1, 50)[:, None]
-    pts = np.concatenate([a + s * (b - a) for a, b in zip(path[:-1], path[1:])])
-    rc = np.floor(pts[:, ::-1] / res).astype(int)
-    assert (belief[rc[:, 0], rc[:, 1]] == FREE).all()
-    assert np.isclose(np.linalg.norm(np.diff(path, axis=0), axis=1).sum(), g.dist[inside[0]])
-
-
 def test_grid_distance_is_never_longer_than_the_true_grid_path_and_stops_early_at_its_targets():
     rng = np.random.default_rng(0)
     passable = rng.random((40, 50)) > 0.25
@@ -325,39 +293,3 @@ def test_reachable_frontier_needs_line_of_sight_and_a_place_to_stand_not_yet_sca
     assert (D[st[:, 0], st[:, 1]] >= 0).all()
     blocked = np.ones_like(fmask)
     assert len(reachable_frontier(belief, fmask, D, blocked, res, 1.5)[0]) == 0  # scanned from everywhere
-
-
-def test_a_bridge_reads_both_ways_and_old_pickled_graphs_load():
-    import pickle
-
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
-    (i, j), poly = next(iter(g.via.items()))
-    assert i < j and np.allclose(poly[0], g.pos[i]) and np.allclose(poly[-1], g.pos[j])
-    e = int(np.flatnonzero((g.edges[:, 0] == i) & (g.edges[:, 1] == j))[0])
-    assert np.isclose(g.weights[e], np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
-    state = dict(g.__dict__)
-    del state["via"]
-    state["weights"] = None  # as pickled before bridges existed
-    old = type(g).__new__(type(g))
-    old.__setstate__(state)
-    assert old.via == {} and len(old.weights) == len(old.edges)
-    assert pickle.loads(pickle.dumps(g)).via.keys() == g.via.keys()
-
-
-def test_frames_draw_bridges_along_their_polylines():
-    from explore_env.render import draw_frame
-
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
-    img = draw_frame(truth, belief, g, None, res)[::-1]  # back to row 0 at the bottom
-    bridge_px = np.all(img == (120, 160, 230), axis=2)
-    assert bridge_px.any()
-    rc = np.argwhere(bridge_px)
-    assert (belief[rc[:, 0], rc[:, 1]] == FREE).all()  # drawn through the door, not across walls

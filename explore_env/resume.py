@@ -1,0 +1,144 @@
+"""The checkpoint and resume rules of ``ppo_hetgraph.py``, kept off its reading path.
+
+What a checkpoint holds (``POLICY_KEYS`` for a policy, ``RUN_KEYS`` besides for a run to resume), which settings a
+``--resume`` takes from the command line and which from the checkpoint, which saved fields older versions had, and
+the two halves of a resumed run: ``save_run`` writes everything a run needs to go on as if it had never stopped
+(weights, optimiser, RNGs, the envs mid-episode, the episode bookkeeping), ``restore_run`` and ``restore_env`` put it
+back. The network and its Args stay in the script; the file format itself is ``explore_env.checkpoint``'s.
+"""
+
+from __future__ import annotations
+
+import pickle
+import random
+import sys
+from dataclasses import asdict
+
+import numpy as np
+import torch
+
+from .axis import AxisCache
+from .boundaries import BoundaryCache
+from .checkpoint import CheckpointError, dataclass_from_dict, merge_resumed, save_checkpoint
+from .edges import edge_lengths
+from .skeleton import ESDFCache
+from .training import weights_are_finite
+from .viewpoints import GainCache
+
+CHECKPOINT_FORMAT = "ppo_hetgraph/1"
+# On --resume: per-invocation fields come from the command line; run-control fields from it when given there;
+# every other field is the checkpoint's and must not be contradicted.
+INVOCATION_FIELDS = {"resume", "exit_after_iterations", "progress_bar", "torch_threads", "update_threads",
+                     "async_envs", "cuda", "backend", "rank_checksum_dir", "chunk_minibatches"}
+RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skipped_updates", "track",
+                      "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
+                      "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
+NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
+# network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
+# another value is refused by name (its network read something this one cannot)
+REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
+# fields of older checkpoints that no longer exist: ignored (the removed network options once checked)
+DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
+                  "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
+                  "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal",
+                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS)
+POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
+RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
+            "resume_state")
+COUNTERS = ("global_step", "iteration", "episodes_started", "episodes_finished", "skipped_updates")
+RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
+
+
+def args_from_dict(cls, d: dict):
+    """The script's Args (``cls``) from a checkpoint's saved dict; a CheckpointError names a removed network
+    option the checkpoint was trained with."""
+    for name, unused in REMOVED_NETWORK_OPTIONS.items():
+        value = d.get(name, unused)
+        if value and value != unused:
+            flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
+            raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
+    return dataclass_from_dict(cls, d, DROPPED_FIELDS)
+
+
+def resumed_args(cli, saved):
+    """A resumed run's Args: the checkpoint's, with the command line's per-invocation and given run-control fields."""
+    return merge_resumed(cli, saved, INVOCATION_FIELDS, RUN_CONTROL_FIELDS)
+
+
+def save_policy(path: str, agent, args, global_step: int = 0, iteration: int = 0) -> None:
+    """A policy-only checkpoint: weights and args (the Args, or their dict), what ``load_policy`` and
+    ``--init-from`` read."""
+    save_checkpoint(path, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
+                               args=args if isinstance(args, dict) else asdict(args), global_step=global_step,
+                               iteration=iteration))
+
+
+def save_run(path: str, agent, optimizer, args, counters: dict, envs, envs_picklable: bool, next_obs, ep: dict) -> None:
+    """Everything a resumed run needs to go on as if it had never stopped: ``counters`` (COUNTERS by name), the
+    envs pickled mid-episode (when they pickle), their last observation, the episode bookkeeping ``ep`` and every
+    RNG. Non-finite weights are never written: the last good checkpoint stays."""
+    if not weights_are_finite(agent):
+        print(f"ppo_hetgraph: iteration {counters['iteration']}: the weights are not finite; {path} is not "
+              "overwritten", file=sys.stderr)
+        return
+    env_states = [pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL) for e in envs.get_attr("unwrapped")] \
+        if envs_picklable else None
+    blob = pickle.dumps(dict(env_states=env_states, next_obs=next_obs, episode=ep, python_rng=random.getstate(),
+                             numpy_rng=np.random.get_state()), protocol=pickle.HIGHEST_PROTOCOL)
+    save_checkpoint(path, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
+                               optimizer_state_dict=optimizer.state_dict(), args=asdict(args),
+                               torch_rng_state=torch.get_rng_state(), resume_state=blob,
+                               **{k: counters[k] for k in COUNTERS}))
+
+
+def restore_env(env, state: bytes):
+    """A freshly made env put back mid-episode from its pickled unwrapped env (``save_run``'s), brought up to this
+    version (``upgrade_env_state``)."""
+    env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
+    space = env.unwrapped.observation_space  # this version's (an older pickle may lack a key)
+    env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
+    env.unwrapped.observation_space = space
+    upgrade_env_state(env.unwrapped)
+    return env
+
+
+def upgrade_env_state(env) -> None:
+    """What envs pickled by older versions lack, filled in place (the one place that knows them): the incremental
+    caches (rebuilt from scratch at the next decision, to the same graph), the route being driven (none), the
+    teacher (none), and, in the graph, the bridges' polylines (none) and the edge lengths (straight)."""
+    d = env.__dict__
+    if d.get("_esdf") is None or d["_esdf"].res_m != env.res_m:
+        env._esdf = ESDFCache(env.res_m)
+    for name, make in (("_gains", GainCache), ("_axis", AxisCache), ("_boundaries", BoundaryCache)):
+        if d.get(name) is None:
+            d[name] = make()
+    d.setdefault("_route", None)
+    d.setdefault("teacher", None)
+    g = d.get("graph")
+    if g is not None:
+        g.__dict__.setdefault("via", {})
+        if g.__dict__.get("weights") is None:
+            g.weights = edge_lengths(g.pos, g.edges)
+
+
+def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space):
+    """Put a --resume checkpoint back: weights, optimiser, RNGs and the episode bookkeeping `ep` (in place).
+    Returns its counters (COUNTERS by name) and the envs' last observation, or None when the checkpoint holds no
+    env states (its envs start fresh episodes)."""
+    try:
+        agent.load_state_dict(resume["model_state_dict"])
+        optimizer.load_state_dict(resume["optimizer_state_dict"])
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise CheckpointError(f"does not fit this network and optimiser: {e}") from e
+    torch.set_rng_state(resume["torch_rng_state"])
+    random.setstate(state["python_rng"])
+    np.random.set_state(state["numpy_rng"])
+    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints: no potential)
+    counters = {k: resume[k] for k in COUNTERS}
+    if not state["env_states"]:
+        return counters, None
+    next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
+    for k, sp in obs_space.items():  # a key older checkpoints lack: none of it yet
+        if k not in next_obs:
+            next_obs[k] = np.zeros((len(ep["ret"]),) + sp.shape, sp.dtype)
+    return counters, next_obs
