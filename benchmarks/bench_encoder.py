@@ -28,39 +28,18 @@ import time
 
 import numpy as np
 import torch
-from scipy.spatial import Delaunay
 
 import ppo_hetgraph as ph
+from explore_env.spaces import stack_observations, synthetic_observation
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def graph_obs(n: int, seed: int = 0) -> dict:
-    """A batch-1 observation dict of tensors in the env's format, N real nodes."""
+    """A batch-1 observation dict of tensors in the env's format, N real nodes, about one per 4 m^2 as in the
+    env's graphs."""
     rng = np.random.default_rng(seed)
-    side = 2.0 * np.sqrt(n)  # about one node per 4 m^2, as the env's graphs
-    xy = rng.uniform(0.0, side, (n, 2))
-    tri = Delaunay(xy).simplices
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]])
-    e = np.unique(np.sort(e, axis=1), axis=0).T[:, : 3 * n]
-    types = rng.integers(0, 4, n)
-    robot = int(rng.integers(n))
-    types[robot] = 4
-    feats = np.zeros((n, 4), np.float32)
-    feats[:, :2] = xy
-    feats[types == 2, 2] = rng.uniform(0.2, 4.0, (types == 2).sum())
-    feats[types == 3, 3] = rng.uniform(1.0, 80.0, (types == 3).sum())
-    edge_index = np.zeros((2, 3 * n), np.int64)
-    edge_index[:, : e.shape[1]] = e
-    edge_mask = np.zeros(3 * n, np.int8)
-    edge_mask[: e.shape[1]] = 1
-    obs = dict(
-        node_features=feats, node_type=types.astype(np.int64), node_mask=np.ones(n, np.int8),
-        node_dist=np.linalg.norm(xy - xy[robot], axis=1).astype(np.float32) * 1.3,
-        edge_index=edge_index, edge_mask=edge_mask, action_mask=(types == 3).astype(np.int8),
-        robot_index=np.int64(robot),
-    )
-    return ph.obs_to_tensors(obs)
+    return ph.obs_to_tensors(stack_observations([synthetic_observation(rng, n, n, side_m=2.0 * np.sqrt(n))]))
 
 
 def encoder_args(name: str):

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from .dijkstra import csr, relax_from
-from .grid import segment_is_free
+from .grid import cells_nearest, segment_is_free
 
 
 @njit(cache=True, nogil=True)
@@ -138,7 +138,7 @@ def bridge(belief, pos, node_cells, edges, weights, dist, D, pred, res_m, stretc
     bw = np.zeros(cap)
     polys = []
     pos_c = np.ascontiguousarray(pos / res_m)
-    window = max(1, int(round(window_m / res_m)))
+    window = max(1, cells_nearest(window_m, res_m))
     src = int(rows[robot]) * W + int(cols[robot])  # the grid search's source
     nb = 0
     for i in todo:

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .floorplans import fill_unreachable
+from .grid import cells_nearest
 
 ROCK_P = 0.45
 SMOOTHING_ROUNDS = 5
@@ -24,7 +25,7 @@ MIN_CHAMBER_M = 0.6  # a cave whose widest spot is narrower (half-width) becomes
 
 def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     """Cellular-automaton cave on a 1 m lattice, upsampled, largest free region kept."""
-    k = max(1, int(round(LATTICE_M / res)))
+    k = max(1, cells_nearest(LATTICE_M, res))
     hc, wc = max(3, -(-h // k)), max(3, -(-w // k))
     occ = rng.random((hc, wc)) < ROCK_P
     for _ in range(SMOOTHING_ROUNDS):
@@ -33,7 +34,7 @@ def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     occ[:1], occ[-1:], occ[:, :1], occ[:, -1:] = True, True, True, True
     occ = np.kron(occ, np.ones((k, k), bool))[:h, :w]
     occ = ndi.binary_opening(occ, np.ones((3, 3), bool))  # no one-cell specks
-    t = max(2, int(round(0.4 / res)))
+    t = max(2, cells_nearest(0.4, res))
     occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
     lab, n = ndi.label(~occ)
     if n > 1:

@@ -28,6 +28,7 @@ from .graph import (
     max_edges,
     observation,
 )
+from .grid import cell_index
 from .lidar import scan
 from .maps import FREE, UNKNOWN, GridMap
 from .motion import drive, polyline_cum
@@ -346,7 +347,7 @@ class HetGraphExploreEnv(gym.Env):
             start = np.asarray(self.gm.start_xy, np.float64)
         else:
             start = np.asarray(maps_mod.random_start(self.gm, self.np_random), np.float64)
-        r, c = int(start[1] // self.res_m), int(start[0] // self.res_m)
+        r, c = cell_index(start[1], self.res_m), cell_index(start[0], self.res_m)
         self._reach = true_reach(self.truth, (r, c), self.res_m, self.graph_params.robot_radius_m)
         self._n_reach = int(self._reach.sum())
         self.belief = np.zeros(self.truth.shape, np.int8)

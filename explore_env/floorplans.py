@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from .grid import ROBOT_RADIUS_M, WALL_M
+from .grid import ROBOT_RADIUS_M, WALL_M, cells_at_least, cells_at_most, cells_nearest
 from .occupancy import largest_region, two_cells_thick
 
 REACH_CLEARANCE_M = 0.3  # clearance of the path from a door into its room (or the door's)
@@ -48,21 +48,13 @@ P_SIDE_DOOR = 0.2  # a door between neighbouring rooms of a row
 P_END_DOOR = 0.5  # a door from a row's end room onto a corridor at the block's end
 P_MERGE = 0.2  # two rooms of a back row merged into one (if at most 6 m)
 
-def _ceil(m: float, res: float) -> int:
-    return int(math.ceil(m / res - 1e-9))
-
-
-def _floor(m: float, res: float) -> int:
-    return int(math.floor(m / res + 1e-9))
-
-
 def _cells_in(rng: np.random.Generator, span_m: tuple[float, float], res: float,
              at_least: int = 2) -> int:
     """A random length drawn uniformly from span_m, in whole cells within the span (at
     least `at_least`; the span's nearest cell count if no whole number fits)."""
-    lo, hi = max(at_least, _ceil(span_m[0], res)), max(at_least, _floor(span_m[1], res))
+    lo, hi = max(at_least, cells_at_least(span_m[0], res)), max(at_least, cells_at_most(span_m[1], res))
     hi = max(lo, hi)
-    return int(np.clip(round(rng.uniform(*span_m) / res), lo, hi))
+    return int(np.clip(cells_nearest(rng.uniform(*span_m), res), lo, hi))
 
 
 def _gap_clearance(n: int, res: float) -> float:
@@ -74,7 +66,7 @@ def _door_cells(rng: np.random.Generator, span_m: tuple[float, float], res: floa
     """A random door width in whole cells within span_m that a robot of ROBOT_RADIUS_M
     passes on the grid (the middle of the gap has that clearance); where no width of the
     span does (0.4-0.5 m cells), the narrowest one that does."""
-    ok = [n for n in range(max(2, _ceil(span_m[0], res)), max(2, _floor(span_m[1], res)) + 1)
+    ok = [n for n in range(max(2, cells_at_least(span_m[0], res)), max(2, cells_at_most(span_m[1], res)) + 1)
           if _gap_clearance(n, res) >= ROBOT_RADIUS_M - 1e-9]
     if not ok:
         n = 2
@@ -234,11 +226,11 @@ class _Frame:
 class _Painter:
     def __init__(self, h: int, w: int, res: float):
         self.h, self.w, self.res = h, w, res
-        self.t = max(2, _ceil(WALL_M, res))
+        self.t = max(2, cells_at_least(WALL_M, res))
         self.occ = np.ones((h, w), dtype=bool)
         self.keep = np.zeros((h, w), dtype=bool)  # no clutter here
         self.plan = Plan(self.occ, res)
-        self.room_lo, self.room_hi = max(2, _ceil(ROOM_M[0], res)), max(2, _floor(ROOM_M[1], res))
+        self.room_lo, self.room_hi = max(2, cells_at_least(ROOM_M[0], res)), max(2, cells_at_most(ROOM_M[1], res))
         self.door_lo = min(n for n in range(2, 64)  # the narrowest door
                            if _gap_clearance(n, res) >= ROBOT_RADIUS_M - 1e-9
                            and n * res >= DOOR_M[0] - 1e-9)
@@ -265,9 +257,9 @@ class _Painter:
             if b - a < (self.door_lo if kind == "door" else n):
                 return None
             n = b - a
-        margin = min(_ceil(0.2, res), (b - a - n) // 2)
+        margin = min(cells_at_least(0.2, res), (b - a - n) // 2)
         s = int(rng.integers(a + margin, b - n - margin + 1))
-        ap, side = _ceil(DOOR_APRON_M, res), _ceil(DOOR_APRON_SIDE_M, res)
+        ap, side = cells_at_least(DOOR_APRON_M, res), cells_at_least(DOOR_APRON_SIDE_M, res)
         if view_axis == 0:
             cut = frame.rect(band[0], band[1], s, s + n)
             apron = frame.rect(band[0] - ap, band[1] + ap, s - side, s + n + side)
@@ -304,7 +296,7 @@ class _Painter:
         if k > 1 and (du - (k - 1) * t) / k < lo:
             k -= 1
         depths = _split_sizes(rng, du, k, t, lo, hi)
-        target = max(lo, int(round(rng.uniform(*ROOM_TARGET_M) / self.res)))
+        target = max(lo, cells_nearest(rng.uniform(*ROOM_TARGET_M), self.res))
         widths = _partition(rng, lu, lo, hi, t, target)
         base = []  # (j0, j1) of the first row's rooms
         j = j0
@@ -389,9 +381,9 @@ class _Painter:
         r0, r1, c0, c1 = room.rect
         rh, rw = r1 - r0, c1 - c0
         n = min(10, int(rng.poisson(rh * rw * res * res * FURNITURE_PER_M2)))
-        passage = _ceil(FURNITURE_MIN_PASSAGE_M, res)
+        passage = cells_at_least(FURNITURE_MIN_PASSAGE_M, res)
         cover = FURNITURE_MAX_COVER * rh * rw
-        snap = _ceil(FURNITURE_SNAP_M, res)
+        snap = cells_at_least(FURNITURE_SNAP_M, res)
         for _ in range(n):
             for _try in range(4):
                 bh, bw = _cells_in(rng, FURNITURE_M, res), _cells_in(rng, FURNITURE_M, res)

@@ -46,7 +46,7 @@ from .boundaries import BoundaryCache, boundary_masks, thin_cells
 from .bridges import bridge
 from .dijkstra import graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
-from .grid import ROBOT_RADIUS_M, coarse_belief, unique_rows
+from .grid import ROBOT_RADIUS_M, cells_nearest, coarse_belief, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
 from .viewpoints import GainCache, extract_viewpoints, gain_m2, nms
@@ -187,7 +187,7 @@ def build_graph(
     p = params or GraphParams()
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
-    f_spacing, b_spacing = int(round(p.frontier_spacing_m / res_m)), int(round(p.border_spacing_m / res_m))
+    f_spacing, b_spacing = cells_nearest(p.frontier_spacing_m, res_m), cells_nearest(p.border_spacing_m, res_m)
     if boundary_cache is None:
         fmask, bmask = boundary_masks(belief)
         fcells, _ = thin_cells(fmask, f_spacing)
@@ -199,7 +199,7 @@ def build_graph(
     clearance = esdf(belief, res_m) if esdf_cache is None else esdf_cache.update(belief)
     coarse = coarse_belief(belief, p.vp_coarsen)  # shared by the skeleton (at the same factor) and the gains
     scells, sd = skeleton_nodes(
-        belief, clearance, res_m, int(round(p.skeleton_spacing_m / res_m)),
+        belief, clearance, res_m, cells_nearest(p.skeleton_spacing_m, res_m),
         p.skeleton_min_clearance_m, p.skeleton_coarsen, coarse if p.skeleton_coarsen == p.vp_coarsen else None,
         axis_cache,
     )

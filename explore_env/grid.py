@@ -1,5 +1,5 @@
 """The grid primitives every stage shares: the grid walk (Amanatides & Woo) and a segment's freedom on it, the
-belief on a coarser grid, the unique rows of a cell list, and the robot's and walls' sizes.
+belief on a coarser grid, the unique rows of a cell list, the robot's and walls' sizes, and metres to cells.
 
 Grid convention (``explore_env.maps``): cell ``(r, c)`` spans ``x in [c, c + 1) * res_m``, ``y in [r, r + 1) * res_m``;
 cells are UNKNOWN, FREE or OCCUPIED (``explore_env.maps`` re-exports the codes).
@@ -16,6 +16,33 @@ UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # the belief's cell codes (_coarse ranks them
 
 ROBOT_RADIUS_M = 0.25  # the robot's radius: where it fits (doors, standing cells), unless a caller says otherwise
 WALL_M = 0.4  # the generated scenes' outer border and partition walls
+
+# Metres to cells: one rule for each kind of conversion, used everywhere. A position's cell is its floor. A length
+# the grid must hold at least (a wall, a gap, a window that must reach as far) takes the fewest cells that span it;
+# a length it must not exceed, the most cells within it; a spacing or size with no side to err on, the nearest
+# whole number of cells. The hair keeps float rounding of lengths that are whole numbers of cells (0.6 m at
+# 0.2 m/cell is 2.9999999999999996 cells) from adding or losing a cell.
+HAIR_CELLS = 1e-9
+
+
+def cell_index(x_m: float, res_m: float) -> int:
+    """The index of the cell that holds coordinate ``x_m`` (metres from the grid's origin)."""
+    return int(math.floor(x_m / res_m))
+
+
+def cells_at_least(length_m: float, res_m: float) -> int:
+    """The fewest whole cells that span ``length_m``."""
+    return int(math.ceil(length_m / res_m - HAIR_CELLS))
+
+
+def cells_at_most(length_m: float, res_m: float) -> int:
+    """The most whole cells within ``length_m``."""
+    return int(math.floor(length_m / res_m + HAIR_CELLS))
+
+
+def cells_nearest(length_m: float, res_m: float) -> int:
+    """``length_m`` as the nearest whole number of cells (halves to even, as Python's round)."""
+    return int(round(length_m / res_m))
 
 
 @njit(cache=True, nogil=True, inline="always")

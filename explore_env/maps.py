@@ -41,7 +41,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .grid import FREE, OCCUPIED, ROBOT_RADIUS_M, UNKNOWN  # noqa: F401  (the cell codes live in grid)
+from .grid import FREE, OCCUPIED, ROBOT_RADIUS_M, UNKNOWN, cells_at_most  # noqa: F401  (the cell codes live in grid)
 from .occupancy import largest_region
 
 
@@ -250,7 +250,7 @@ def complexity(
     """
     n_pairs = int(_check_number(n_pairs, "n_pairs"))
     rng = np.random.default_rng(seed)
-    f = max(1, int(grid_res_m / gm.res_m + 1e-9))
+    f = max(1, cells_at_most(grid_res_m, gm.res_m))
     free = gm.free
     if f > 1:
         h, w = free.shape

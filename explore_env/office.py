@@ -28,12 +28,11 @@ from .floorplans import (
     FURNITURE_M,
     Plan,
     Rect,
-    _ceil,
     _cells_in,
-    _floor,
     _Painter,
     fill_unreachable,
 )
+from .grid import cells_at_least, cells_at_most
 
 # Office corridors
 MAIN_CORRIDOR_M = (2.2, 3.0)
@@ -61,10 +60,10 @@ class _OfficePainter(_Painter):
         if depth_hi < CORRIDOR_CLUTTER_M[0]:
             return
         n = int(rng.poisson(length * res * CORRIDOR_CLUTTER_PER_M))
-        gap = _ceil(1.0, res)
+        gap = cells_at_least(1.0, res)
         for _ in range(n):
             d = _cells_in(rng, (CORRIDOR_CLUTTER_M[0], depth_hi), res)
-            if d > width - _ceil(CORRIDOR_MIN_PASSAGE_M, res):
+            if d > width - cells_at_least(CORRIDOR_MIN_PASSAGE_M, res):
                 continue
             ln = _cells_in(rng, FURNITURE_M, res)
             if length < ln + 2 * gap:
@@ -90,8 +89,8 @@ class _OfficePainter(_Painter):
 
 
 def _corridor_cells(rng, span_m, res, room_for: int) -> int:
-    lo = _ceil(CORRIDOR_M[0], res)
-    return max(lo, min(_cells_in(rng, span_m, res), _floor(CORRIDOR_MAX_M, res), room_for))
+    lo = cells_at_least(CORRIDOR_M[0], res)
+    return max(lo, min(_cells_in(rng, span_m, res), cells_at_most(CORRIDOR_MAX_M, res), room_for))
 
 
 def office_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan:
@@ -119,7 +118,7 @@ def office_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan:
         if open_sides & {"c0", "c1"}:
             options.append(("h", hh))
         options.sort(key=lambda o: -o[1])
-        part = _ceil(BLOCK_MIN_M, res)
+        part = cells_at_least(BLOCK_MIN_M, res)
         for kind, _ in options:
             n = (c1 - c0) if kind == "v" else (r1 - r0)
             cw = _corridor_cells(rng, CORRIDOR_M, res, n - 2 * part)
@@ -150,7 +149,7 @@ def office_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan:
         span = across - cw - 2 * part
         at = lo + int(round(span * rng.uniform(0.3, 0.7)))
     else:  # too narrow for rooms on both sides: the corridor runs along an outer wall
-        cw = max(_ceil(CORRIDOR_M[0], res), min(cw, across - part))
+        cw = max(cells_at_least(CORRIDOR_M[0], res), min(cw, across - part))
         at = 0 if rng.random() < 0.5 else across - cw
     if along_x:
         a, b = R0 + at, R0 + at + cw

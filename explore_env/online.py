@@ -41,7 +41,7 @@ from .axis import AxisCache
 from .boundaries import BoundaryCache
 from .env import DEFAULT_DECISION_HZ, action_mask, decision_observation, mark_scanned, route_to
 from .graph import GraphParams, build_graph
-from .grid import ROBOT_RADIUS_M
+from .grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
 from .maps import FREE, OCCUPIED, UNKNOWN
 from .motion import polyline_cum
 from .planners import METHODS, make_planner
@@ -186,7 +186,7 @@ class OnlineExplorer:
             canvas, scanned, off, shift = belief, np.zeros(belief.shape, bool), (0, 0), None
         else:
             corner, canvas, scanned, off, shift = self._place(belief, ox, oy, res)
-        rr, cc = int(ly // res) + off[0], int(lx // res) + off[1]
+        rr, cc = cell_index(ly, res) + off[0], cell_index(lx, res) + off[1]
         pos = np.array([lx + off[1] * res, ly + off[0] * res])
         pos, snapped = self._stand(canvas, pos, (rr, cc), res)
         # ---- every check passed: commit
@@ -256,13 +256,13 @@ class OnlineExplorer:
         """(canvas corner, canvas belief, scanned mask, the map's (row, col) offset in it, the canvas's shift in
         cells or None): the map pasted into the canvas, grown where it does not fit. Nothing is committed."""
         o = np.array(_unrotate(ox, oy, self.yaw)) - self.corner
-        r0, c0 = int(round(o[1] / res)), int(round(o[0] / res))
+        r0, c0 = cells_nearest(o[1], res), cells_nearest(o[0], res)
         h, w = belief.shape
         H, W = self.belief.shape
         lo_r, lo_c, hi_r, hi_c = min(0, r0), min(0, c0), max(H, r0 + h), max(W, c0 + w)
         shift, corner = None, self.corner
         if (lo_r, lo_c, hi_r, hi_c) != (0, 0, H, W):
-            m = int(math.ceil(self.canvas_margin_m / res))
+            m = cells_at_least(self.canvas_margin_m, res)
             lo_r, lo_c = lo_r - (m if lo_r < 0 else 0), lo_c - (m if lo_c < 0 else 0)
             hi_r, hi_c = hi_r + (m if hi_r > H else 0), hi_c + (m if hi_c > W else 0)
             shift = (-lo_r, -lo_c)
@@ -297,7 +297,7 @@ class OnlineExplorer:
         r, c = rc
         if canvas[r, c] == FREE:
             return pos, False
-        k = int(math.ceil(self.robot_radius_m / res))
+        k = cells_at_least(self.robot_radius_m, res)
         ra, rb, ca, cb = max(0, r - k), min(canvas.shape[0], r + k + 1), max(0, c - k), min(canvas.shape[1], c + k + 1)
         rr, cc = np.nonzero(canvas[ra:rb, ca:cb] == FREE)
         centres = np.stack([(cc + ca + 0.5) * res, (rr + ra + 0.5) * res], 1)

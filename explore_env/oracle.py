@@ -22,7 +22,7 @@ from scipy import ndimage as ndi
 from scipy.sparse.csgraph import dijkstra
 
 from .bridges import string_pull
-from .grid import ROBOT_RADIUS_M
+from .grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
 from .lidar import scan
 from .maps import FREE, UNKNOWN, grid_graph
 from .motion import points_at, polyline_cum
@@ -58,7 +58,7 @@ class _TrueMap:
     def __init__(self, truth: np.ndarray, start_xy, res_m: float, range_m: float, radius_m: float = ROBOT_RADIUS_M):
         self.truth = np.ascontiguousarray(truth, bool)
         self.res_m, self.range_m = float(res_m), float(range_m)
-        self.start_rc = (int(start_xy[1] // res_m), int(start_xy[0] // res_m))
+        self.start_rc = (cell_index(start_xy[1], res_m), cell_index(start_xy[0], res_m))
         # coverage over what the env counts (the space a robot of the radius reaches);
         # motion over the free cells connected to the start, as the env's robot, whose
         # edges need FREE cells only, may drive
@@ -123,7 +123,7 @@ def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float
     need = int(math.ceil(coverage_goal * tm.n_reach))
     edt = ndi.distance_transform_edt(np.pad(~tm.truth, 1, constant_values=False))[1:-1, 1:-1]
     clear = np.where(edt > 0, (edt - 0.5) * res_m, 0.0)
-    step = max(1, int(round(spacing_m / res_m)))
+    step = max(1, cells_nearest(spacing_m, res_m))
     lattice = np.zeros_like(tm.reach)
     lattice[step // 2::step, step // 2::step] = True
     cand = np.argwhere(lattice & tm.move & (clear >= min_clearance_m))
@@ -236,10 +236,10 @@ def true_gain_sets(truth: np.ndarray, target: np.ndarray, points_xy: np.ndarray,
     of the sensor's range around its point (a ray never leaves it), so a point costs its
     window, not the map."""
     H, W = truth.shape
-    R = int(math.ceil(range_m / res_m)) + 1
+    R = cells_at_least(range_m, res_m) + 1
     out = []
     for x, y in np.asarray(points_xy, np.float64).reshape(-1, 2):
-        r, c = int(y // res_m), int(x // res_m)
+        r, c = cell_index(y, res_m), cell_index(x, res_m)
         r0, r1, c0, c1 = max(r - R, 0), min(r + R + 1, H), max(c - R, 0), min(c + R + 1, W)
         seen = np.zeros((r1 - r0, c1 - c0), np.int8)  # UNKNOWN
         scan(np.ascontiguousarray(truth[r0:r1, c0:c1]), seen, (x - c0 * res_m, y - r0 * res_m), range_m, res_m)

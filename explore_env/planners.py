@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from .boundaries import frontier_cells, thin_cells
+from .grid import cells_nearest
 from .maps import UNKNOWN
 from .tours import coverage_pairs, greedy_set_cover, pairwise_path_lengths, route_discounted, tour_2opt, tour_length
 
@@ -224,7 +225,7 @@ class TARE(Planner):
         local, far = cand[d <= self.local_radius_m], cand[d > self.local_radius_m]
         out = []
         if len(local):
-            fc, fw = thin_cells(frontier_cells(env.belief), max(1, int(round(self.frontier_spacing_m / res))))
+            fc, fw = thin_cells(frontier_cells(env.belief), max(1, cells_nearest(self.frontier_spacing_m, res)))
             if len(fc):
                 vc = np.stack([g.pos[local, 1] / res, g.pos[local, 0] / res], 1).astype(np.int64)
                 cover = coverage_pairs(env.belief, vc, fc, self.cover_range_m / res)

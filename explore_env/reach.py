@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import segment_is_free
+from .grid import cells_at_least, segment_is_free
 from .maps import FREE, OCCUPIED
 
 SIDE, DIAG = 5, 7  # chamfer step costs, fifths of a cell
@@ -179,7 +179,7 @@ def reachable_frontier(belief, fmask, D, scanned_from, res_m, reach_m):
     fr = np.argwhere(fmask)
     if len(fr) == 0:
         return fr, fr
-    window = max(1, int(math.ceil(reach_m / res_m)))
+    window = max(1, cells_at_least(reach_m, res_m))
     blocked = np.zeros(belief.shape, np.bool_) if scanned_from is None else np.ascontiguousarray(scanned_from)
     st = _frontier_stands(np.ascontiguousarray(belief), np.ascontiguousarray(fr, np.int64), D, blocked, window,
                           (reach_m / res_m) ** 2)

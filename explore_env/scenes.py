@@ -26,7 +26,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from . import caves, office, warehouse
-from .grid import WALL_M
+from .grid import WALL_M, cells_at_least, cells_nearest
 from .maps import GridMap, _check_number, complexity, random_start, validate_map
 from .occupancy import two_cells_thick
 
@@ -85,7 +85,7 @@ MAZE_GRAPH_COMPLEXITY = 2.22
 
 def _cells(length_m: float, res_m: float, at_least: int = 2) -> int:
     """A length in metres as a whole number of cells, at least `at_least`."""
-    return max(at_least, int(math.ceil(length_m / res_m - 1e-9)))
+    return max(at_least, cells_at_least(length_m, res_m))
 
 
 def _border(h: int, w: int, t: int) -> np.ndarray:
@@ -355,7 +355,7 @@ def check_scene_args(scene: str, width_m: float | None, height_m: float | None, 
         raise ValueError(
             f"width_m and height_m must be at least {MIN_EXTENT_M} m, got {width_m} x {height_m}"
         )
-    h, w = int(round(height_m / res_m)), int(round(width_m / res_m))
+    h, w = cells_nearest(height_m, res_m), cells_nearest(width_m, res_m)
     if h * w > MAX_CELLS:
         raise ValueError(f"a {width_m} x {height_m} m map at {res_m} m has {h * w} cells "
                          f"(more than {MAX_CELLS}); use a coarser res_m")

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import axis_step, coarse_belief, unique_rows
+from .grid import axis_step, cells_nearest, coarse_belief, unique_rows
 from .maps import FREE, OCCUPIED, UNKNOWN
 
 
@@ -269,7 +269,7 @@ def extract_viewpoints(
         belief,
         esdf_m,
         np.ascontiguousarray(frontier_nodes, np.int64),
-        max(1, int(round(search_m / res_m))),
+        max(1, cells_nearest(search_m, res_m)),
         float(min_clearance_m),
         blocked,
     )

@@ -23,7 +23,6 @@ import numpy as np
 from .floorplans import (
     WALL_M,
     Plan,
-    _ceil,
     _cells_in,
     _door_cells,
     _Frame,
@@ -31,6 +30,7 @@ from .floorplans import (
     _split_sizes,
     fill_unreachable,
 )
+from .grid import cells_at_least
 
 HALL_MIN_M = 18.0
 HALL_OPENING_M = (1.0, 2.0)
@@ -64,7 +64,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
     # Halls in a row along the long axis.
     max_halls = max(1, int((n_long * res + WALL_M) // (HALL_MIN_M + WALL_M)))
     n_halls = min(max_halls, int(rng.choice([1, 2, 2, 3])))
-    lengths = _split_sizes(rng, n_long, n_halls, t, _ceil(HALL_MIN_M, res), n_long)
+    lengths = _split_sizes(rng, n_long, n_halls, t, cells_at_least(HALL_MIN_M, res), n_long)
     halls, pos = [], (C0 if along_x else R0)
     for k, ln in enumerate(lengths):
         halls.append((R0, R1, pos, pos + ln) if along_x else (pos, pos + ln, C0, C1))
@@ -75,7 +75,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
             f = _Frame(*wall, "c0" if along_x else "r0")
             n_open = int(rng.integers(1, 3))
             slots = np.linspace(0, f.L, n_open + 1).round().astype(int)
-            margin = _ceil(1.0, res)
+            margin = cells_at_least(1.0, res)
             made = [p.door(rng, f, 0, (0, t), (s0 + margin, s1 - margin), (),
                            width=_door_cells(rng, HALL_OPENING_M, res), kind="opening")
                     for s0, s1 in zip(slots[:-1], slots[1:])]
@@ -101,7 +101,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
             side = cands[int(rng.integers(len(cands)))]
             f = _Frame(hr0, hr1, hc0, hc1, side)
             length = int(round(f.L * rng.uniform(0.4, 1.0)))
-            end_gap = _ceil(OFFICE_BLOCK_END_GAP_M, res)  # a block in a corner, or this far from it
+            end_gap = cells_at_least(OFFICE_BLOCK_END_GAP_M, res)  # a block in a corner, or this far from it
             if f.L - length < end_gap:
                 length = f.L
             elif f.L - length < 2 * end_gap:
@@ -125,7 +125,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
                     if at + length < f.L:
                         open_sides.add(bf.right)
                     # No pallets or shelves within the apron around it.
-                    apron = _ceil(OFFICE_BLOCK_APRON_M, res)
+                    apron = cells_at_least(OFFICE_BLOCK_APRON_M, res)
                     p.set(bf.rect(0, depth + apron, -apron, length + apron), True, p.keep)
                     p.set(rect, False, p.keep)
                     n_rooms = len(p.plan.rooms)
@@ -139,7 +139,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
         z = [hr0 + m, hr1 - m, hc0 + m, hc1 - m]
         if block is not None and block[1] == hall:  # clear of the office block's doors
             (br0, br1, bc0, bc1), _, side = block
-            ap = _ceil(OFFICE_BLOCK_APRON_M, res)
+            ap = cells_at_least(OFFICE_BLOCK_APRON_M, res)
             if side == "r0":
                 z[0] = max(z[0], br1 + ap)
             elif side == "r1":
@@ -171,7 +171,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
         b = b0 + (b1 - b0 - used) // 2
         cross = _cells_in(rng, CROSS_AISLE_M, res)
         length = a1 - a0
-        run_min = _ceil(SHELF_RUN_MIN_M, res)
+        run_min = cells_at_least(SHELF_RUN_MIN_M, res)
         n_runs = max(1, int(round(length * res / rng.uniform(*SHELF_RUN_M))))
         if length >= run_min:
             n_runs = min(n_runs, max(1, (length + cross) // (run_min + cross)))
@@ -185,7 +185,7 @@ def warehouse_plan(rng: np.random.Generator, h: int, w: int, res: float) -> Plan
                 p.plan.shelves.append(rect)
             b += rack + aisle
     # Pallets on the open floor, >= 1 m from anything but walls.
-    gap = _ceil(PALLET_GAP_M, res)
+    gap = cells_at_least(PALLET_GAP_M, res)
     floor_m2 = sum((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in halls) * res * res
     n_pallets = int(rng.poisson(floor_m2 * PALLET_PER_M2))
     inside = np.zeros((h, w), dtype=bool)

@@ -143,14 +143,15 @@ def test_unseen_free_area_is_the_reachable_free_cells_the_belief_does_not_know()
 # --------------------------------------------------------------------------- the critic that knows the map
 
 def test_the_actor_never_reads_the_critics_map_inputs_and_acting_needs_none():
-    from test_ppo_network import batch, random_graph_obs
+    from explore_env.spaces import stack_observations, synthetic_observation
 
     torch.manual_seed(0)
     agent = ph.Agent(ph.Args(critic_inputs="map"))
     with torch.no_grad():
         agent.critic_map.weight.normal_()  # as after training: the inputs matter to the value
     rng = np.random.default_rng(4)
-    obs = ph.obs_to_tensors(batch([random_graph_obs(rng, 20, 32), random_graph_obs(rng, 9, 32)]))
+    obs = ph.obs_to_tensors(stack_observations([synthetic_observation(rng, 20, 32),
+                                                synthetic_observation(rng, 9, 32)]))
     with torch.no_grad():
         a = agent.policy({**obs, "critic_x": torch.tensor([[0.5, 0.9], [3.0, 0.1]])})
         b = agent.policy({**obs, "critic_x": torch.tensor([[9.0, 0.0], [0.0, 1.0]])})
@@ -164,14 +165,14 @@ def test_the_actor_never_reads_the_critics_map_inputs_and_acting_needs_none():
 
 
 def test_a_fresh_map_reading_critic_starts_with_the_plain_critics_values():
-    from test_ppo_network import batch, random_graph_obs
+    from explore_env.spaces import stack_observations, synthetic_observation
 
     torch.manual_seed(1)
     plain = ph.Agent(ph.Args())
     agent = ph.Agent(ph.Args(critic_inputs="map"))
     missing, unexpected = agent.load_state_dict(plain.state_dict(), strict=False)
     assert sorted(missing) == ["critic_map.bias", "critic_map.weight"] and not unexpected
-    obs = ph.obs_to_tensors(batch([random_graph_obs(np.random.default_rng(5), 15, 24)]))
+    obs = ph.obs_to_tensors(stack_observations([synthetic_observation(np.random.default_rng(5), 15, 24)]))
     with torch.no_grad():
         torch.testing.assert_close(agent.get_value({**obs, "critic_x": torch.tensor([[2.0, 0.4]])}),
                                    plain.get_value(obs))

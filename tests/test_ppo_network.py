@@ -11,63 +11,12 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import Delaunay
 
 import ppo_hetgraph as ph
+from explore_env.spaces import stack_observations, synthetic_observation
 from explore_env.training import guarded_step, size_chunks
 
 torch.set_num_threads(1)
-
-
-def random_graph_obs(rng, n_real, max_nodes, homo=False, n_valid=None):
-    """One observation in the env's format: n_real nodes (robot at a random index) padded to max_nodes."""
-    xy = rng.uniform(0.0, 30.0, (n_real, 2)).astype(np.float32)
-    tri = Delaunay(xy.astype(np.float64))
-    pairs = set()
-    for s in tri.simplices:
-        for a, b in ((0, 1), (1, 2), (0, 2)):
-            i, j = sorted((int(s[a]), int(s[b])))
-            pairs.add((i, j))
-    edges = np.array(sorted(pairs), dtype=np.int64).T
-    types = rng.integers(0, 4, n_real)
-    robot = int(rng.integers(n_real))
-    types[robot] = 4
-    feats = np.zeros((n_real, 4), np.float32)
-    feats[:, :2] = xy
-    feats[types == 2, 2] = rng.uniform(0.2, 4.0, (types == 2).sum())
-    feats[types == 3, 3] = rng.uniform(1.0, 80.0, (types == 3).sum())
-    w = np.linalg.norm(xy[edges[0]] - xy[edges[1]], axis=1)
-    adj = coo_matrix((w, (edges[0], edges[1])), shape=(n_real, n_real))
-    dist = dijkstra(adj, directed=False, indices=robot)
-    action = (types == 3) & np.isfinite(dist)
-    if n_valid is not None:
-        action = np.zeros(n_real, bool)
-        action[rng.choice(np.flatnonzero(np.arange(n_real) != robot), n_valid, replace=False)] = True
-    if not action.any():
-        action[robot] = True
-    if homo:
-        types[:] = 0
-    max_edges = 3 * max_nodes
-    obs = dict(
-        node_features=np.zeros((max_nodes, 4), np.float32), node_type=np.zeros(max_nodes, np.int64),
-        node_mask=np.zeros(max_nodes, np.int8), node_dist=np.full(max_nodes, -1.0, np.float32),
-        edge_index=np.zeros((2, max_edges), np.int64), edge_mask=np.zeros(max_edges, np.int8),
-        action_mask=np.zeros(max_nodes, np.int8), robot_index=np.int64(robot),
-    )
-    obs["node_features"][:n_real] = feats
-    obs["node_type"][:n_real] = types
-    obs["node_mask"][:n_real] = 1
-    obs["node_dist"][:n_real] = np.where(np.isfinite(dist), dist, -1.0)
-    obs["edge_index"][:, : edges.shape[1]] = edges
-    obs["edge_mask"][: edges.shape[1]] = 1
-    obs["action_mask"][:n_real] = action
-    return obs
-
-
-def batch(obs_list):
-    return {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
 
 
 def naive_linear_attention(q, k, v):
@@ -123,7 +72,7 @@ def test_linear_attention_forms_no_n_by_n_matrix():
 
 def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
     rng = np.random.default_rng(2)
-    obs = batch([random_graph_obs(rng, 30, 40), random_graph_obs(rng, 12, 40)])
+    obs = stack_observations([synthetic_observation(rng, 30, 40), synthetic_observation(rng, 12, 40)])
     t = ph.obs_to_tensors(obs)
     h = torch.randn(2, 40, 5, dtype=torch.float64)
     out = ph.gcn_propagate(h, ph.gcn_operator(t["edge_index"], t["edge_mask"], 40))
@@ -140,7 +89,7 @@ def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
 def test_gcn_propagate_backpropagates_through_the_transposed_operator():
     """The custom backward (A_hat g, using A_hat's symmetry) equals autograd through the dense A_hat h."""
     rng = np.random.default_rng(3)
-    obs = batch([random_graph_obs(rng, 25, 32), random_graph_obs(rng, 9, 32)])
+    obs = stack_observations([synthetic_observation(rng, 25, 32), synthetic_observation(rng, 9, 32)])
     t = ph.obs_to_tensors(obs)
     h = torch.randn(2, 32, 4, dtype=torch.float64, requires_grad=True)
     w = torch.randn(2, 32, 4, dtype=torch.float64)
@@ -174,7 +123,7 @@ def test_decoder_equals_standard_multi_head_attention_with_the_robot_as_query():
 
 def test_node_input_features_are_local_and_min_max_normalised():
     rng = np.random.default_rng(3)
-    obs = batch([random_graph_obs(rng, 50, 64), random_graph_obs(rng, 20, 64)])
+    obs = stack_observations([synthetic_observation(rng, 50, 64), synthetic_observation(rng, 20, 64)])
     t = ph.obs_to_tensors(obs)
     x = ph.node_input_features(t["node_features"], t["node_type"], t["node_mask"], t["node_dist"], t["robot_index"])
     assert x.shape == (2, 64, 6)
@@ -198,7 +147,7 @@ def test_node_input_features_are_local_and_min_max_normalised():
 
 def test_the_papers_six_inputs_do_not_change_when_the_graph_is_drawn_at_twice_the_scale():
     rng = np.random.default_rng(4)
-    obs = batch([random_graph_obs(rng, 40, 64), random_graph_obs(rng, 12, 64)])
+    obs = stack_observations([synthetic_observation(rng, 40, 64), synthetic_observation(rng, 12, 64)])
     t = ph.obs_to_tensors(obs)
     x6 = ph.node_input_features(t["node_features"], t["node_type"], t["node_mask"], t["node_dist"], t["robot_index"])
     big = {k: v.clone() for k, v in t.items()}
@@ -228,8 +177,8 @@ def make_agent(encoder, **kw):
 def test_agent_real_outputs_unchanged_by_more_padding_and_junk_in_padded_slots(encoder):
     rng = np.random.default_rng(4)
     agent = make_agent(encoder)
-    small = batch([random_graph_obs(np.random.default_rng(s), n, 48) for s, n in ((5, 40), (6, 9))])
-    big = {k: v.copy() for k, v in batch([random_graph_obs(np.random.default_rng(s), n, 96)
+    small = stack_observations([synthetic_observation(np.random.default_rng(s), n, 48) for s, n in ((5, 40), (6, 9))])
+    big = {k: v.copy() for k, v in stack_observations([synthetic_observation(np.random.default_rng(s), n, 96)
                                           for s, n in ((5, 40), (6, 9))]).items()}
     for b, n in enumerate((40, 9)):  # junk where node_mask / edge_mask are 0
         big["node_features"][b, n:] = rng.normal(0, 100, big["node_features"][b, n:].shape)
@@ -249,7 +198,7 @@ def test_agent_real_outputs_unchanged_by_more_padding_and_junk_in_padded_slots(e
 def test_masked_actions_get_probability_zero(encoder):
     rng = np.random.default_rng(7)
     agent = make_agent(encoder)
-    obs = batch([random_graph_obs(rng, n, 64, n_valid=v) for n, v in ((50, 5), (30, 1), (64, 20))])
+    obs = stack_observations([synthetic_observation(rng, n, 64, n_valid=v) for n, v in ((50, 5), (30, 1), (64, 20))])
     t = ph.obs_to_tensors(obs)
     with torch.no_grad():
         logits, logp, entropy, value = agent.policy(t)
@@ -285,7 +234,7 @@ def test_entropy_counts_only_valid_actions_and_is_finite():
 
 def test_mha_attention_mask_allows_exactly_edges_self_and_real_nodes():
     rng = np.random.default_rng(9)
-    obs = batch([random_graph_obs(rng, 20, 28), random_graph_obs(rng, 8, 28)])
+    obs = stack_observations([synthetic_observation(rng, 20, 28), synthetic_observation(rng, 8, 28)])
     t = ph.obs_to_tensors(obs)
     for mode in ("edges", "nodes"):
         allowed = ph.graph_attention_mask(t["edge_index"], t["edge_mask"], t["node_mask"], mode)
@@ -302,7 +251,7 @@ def test_mha_attention_mask_allows_exactly_edges_self_and_real_nodes():
 
 def test_mha_never_attends_across_a_masked_pair():
     rng = np.random.default_rng(10)
-    obs = batch([random_graph_obs(rng, 25, 32)])
+    obs = stack_observations([synthetic_observation(rng, 25, 32)])
     t = ph.obs_to_tensors(obs)
     torch.manual_seed(0)
     enc = ph.MHAEncoder(16, 4, 1, "edges").eval()
@@ -322,7 +271,7 @@ def test_mha_never_attends_across_a_masked_pair():
 def test_homogeneous_graph_uses_only_the_first_type_mlp():
     rng = np.random.default_rng(11)
     agent = make_agent("hybrid")
-    obs = batch([random_graph_obs(rng, 30, 32, homo=True)])
+    obs = stack_observations([synthetic_observation(rng, 30, 32, homo=True)])
     with torch.no_grad():
         ref = agent.policy(ph.obs_to_tensors(obs))[0]
         for t in range(1, 5):
@@ -399,7 +348,7 @@ def test_size_chunks_partition_the_batch_and_cost_no_more_than_one_padded_batch(
 @pytest.mark.parametrize("encoder", ["hybrid", "gcn", "mha"])
 def test_chunked_policy_equals_the_padded_batch(encoder):
     rng = np.random.default_rng(1)
-    obs = batch([random_graph_obs(rng, int(n), 256) for n in rng.integers(6, 200, 24)])
+    obs = stack_observations([synthetic_observation(rng, int(n), 256) for n in rng.integers(6, 200, 24)])
     torch.manual_seed(0)
     agent = ph.Agent(ph.Args(encoder=encoder, embed_dim=32))
     t = ph.obs_to_tensors(obs)
