@@ -7,7 +7,9 @@
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt ; --init-from <checkpoint>
 #   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
 # Evaluate a checkpoint with benchmarks/table1.py --checkpoint; warm-start from a planner with ppo_hetgraph_imitate.py.
-# The run's argument checks, the NaN-guarded optimiser step and torchrun's all-reduce: explore_env/training.py.
+# Read top to bottom: Args, the curriculum, main (the rollout and the PPO update), then the network (eqs. 2-7), the
+# loss, logging and the network's kernels. The run's argument checks, the NaN-guarded optimiser step, torchrun's
+# all-reduce and rank-0 logging: explore_env/training.py; what a checkpoint holds and --resume: explore_env/resume.py.
 import math
 import os
 import random
