@@ -11,14 +11,21 @@ from explore_env.maps import FREE
 from test_reach import assert_connected, explored, office_corridor, violations
 
 
-@pytest.mark.parametrize("door_m", [0.8, 1.0, 1.2])
-def test_rooms_behind_narrow_doors_are_reachable_in_the_graph(door_m):
-    res = 0.2
+SCANS = [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)]  # from the corridor and through both doors
+
+
+def corridor_graph(door_m=0.8, scans=SCANS, res=0.2):
+    """The office corridor of test_reach with two rooms behind doors of ``door_m``, seen by scans from ``scans``
+    (not yet entered), and its graph: (res, truth, start, belief, graph)."""
     truth = office_corridor(res, door_m)
     start = np.array([2.0, 3.0])
-    # scans from the corridor and through both doors: the rooms are seen, not yet entered
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
+    belief = explored(truth, start, res, 30.0, scans)
+    return res, truth, start, belief, build_graph(belief, start, res, 30.0)
+
+
+@pytest.mark.parametrize("door_m", [0.8, 1.0, 1.2])
+def test_rooms_behind_narrow_doors_are_reachable_in_the_graph(door_m):
+    res, truth, start, belief, g = corridor_graph(door_m)
     n = assert_connected(g, belief, start, res)
     room = (g.pos[:, 1] > 7.0) & np.isfinite(g.dist)
     assert room.sum() >= 3 and n >= 5
@@ -28,11 +35,7 @@ def test_rooms_behind_narrow_doors_are_reachable_in_the_graph(door_m):
 
 
 def test_a_bridge_is_driven_along_its_polyline_through_the_door():
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (4.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
+    res, truth, start, belief, g = corridor_graph(scans=[(4.5, 5.0), (4.5, 8.0)])
     inside = np.flatnonzero((g.pos[:, 1] > 8.0) & (g.pos[:, 0] < 9.5) & np.isfinite(g.dist))
     assert len(inside)
     path = g.path_xy(int(inside[0]))
@@ -48,11 +51,7 @@ def test_a_bridge_reads_both_ways_and_old_pickled_graphs_are_brought_up_to_date(
 
     from explore_env.resume import upgrade_env_state
 
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
+    res, truth, start, belief, g = corridor_graph()
     (i, j), poly = next(iter(g.via.items()))
     assert i < j and np.allclose(poly[0], g.pos[i]) and np.allclose(poly[-1], g.pos[j])
     e = int(np.flatnonzero((g.edges[:, 0] == i) & (g.edges[:, 1] == j))[0])
@@ -73,11 +72,7 @@ def test_a_bridge_reads_both_ways_and_old_pickled_graphs_are_brought_up_to_date(
 def test_frames_draw_bridges_along_their_polylines():
     from explore_env.render import draw_frame
 
-    res = 0.2
-    truth = office_corridor(res, 0.8)
-    start = np.array([2.0, 3.0])
-    belief = explored(truth, start, res, 30.0, [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)])
-    g = build_graph(belief, start, res, 30.0)
+    res, truth, start, belief, g = corridor_graph()
     img = draw_frame(truth, belief, g, None, res)[::-1]  # back to row 0 at the bottom
     bridge_px = np.all(img == (120, 160, 230), axis=2)
     assert bridge_px.any()
