@@ -48,7 +48,8 @@ from explore_env.env import DEFAULT_DECISION_HZ, hz_label
 @dataclass
 class Args:
     methods: list[str] = field(default_factory=lambda: ["nearest_frontier", "fael", "tare"])
-    """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint)"""
+    """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint); also teacher,
+    issue 26's teacher that knows the true map (a reference, like the oracle, never a classical row)"""
     scenes: list[str] = field(default_factory=lambda: ["pillars", "partitions", "maze"])
     """generated scenes to run (ignored with --map-dir)"""
     trials: int = 10
@@ -136,7 +137,7 @@ def run_task(task: dict) -> dict:
     """One task: an episode of one method, or (method "map") the map's statistics and oracle."""
     _init_worker()
     from explore_env.episode import run_episode
-    from explore_env.oracle import oracle_tour
+    from explore_env.oracle import TruthTeacher, oracle_tour
     from explore_env.planners import make_planner
 
     keep = task["trial"] == task["fig_trial"]
@@ -165,6 +166,8 @@ def run_task(task: dict) -> dict:
             from explore_env.policy import PolicyPlanner
 
             planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
+        elif task["method"] == "teacher":  # knows the true map: a reference for imitation, never a classical row
+            planner = TruthTeacher()
         else:
             planner = make_planner(task["method"])
         _init_worker()  # again: the policy has just imported torch
@@ -438,8 +441,8 @@ def main(args: Args) -> dict:
         args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
     prev = load_merge(args.merge, args) if args.merge else None
     for m in args.methods:
-        if m not in ("nearest_frontier", "fael", "tare"):
-            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare; "
+        if m not in ("nearest_frontier", "fael", "tare", "teacher"):
+            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare, teacher; "
                              "the policy comes with --checkpoint)")
     if args.checkpoint:
         from ppo_hetgraph import CheckpointError, load_policy

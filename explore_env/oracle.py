@@ -26,7 +26,7 @@ from .grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
 from .lidar import scan
 from .maps import FREE, UNKNOWN, grid_graph
 from .motion import points_at, polyline_cum
-from .planners import TARE
+from .planners import LABELS, TARE
 from .reach import true_reach
 from .tours import graph_csr, tour_2opt
 
@@ -264,11 +264,11 @@ class TruthTeacher(TARE):
     It needs the env itself (``truth``, the reachable cells, the coverage goal): it labels the
     learner's decisions in training (``HetGraphExploreEnv(teacher=True)`` puts its choice in
     ``info["teacher_action"]``) and runs as a planner of its own to show what imitating it
-    could reach; it is never a row of Table I (it knows the map).
+    could reach (``benchmarks/table1.py --methods teacher``: a reference row, like the oracle's).
     """
 
     name = "teacher"
-    label = "Teacher (true map)"
+    label = LABELS[name]
 
     def __init__(self, cost_offset_m: float = 2.0, **kw):
         super().__init__(**kw)

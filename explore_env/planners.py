@@ -42,7 +42,8 @@ from .maps import UNKNOWN
 from .tours import coverage_pairs, greedy_set_cover, pairwise_path_lengths, route_discounted, tour_2opt, tour_length
 
 METHODS = ("nearest_frontier", "fael", "tare")
-LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle"}
+LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle",
+          "teacher": "Teacher (true map)"}
 
 
 # --------------------------------------------------------------------------- planners

@@ -271,3 +271,19 @@ def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
     assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
     assert len(s["losses/teacher_ce"]) == 2 and all(0 < v < 10 for v in s["losses/teacher_ce"])
     assert all(0 <= v <= 1 for v in s["charts/teacher_agreement"])
+
+
+@pytest.mark.slow
+def test_table1_runs_the_teacher_as_a_reference_row(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, str(root / "benchmarks" / "table1.py"), "--quick", "--methods", "teacher",
+                           "--scenes", "maze", "--no-oracle", "--workers", "1", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    eps = json.loads((tmp_path / "results.json").read_text())["episodes"]
+    assert [(e["method"], e["label"], e["completed"]) for e in eps] == [("teacher", "Teacher (true map)", True)]
