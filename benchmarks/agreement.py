@@ -23,7 +23,7 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 from explore_env.env import DEFAULT_DECISION_HZ
 
 

@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
 from explore_env.env import DEFAULT_DECISION_HZ
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 
 STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "reach", "delaunay", "edge_checks", "paths", "bridges",
           "decision")

@@ -28,7 +28,7 @@ from explore_env.axis import AxisCache, medial_axis
 from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
 from explore_env.env import HetGraphExploreEnv
 from explore_env.planners import make_planner
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 from explore_env.skeleton import ESDFCache, axis_inputs, esdf
 from explore_env.viewpoints import GainCache, gain_m2
 

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from explore_env.env import HetGraphExploreEnv
 from explore_env.maps import FREE, UNKNOWN
 from explore_env.online import OnlineExplorer
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 
 
 @dataclass

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import tyro
 
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

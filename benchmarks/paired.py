@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import tyro
 
-from explore_env.report import write_json
+from report import write_json
 
 
 @dataclass

@@ -22,7 +22,7 @@ import tyro
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 from explore_env.scenes import SCENES
 from ppo_hetgraph import STAGE_HZ
 

@@ -40,7 +40,7 @@ from typing import Optional
 import numpy as np
 import tyro
 
-from explore_env.report import machine_info, write_json
+from report import machine_info, write_json
 from explore_env.env import DEFAULT_DECISION_HZ, hz_label
 
 

@@ -1,4 +1,5 @@
-"""The benchmarks' shared plumbing: the machine a figure was measured on, and JSON output."""
+"""The benchmarks' shared plumbing: the machine a figure was measured on, and JSON output. The benchmarks run as
+scripts (`python benchmarks/<name>.py`) and import it as their sibling, `from report import ...`."""
 
 from __future__ import annotations
 
