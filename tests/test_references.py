@@ -275,3 +275,26 @@ def test_table1_means_count_every_episode_completed_or_not():
     assert row["dist_avg"] == pytest.approx(400.0) and row["time_avg"] == pytest.approx(200.0)
     assert row["completed"] == 2 and row["n"] == 3
     assert row["dist_std"] == pytest.approx(200.0)
+
+
+@pytest.mark.parametrize("length_m, res_m, at_least, at_most, nearest", [
+    (0.6, 0.2, 3, 3, 3),  # 2.9999999999999996 cells: a whole number, by the hair
+    (0.61, 0.2, 4, 3, 3),
+    (0.59, 0.2, 3, 2, 3),
+    (0.25, 0.4, 1, 0, 1),  # 0.625 cells
+    (0.5, 0.2, 3, 2, 2),  # 2.5 cells: halves to even
+    (1.1, 0.1, 11, 11, 11),  # 11.000000000000002 cells
+])
+def test_metres_to_cells_by_each_rule(length_m, res_m, at_least, at_most, nearest):
+    from explore_env.grid import cells_at_least, cells_at_most, cells_nearest
+
+    assert (cells_at_least(length_m, res_m), cells_at_most(length_m, res_m), cells_nearest(length_m, res_m)) == \
+        (at_least, at_most, nearest)
+
+
+@pytest.mark.parametrize("x_m, res_m, cell", [(0.0, 0.2, 0), (0.1999, 0.2, 0), (0.2, 0.2, 1), (3.9, 0.4, 9),
+                                                (4.0, 0.4, 10), (-0.1, 0.2, -1)])
+def test_a_position_is_in_the_cell_that_spans_it(x_m, res_m, cell):
+    from explore_env.grid import cell_index
+
+    assert cell_index(x_m, res_m) == cell  # cell c spans [c, c + 1) * res_m
