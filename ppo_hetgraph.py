@@ -175,6 +175,9 @@ class Args:
     """toggles whether or not to use a clipped loss for the value function, as per the paper"""
     ent_coef: float = 0.01
     """coefficient of the entropy"""
+    stage_ent_coefs: Optional[tuple[float, float, float, float]] = None
+    """the entropy coefficient of each curriculum stage's decisions (full traversal, 0.125, 0.5, 2 Hz); None:
+    --ent-coef in every stage"""
     vf_coef: float = 0.5
     """coefficient of the value function"""
     max_grad_norm: float = 0.5
@@ -327,6 +330,7 @@ def main(args: Args) -> None:
         obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
 
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
+    stages = torch.zeros((args.num_steps, args.local_num_envs), dtype=torch.long, device=device)  # each step's stage
 
     def observe(obs, critic_x):
         """The network's input: the envs' observation, plus the critic's privileged inputs when it has them."""
@@ -414,6 +418,7 @@ def main(args: Args) -> None:
             for k in obs_buf:
                 obs_buf[k][step] = obs_t[k]
             teacher_labels[step] = torch.as_tensor(ep["teacher"], device=device)
+            stages[step] = torch.as_tensor(ep["stage"], device=device)
 
             # ALGO LOGIC: action logic
             with torch.no_grad():
@@ -472,6 +477,8 @@ def main(args: Args) -> None:
         b_values = values.reshape(-1)
         b_teacher = teacher_labels.reshape(-1)
         teacher_coef = args.teacher_coef * max(0.0, 1.0 - progress / args.teacher_decay)
+        b_ent_coef = None if args.stage_ent_coefs is None else \
+            torch.tensor(args.stage_ent_coefs, dtype=torch.float32, device=device)[stages.reshape(-1) - 1]
 
         # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
         # may use their cores (same seed, same thread counts: the same curve)
@@ -488,7 +495,8 @@ def main(args: Args) -> None:
                 _, logp_all, entropy, newvalue = agent.policy(mb_obs, chunked=args.chunk_minibatches)
                 newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
                 loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
-                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
+                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy,
+                                       None if b_ent_coef is None else b_ent_coef[mb_inds])
                 if teacher_coef > 0:  # DAgger: the teacher's label for the learner's own state
                     stats["teacher_ce"], stats["teacher_agree"] = teacher_loss(logp_all, b_teacher[mb_inds])
                     loss = loss + teacher_coef * stats["teacher_ce"]
@@ -816,8 +824,9 @@ def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_
     return advantages
 
 
-def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue, returns, entropy):
-    """The clipped PPO loss of one minibatch, and its parts (tensors; clipfrac a float)."""
+def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue, returns, entropy, ent_coef=None):
+    """The clipped PPO loss of one minibatch, and its parts (tensors; clipfrac a float). ent_coef: each decision's
+    entropy coefficient (--stage-ent-coefs); None: --ent-coef for all."""
     logratio = newlogprob - oldlogprob
     ratio = logratio.exp()
     with torch.no_grad():
@@ -840,7 +849,8 @@ def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue,
     else:
         v_loss = 0.5 * ((newvalue - returns) ** 2).mean()
     entropy_loss = entropy.mean()
-    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+    entropy_bonus = args.ent_coef * entropy_loss if ent_coef is None else (ent_coef * entropy).mean()
+    loss = pg_loss - entropy_bonus + v_loss * args.vf_coef
     return loss, dict(policy_loss=pg_loss, value_loss=v_loss, entropy=entropy_loss, old_approx_kl=old_approx_kl,
                       approx_kl=approx_kl, clipfrac=clipfrac)
 

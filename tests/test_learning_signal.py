@@ -183,6 +183,29 @@ def test_critic_inputs_are_the_true_unseen_area_in_thousands_of_m2_and_its_share
     assert x.tolist() == [[2.5, 0.5], [0.0, 0.0]]
 
 
+# --------------------------------------------------------------------------- an entropy coefficient per stage
+
+def test_stage_entropy_coefficients_weigh_each_decisions_entropy_by_its_stage():
+    a = args(ent_coef=0.01)
+    g = torch.Generator().manual_seed(0)
+    new, old = torch.randn(6, generator=g), torch.randn(6, generator=g)
+    adv, v, vold, ret = (torch.randn(6, generator=g) for _ in range(4))
+    ent = torch.tensor([2.0, 3.0, 1.0, 0.5, 4.0, 2.5])
+    plain, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent)
+    same, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent, torch.full((6,), 0.01))
+    assert same.item() == pytest.approx(plain.item(), abs=1e-7)
+    coef = torch.tensor([0.1, 0.1, 0.0, 0.0, 0.0, 0.0])  # two full-traversal decisions, four at 2 Hz with none
+    staged, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent, coef)
+    assert staged.item() - plain.item() == pytest.approx(0.01 * ent.mean().item() - (0.1 * 2.0 + 0.1 * 3.0) / 6,
+                                                         abs=1e-7)
+
+
+@pytest.mark.parametrize("coefs", [(0.01, 0.01, 0.01), (0.01, 0.01, 0.01, -0.1)])
+def test_bad_stage_entropy_coefficients_are_refused_by_name(coefs):
+    with pytest.raises(ValueError, match="--stage-ent-coefs"):
+        args(stage_ent_coefs=coefs)
+
+
 # --------------------------------------------------------------------------- arm 4: the teacher that knows the map
 
 def test_teacher_loss_is_the_cross_entropy_to_the_labels_that_exist():
@@ -263,9 +286,11 @@ def test_bad_teacher_settings_are_refused_by_name():
 
 @pytest.mark.slow
 def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
+    """End to end, with per-stage entropy coefficients too."""
     from test_ppo_e2e import TINY, only_run_dir, run, scalars
 
-    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5"], tmp_path)
+    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5",
+                       "--stage-ent-coefs", "0.01", "0.01", "0.01", "0"], tmp_path)  # (and the per-stage entropy)
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = scalars(only_run_dir(tmp_path, "t4"))
     assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
