@@ -16,6 +16,7 @@ from scipy import ndimage as ndi
 
 from .floorplans import fill_unreachable
 from .grid import cells_nearest
+from .maps import START_CLEARANCE_M, GridMap, clearance_map
 
 ROCK_P = 0.45
 SMOOTHING_ROUNDS = 5
@@ -41,8 +42,16 @@ def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
         sizes = ndi.sum(np.ones_like(lab), lab, index=np.arange(1, n + 1))
         occ = lab != (1 + int(np.argmax(sizes)))
     if n == 0 or ndi.distance_transform_edt(~occ).max() * res < MIN_CHAMBER_M:
-        # all rock, or no spot wide enough for a start (small maps): one chamber in the middle instead
-        occ = np.ones((h, w), bool)
-        occ[h // 4: 3 * h // 4, w // 4: 3 * w // 4] = False
-        occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
-    return fill_unreachable(occ, res)
+        occ = _chamber(h, w, t)  # all rock, or no spot wide enough for a start (small maps)
+    occ = fill_unreachable(occ, res)
+    if not (clearance_map(GridMap(occ, res)) >= START_CLEARANCE_M - 1e-9).any():
+        occ = fill_unreachable(_chamber(h, w, t), res)  # no cell has the clearance a start needs (maps' rule)
+    return occ
+
+
+def _chamber(h: int, w: int, t: int) -> np.ndarray:
+    """One chamber in the middle of the map, walls ``t`` cells thick round the edge."""
+    occ = np.ones((h, w), bool)
+    occ[h // 4: 3 * h // 4, w // 4: 3 * w // 4] = False
+    occ[:t], occ[-t:], occ[:, :t], occ[:, -t:] = True, True, True, True
+    return occ

@@ -212,7 +212,7 @@ def load_map(
     elif file_start is not None:
         gm.start_xy = file_start
     elif seed is not None:
-        gm.start_xy = random_start(gm, seed, clearance_m=0.5)
+        gm.start_xy = random_start(gm, seed)
     validate_map(gm, robot_radius_m)
     if gm.start_xy is not None:
         gm.start_xy = (float(gm.start_xy[0]), float(gm.start_xy[1]))

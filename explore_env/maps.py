@@ -110,7 +110,10 @@ def largest_free_component(gm: GridMap) -> np.ndarray:
     return largest_region(gm.free)
 
 
-def random_start(gm: GridMap, rng, clearance_m: float = 0.5) -> tuple[float, float]:
+START_CLEARANCE_M = 0.5  # a drawn start's least clearance (generated scenes, maps without a start)
+
+
+def random_start(gm: GridMap, rng, clearance_m: float = START_CLEARANCE_M) -> tuple[float, float]:
     """A random free cell centre (map-frame metres) with at least `clearance_m` to the
     nearest obstacle, in the largest free region. rng: a Generator or a seed."""
     rng = np.random.default_rng(rng)

@@ -243,3 +243,14 @@ def test_validate_map_rejects_a_sealed_off_start():
     validate_map(GridMap(occ, 0.2, (3.0, 3.0), name="hall"))  # the hall is fine
     occ[10:20, 183:185] = False  # a 2 m door: the closet is part of the map
     validate_map(GridMap(occ, 0.2, (38.3, 3.0), name="closet"))
+
+
+def test_a_small_cave_without_room_for_a_start_becomes_one_chamber():
+    """cave seed 35090 at 8 m and 0.3 m/cell: the automaton's widest spot passed the generator's own check (0.6 m
+    from a cell centre to the nearest rock centre) but no cell had the 0.5 m clearance a start needs; the start's
+    own rule now decides, and the map gets its chamber."""
+    from explore_env.maps import START_CLEARANCE_M
+
+    gm = make_scene("cave", seed=35090, width_m=8.0, height_m=8.0, res_m=0.3)
+    assert clearance_map(gm).max() >= START_CLEARANCE_M
+    validate_map(gm)
