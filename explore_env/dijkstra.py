@@ -72,6 +72,18 @@ def csr(n, ea, eb, w):
     return deg, nbr, wt
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _relax(u, v, nd, dist, pred, track, hk, hv, n, cap):
+    """One edge u -> v reaching v at ``nd``: lower v's distance (and predecessor) and push it when shorter.
+    Returns the heap's new size."""
+    if nd < dist[v] and n < cap:
+        dist[v] = nd
+        if track:
+            pred[v] = u
+        n = _heap_push(hk, hv, n, nd, v)
+    return n
+
+
 @njit(cache=True, nogil=True)
 def relax_from(src, dist, pred, indptr, nbr, wt, ba, bb, bw, nb):
     """Dijkstra relaxation outwards from ``src`` (its ``dist`` just set or lowered), over the CSR edges and the first
@@ -87,26 +99,12 @@ def relax_from(src, dist, pred, indptr, nbr, wt, ba, bb, bw, nb):
         if d > dist[u]:
             continue
         for e in range(indptr[u], indptr[u + 1]):
-            v = nbr[e]
-            nd = d + wt[e]
-            if nd < dist[v] and n < cap:
-                dist[v] = nd
-                if track:
-                    pred[v] = u
-                n = _heap_push(hk, hv, n, nd, v)
+            n = _relax(u, nbr[e], d + wt[e], dist, pred, track, hk, hv, n, cap)
         for e in range(nb):
             if ba[e] == u:
-                v = bb[e]
+                n = _relax(u, bb[e], d + bw[e], dist, pred, track, hk, hv, n, cap)
             elif bb[e] == u:
-                v = ba[e]
-            else:
-                continue
-            nd = d + bw[e]
-            if nd < dist[v] and n < cap:
-                dist[v] = nd
-                if track:
-                    pred[v] = u
-                n = _heap_push(hk, hv, n, nd, v)
+                n = _relax(u, ba[e], d + bw[e], dist, pred, track, hk, hv, n, cap)
 
 
 @njit(cache=True, nogil=True)
