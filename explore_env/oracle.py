@@ -291,7 +291,7 @@ class TruthTeacher(TARE):
         cover[np.repeat(np.arange(len(scored)), [len(s) for s in sets]), col] = True
         csr = graph_csr(g)
         nodes = np.append(scored, g.robot)  # index -1: the robot
-        dist = {-1: dijkstra(csr, directed=False, indices=g.robot)[nodes]}
+        dist = {-1: g.dist[nodes]}  # the graph's own path lengths from the robot
         tour, left, seen = [-1], np.ones(len(cells), bool), 0
         need = min(need, len(cells))
         while seen < need:
