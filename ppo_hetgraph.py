@@ -30,8 +30,9 @@ import tyro
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
 from explore_env.checkpoint import CheckpointError, env_pickles, load_checkpoint, read_resume_state
 from explore_env import resume as resume_rules
-from explore_env.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS, restore_env,
-                                restore_run, resumed_args, save_policy, save_run)
+from explore_env.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS,
+                                check_resumable, policy_weights, restore_env, restore_run, resumed_args, save_policy,
+                                save_run)
 from explore_env.training import (check_run_args, default_update_threads, guarded_step, init_distributed, make_writer,
                                   size_chunks, weights_are_finite, weights_checksum)
 
@@ -154,10 +155,6 @@ class Args:
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
-    critic_inputs: Literal["none", "map"] = "none"
-    """map: the value head also reads the true unseen reachable area and its share (simulator only; never the actor)"""
-    shaping_coef: float = 0.0
-    """potential shaping: reward + gamma Phi(s') - Phi(s), Phi = -coef x true unseen reachable m^2; logs keep eq. (1)"""
     teacher_coef: float = 0.0
     """DAgger: the learner drives, a teacher that knows the true map labels each decision, and this weight times the
     policy's cross-entropy to the label joins the loss (simulator only; the policy never reads the map)"""
@@ -307,12 +304,7 @@ def main(args: Args) -> None:
 
     agent = Agent(args).to(device)
     if init_weights is not None:
-        # the same network (NETWORK_FIELDS agree with the checkpoint's); a map-reading critic's extra input starts
-        # at zero when the checkpoint had none
-        missing, unexpected = agent.load_state_dict(init_weights, strict=False)
-        if unexpected or any(not k.startswith("critic_map.") for k in missing):
-            sys.exit(f"ppo_hetgraph: --init-from {args.init_from!r}: its weights do not fit this network "
-                     f"(missing {missing}, unexpected {unexpected})")
+        agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
         flat = nn.utils.parameters_to_vector(agent.parameters())
@@ -325,19 +317,8 @@ def main(args: Args) -> None:
     # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
-    with_critic_x = args.critic_inputs == "map"
-    if with_critic_x:
-        obs_buf["critic_x"] = torch.zeros((args.num_steps, args.local_num_envs, CRITIC_INPUTS), device=device)
-
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
     stages = torch.zeros((args.num_steps, args.local_num_envs), dtype=torch.long, device=device)  # each step's stage
-
-    def observe(obs, critic_x):
-        """The network's input: the envs' observation, plus the critic's privileged inputs when it has them."""
-        t = obs_to_tensors(obs, device)
-        if with_critic_x:
-            t["critic_x"] = torch.as_tensor(critic_x, dtype=torch.float32, device=device)
-        return t
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -357,8 +338,6 @@ def main(args: Args) -> None:
             obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
                                          for k, v in obs.items()}
             ep["start_coverage"][sub] = info["coverage"][sub]
-            ep["potential"][sub] = -args.shaping_coef * info["unseen_free_m2"][sub]  # Phi(s_0) (--shaping-coef)
-            ep["critic_x"][sub] = critic_inputs(info)[sub]
             if args.teacher_coef:
                 ep["teacher"][sub] = info["teacher_action"][sub]
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
@@ -372,8 +351,8 @@ def main(args: Args) -> None:
     # TRY NOT TO MODIFY: start the game
     n_local = args.local_num_envs
     ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local), potential=np.zeros(n_local),
-              critic_x=np.zeros((n_local, CRITIC_INPUTS)), teacher=np.full(n_local, -1, dtype=np.int64))
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local),
+              teacher=np.full(n_local, -1, dtype=np.int64))
     global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
     skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
     if resume is not None:
@@ -414,7 +393,7 @@ def main(args: Args) -> None:
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs
-            obs_t = observe(next_obs, ep["critic_x"])
+            obs_t = obs_to_tensors(next_obs, device)
             for k in obs_buf:
                 obs_buf[k][step] = obs_t[k]
             teacher_labels[step] = torch.as_tensor(ep["teacher"], device=device)
@@ -431,25 +410,17 @@ def main(args: Args) -> None:
             next_obs, reward, terminations, truncations, infos = envs.step(action.cpu().numpy())
             done = np.logical_or(terminations, truncations)
             ends[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
-            if args.shaping_coef:
-                phi_next = -args.shaping_coef * np.asarray(infos["unseen_free_m2"], np.float64)
-                shaped = shaped_reward(reward, ep["potential"], phi_next, args.gamma)
-                ep["potential"] = phi_next
-                rewards[step] = torch.as_tensor(shaped, dtype=torch.float32, device=device)
-            else:
-                rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
+            rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
-            if with_critic_x:
-                ep["critic_x"] = critic_inputs(infos)
             if args.teacher_coef:
                 ep["teacher"] = np.asarray(infos["teacher_action"], np.int64)
             if done.any():
                 time_limit = np.logical_and(truncations, ~terminations)
                 if time_limit.any():  # a truncated episode bootstraps from the value of its final observation
                     with torch.no_grad():
-                        v_final = agent.get_value(observe(next_obs, critic_inputs(infos))).flatten()
+                        v_final = agent.get_value(obs_to_tensors(next_obs, device)).flatten()
                     bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
                 for i in np.flatnonzero(done):
                     episodes_finished += 1
@@ -464,7 +435,7 @@ def main(args: Args) -> None:
 
         # bootstrap value if not done
         with torch.no_grad():
-            next_value = agent.get_value(observe(next_obs, ep["critic_x"])).reshape(1, -1)
+            next_value = agent.get_value(obs_to_tensors(next_obs, device)).reshape(1, -1)
             advantages = compute_gae(rewards, values, ends, bootstrap, next_value, args.gamma, args.gae_lambda)
             returns = advantages + values
 
@@ -571,7 +542,6 @@ def main(args: Args) -> None:
 
 
 NUM_NODE_TYPES = 5  # 0 frontier, 1 border, 2 skeleton, 3 viewpoint, 4 robot
-CRITIC_INPUTS = 2  # --critic-inputs map: the true unseen reachable free area (1,000 m^2) and its share
 CLEARANCE_SCALE_M = 5.0  # skeleton clearance d is divided by this (d is rarely above ~5 m indoors)
 
 
@@ -702,8 +672,6 @@ class Agent(nn.Module):
         self.decoder = Decoder(d, args.n_heads)
         self.pointer = layer_init(nn.Linear(d, d), std=0.01)  # small: the first policy is near uniform
         self.critic = nn.Sequential(layer_init(nn.Linear(d, d)), nn.Tanh(), layer_init(nn.Linear(d, 1), std=1.0))
-        if args.critic_inputs == "map":  # zero-initialised: a run --init-from a plain critic starts with its values
-            self.critic_map = layer_init(nn.Linear(CRITIC_INPUTS, d), std=0.0)
 
     def encode(self, obs: dict):
         """h_o (B, n, d) and h_agg (B, d) over the first n node slots, n = the batch's last real node + 1."""
@@ -728,17 +696,8 @@ class Agent(nn.Module):
         h_agg = self.decoder(h_c, h_o, node_mask)  # eq. (6)
         return h_o, h_agg
 
-    def value(self, h_agg, obs: dict):
-        """The critic; with --critic-inputs map it also reads obs["critic_x"] (B, CRITIC_INPUTS), zeros when the
-        caller has none (acting: the value is not used)."""
-        if hasattr(self, "critic_map"):
-            x = obs.get("critic_x")
-            if x is not None:
-                h_agg = h_agg + self.critic_map(x.float())
-        return self.critic(h_agg)
-
     def get_value(self, obs: dict):
-        return self.value(self.encode(obs)[1], obs)
+        return self.critic(self.encode(obs)[1])
 
     def policy(self, obs: dict, chunked: bool = False):
         """Masked logits (B, max_nodes), log-probabilities, entropy and value. chunked: run the batch as chunks
@@ -761,7 +720,7 @@ class Agent(nn.Module):
         # an observation without a valid action (never produced by the env) falls back to its real nodes
         action_mask = torch.where(action_mask.any(1, keepdim=True), action_mask, obs["node_mask"].bool())
         logits, logp, entropy = masked_categorical(logits, action_mask)
-        return logits, logp, entropy, self.value(h_agg, obs)
+        return logits, logp, entropy, self.critic(h_agg)
 
     def get_action_and_value(self, obs: dict, action=None):
         logits, logp, entropy, value = self.policy(obs)
@@ -799,18 +758,6 @@ def rollout_storage(args: Args, envs, device):
 
 
 # ------------------------------------------------------------------------------------------------ PPO update
-def critic_inputs(info: dict) -> np.ndarray:
-    """--critic-inputs map: (E, CRITIC_INPUTS) from the envs' infos (ground truth: the simulator's alone)."""
-    return np.stack([np.asarray(info["unseen_free_m2"], np.float64) / 1000.0,
-                     1.0 - np.asarray(info["coverage"], np.float64)], 1)
-
-
-def shaped_reward(reward, phi, phi_next, gamma):
-    """Potential-based shaping (Ng et al. 1999): r + gamma * Phi(s') - Phi(s); over an episode the discounted sum
-    of the added terms telescopes to gamma^T Phi(s_T) - Phi(s_0), so no policy's ranking changes."""
-    return np.asarray(reward, np.float64) + np.asarray(gamma) * phi_next - phi
-
-
 def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_lambda: float):
     """Advantages (T, E) by GAE. ends[t] = 1 where transition t ended its episode; its successor's value is then
     bootstrap[t] (0 on termination, V(final observation) on truncation), and the recursion restarts there."""
@@ -1034,7 +981,7 @@ def load_policy(path: str, device="cpu"):
     args = args_from_dict(ckpt["args"])
     agent = Agent(args).to(device)
     try:
-        agent.load_state_dict(ckpt["model_state_dict"])
+        agent.load_state_dict(policy_weights(ckpt["model_state_dict"]))
     except RuntimeError as e:
         raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
     return agent.eval(), args
@@ -1062,6 +1009,7 @@ def prepare_run(args: Args, world_size: int):
         if args.resume:
             resume = load_checkpoint(args.resume, CHECKPOINT_FORMAT, POLICY_KEYS)
             state = read_resume_state(resume, args.resume, RUN_KEYS)
+            check_resumable(resume["args"])
             args = resumed_args(args, args_from_dict(resume["args"]))
     except CheckpointError as e:
         fail(str(e))

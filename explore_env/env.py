@@ -137,9 +137,8 @@ class HetGraphExploreEnv(gym.Env):
     ``exploration_time_s`` (simulated seconds, motion and waiting), ``distance_m``,
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
-    decision), ``duration_s`` (this decision's simulated seconds; 0 at reset), ``unseen_free_m2`` (the
-    reachable free area not yet known: ground truth, for training signals only), ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and
-    ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
+    decision), ``duration_s`` (this decision's simulated seconds; 0 at reset),
+    ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
     practice 0), ``n_bridges`` and ``n_fallback_viewpoints``. Wall-clock timings stay out
     of ``info`` (it is deterministic, as gymnasium's checker wants): the last decision's
     sensing and graph update take ``env.last_compute_s`` seconds, by stage in
@@ -318,7 +317,6 @@ class HetGraphExploreEnv(gym.Env):
         g = self.graph
         info = {
             "coverage": coverage,
-            "unseen_free_m2": (1.0 - coverage) * self._n_reach * self.res_m ** 2,  # ground truth: training only
             "exploration_time_s": self.clock_s,
             "distance_m": self.odometer_m,
             "decisions": self.decisions,

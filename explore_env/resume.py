@@ -41,7 +41,9 @@ REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "glob
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
                   "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal",
-                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS)
+                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS) | set(REMOVED_RUN_OPTIONS := {
+    "critic_inputs": "none", "shaping_coef": 0.0})  # issue 26's arms 2 and 3 (removed): training signals only
+REMOVED_CRITIC_WEIGHTS = "critic_map."  # arm 2's extra critic input: the actor never read it
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")
@@ -58,6 +60,21 @@ def args_from_dict(cls, d: dict):
             flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
             raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
     return dataclass_from_dict(cls, d, DROPPED_FIELDS)
+
+
+def policy_weights(state_dict: dict) -> dict:
+    """A checkpoint's weights without those of removed training-only inputs (arm 2's critic map), which acting never
+    read: what the network of this version loads."""
+    return {k: v for k, v in state_dict.items() if not k.startswith(REMOVED_CRITIC_WEIGHTS)}
+
+
+def check_resumable(d: dict) -> None:
+    """A CheckpointError when a run to be resumed used a training option this version removed (resuming without it
+    would silently train something else; --init-from its weights starts a new run)."""
+    for name, unused in REMOVED_RUN_OPTIONS.items():
+        if d.get(name, unused) != unused:
+            raise CheckpointError(f"this run was trained with --{name.replace('_', '-')} {d[name]}, which this "
+                                  "version removed; start a new run from its weights with --init-from")
 
 
 def resumed_args(cli, saved):
@@ -133,7 +150,7 @@ def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space
     torch.set_rng_state(resume["torch_rng_state"])
     random.setstate(state["python_rng"])
     np.random.set_state(state["numpy_rng"])
-    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints: no potential)
+    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints' extra keys are ignored)
     counters = {k: resume[k] for k in COUNTERS}
     if not state["env_states"]:
         return counters, None

@@ -1,7 +1,8 @@
 """The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options (the learning-rate
-schedules, the stage shares, potential-based shaping, the critic that knows the map, the teacher that knows the map),
-each checked against values worked out by hand or a plain reference; and the env's per-decision duration and true
-unseen area, against the clock and a direct count. (The time-consistent discount, --gamma-per-s, lost its screen and was removed: docs/training/issue26.)"""
+schedules, the stage shares, the teacher that knows the map, an entropy coefficient per stage), each checked against
+values worked out by hand or a plain reference; and the env's per-decision duration, against the clock. (The arms
+that lost their screens were removed: the time-consistent discount, potential-based shaping and the critic that knows
+the map; their results stay in docs/training/issue26.)"""
 
 import math
 
@@ -103,84 +104,36 @@ def test_duration_s_adds_up_to_the_episodes_clock(hz):
     env.close()
 
 
-# --------------------------------------------------------------------------- potential-based shaping
+# --------------------------------------------------------------------------- checkpoints of the removed arms 2 and 3
 
-def test_shaping_adds_exactly_the_telescoped_potential_over_an_episode():
-    """sum_t gamma^t (shaped_t - r_t) = gamma^T Phi(s_T) - Phi(s_0): the shaped return differs from eq. (1)'s by a
-    term no decision after s_0 can change."""
-    a = args(shaping_coef=1e-3, gamma=0.97)
-    env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20.0, res_m=0.4, sensor_range_m=8.0,
-                   decision_hz=0.5, max_decisions=60).unwrapped
-    obs, info = env.reset(seed=1)
-    phi0 = phi = -a.shaping_coef * info["unseen_free_m2"]
-    discount, added, steps = 1.0, 0.0, 0
-    while True:
-        obs, r, term, trunc, info = env.step(int(np.flatnonzero(obs["action_mask"])[-1]))
-        phi_next = -a.shaping_coef * info["unseen_free_m2"]
-        g = a.gamma
-        added += discount * (float(ph.shaped_reward(r, phi, phi_next, g)) - r)
-        discount *= g
-        phi, steps = phi_next, steps + 1
-        if term or trunc:
-            break
-    assert steps > 5 and phi0 < phi <= 0
-    assert added == pytest.approx(discount * phi - phi0, abs=1e-12)
+def test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor(tmp_path):
+    """Arm 2's checkpoints (docs/training/issue26/checkpoints) hold an extra critic input the actor never read: they
+    load, with every actor weight as saved; resuming such a run, or a shaped one, is refused by name."""
+    from dataclasses import asdict
 
+    from explore_env.checkpoint import CheckpointError
+    from explore_env.resume import check_resumable, save_policy
 
-def test_unseen_free_area_is_the_reachable_free_cells_the_belief_does_not_know():
-    from explore_env.maps import UNKNOWN
+    torch.manual_seed(3)
+    agent = ph.Agent(ph.Args())
+    d = ph.Args().embed_dim
+    weights = {**agent.state_dict(), "critic_map.weight": torch.randn(d, 2), "critic_map.bias": torch.randn(d)}
+    saved = {**asdict(ph.Args()), "critic_inputs": "map"}
 
-    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24.0, res_m=0.4,
-                   sensor_range_m=6.0).unwrapped
-    obs, info = env.reset(seed=2)
-    for _ in range(4):
-        unseen = np.count_nonzero(env._reach & (env.belief == UNKNOWN)) * 0.4 ** 2
-        assert info["unseen_free_m2"] == pytest.approx(unseen, rel=1e-12)
-        obs, _, _, _, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
-    assert info["unseen_free_m2"] < np.count_nonzero(env._reach) * 0.16  # some was seen
+    class Holder(torch.nn.Module):  # save_policy stores whatever state_dict() gives
+        def state_dict(self):
+            return weights
 
-
-# --------------------------------------------------------------------------- the critic that knows the map
-
-def test_the_actor_never_reads_the_critics_map_inputs_and_acting_needs_none():
-    from explore_env.spaces import stack_observations, synthetic_observation
-
-    torch.manual_seed(0)
-    agent = ph.Agent(ph.Args(critic_inputs="map"))
-    with torch.no_grad():
-        agent.critic_map.weight.normal_()  # as after training: the inputs matter to the value
-    rng = np.random.default_rng(4)
-    obs = ph.obs_to_tensors(stack_observations([synthetic_observation(rng, 20, 32),
-                                                synthetic_observation(rng, 9, 32)]))
-    with torch.no_grad():
-        a = agent.policy({**obs, "critic_x": torch.tensor([[0.5, 0.9], [3.0, 0.1]])})
-        b = agent.policy({**obs, "critic_x": torch.tensor([[9.0, 0.0], [0.0, 1.0]])})
-        c = agent.policy(obs)  # acting (explore.py, Table I): no privileged inputs at all
-    for x, y, z in zip(a[:3], b[:3], c[:3]):  # logits, log-probabilities, entropy
-        torch.testing.assert_close(x, y, rtol=0, atol=0)
-        torch.testing.assert_close(x, z, rtol=0, atol=0)
-    assert not torch.allclose(a[3], b[3])  # the value does read them
-    plain = ph.Agent(ph.Args())
-    assert not hasattr(plain, "critic_map")
-
-
-def test_a_fresh_map_reading_critic_starts_with_the_plain_critics_values():
-    from explore_env.spaces import stack_observations, synthetic_observation
-
-    torch.manual_seed(1)
-    plain = ph.Agent(ph.Args())
-    agent = ph.Agent(ph.Args(critic_inputs="map"))
-    missing, unexpected = agent.load_state_dict(plain.state_dict(), strict=False)
-    assert sorted(missing) == ["critic_map.bias", "critic_map.weight"] and not unexpected
-    obs = ph.obs_to_tensors(stack_observations([synthetic_observation(np.random.default_rng(5), 15, 24)]))
-    with torch.no_grad():
-        torch.testing.assert_close(agent.get_value({**obs, "critic_x": torch.tensor([[2.0, 0.4]])}),
-                                   plain.get_value(obs))
-
-
-def test_critic_inputs_are_the_true_unseen_area_in_thousands_of_m2_and_its_share():
-    x = ph.critic_inputs({"unseen_free_m2": np.array([2500.0, 0.0]), "coverage": np.array([0.5, 1.0])})
-    assert x.tolist() == [[2.5, 0.5], [0.0, 0.0]]
+    save_policy(str(tmp_path / "a2.pt"), Holder(), saved)
+    loaded, largs = ph.load_policy(str(tmp_path / "a2.pt"))
+    for k, v in agent.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[k], v, rtol=0, atol=0)
+    assert not any(k.startswith("critic_map") for k in loaded.state_dict())
+    with pytest.raises(CheckpointError, match="--critic-inputs map, which this version removed"):
+        check_resumable(saved)
+    with pytest.raises(CheckpointError, match="--shaping-coef 0.001"):
+        check_resumable({**asdict(ph.Args()), "shaping_coef": 1e-3})
+    check_resumable(asdict(ph.Args()))  # a run without them resumes
 
 
 # --------------------------------------------------------------------------- an entropy coefficient per stage
