@@ -155,9 +155,10 @@ class Args:
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
     """the lambda for the general advantage estimation"""
-    teacher_coef: float = 0.0
+    teacher_coef: float = 0.5
     """DAgger: the learner drives, a teacher that knows the true map labels each decision, and this weight times the
-    policy's cross-entropy to the label joins the loss (simulator only; the policy never reads the map)"""
+    policy's cross-entropy to the label joins the loss (simulator only; the policy never reads the map); 0: the
+    paper's PPO alone"""
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
     num_minibatches: int = 4

@@ -55,6 +55,9 @@ class Args:
     """the wandb's project name"""
     out: str = "results/ablations"
     """output folder: runs, figures and summary.json / summary.md"""
+    teacher_coef: float = 0.0
+    """every run's --teacher-coef: 0 trains the paper's PPO alone, as the paper's ablations did (ppo_hetgraph.py's
+    default adds DAgger from a teacher that knows the map, 0.5)"""
     train_args: str = ""
     """extra flags for every ppo_hetgraph.py run, as one shell-quoted string given with `=` (e.g.
     --train-args="--map-side-m 16 24 --res-m 0.4");
@@ -122,7 +125,8 @@ def plan(args: Args) -> tuple[list[dict], dict]:
             for seed in args.seeds:
                 job = jobs.setdefault((key, seed), dict(
                     key=key, seed=seed, ablations=[], labels=[], run_dir=os.path.abspath(os.path.join(args.out, "runs", key, f"seed{seed}")),
-                    command=[sys.executable, TRAIN_SCRIPT, *shlex.split(args.train_args), *variant_flags(cfg),
+                    command=[sys.executable, TRAIN_SCRIPT, "--teacher-coef", str(args.teacher_coef),
+                             *shlex.split(args.train_args), *variant_flags(cfg),
                              "--exp-name", key, "--seed", str(seed), "--total-timesteps", str(args.total_timesteps),
                              "--save-model", "--no-progress-bar"]
                             + (["--track", "--wandb-project-name", args.wandb_project_name] if args.track else []),

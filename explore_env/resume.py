@@ -37,12 +37,16 @@ NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_head
 # network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
 # another value is refused by name (its network read something this one cannot)
 REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
-# fields of older checkpoints that no longer exist: ignored (the removed network options once checked)
+# training signals this version removed (issue 26's arms 2 and 3), each with its value in runs that did not use it:
+# a checkpoint trained with them still acts, but its run does not resume
+REMOVED_RUN_OPTIONS = {"critic_inputs": "none", "shaping_coef": 0.0}
+# fields of older checkpoints that no longer exist: ignored (the removed options once checked)
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",
                   "imitate_dagger_episodes", "anchor", "anchor_coef", "anchor_anneal",
-                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS) | set(REMOVED_RUN_OPTIONS := {
-    "critic_inputs": "none", "shaping_coef": 0.0})  # issue 26's arms 2 and 3 (removed): training signals only
+                  "gamma_per_s"} | set(REMOVED_NETWORK_OPTIONS) | set(REMOVED_RUN_OPTIONS)
+# fields whose default changed, each with the value that checkpoints saved before the field existed ran with
+CHANGED_DEFAULTS = {"teacher_coef": 0.0}  # issue 26: DAgger from the teacher became the default
 REMOVED_CRITIC_WEIGHTS = "critic_map."  # arm 2's extra critic input: the actor never read it
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
@@ -59,7 +63,7 @@ def args_from_dict(cls, d: dict):
         if value and value != unused:
             flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
             raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
-    return dataclass_from_dict(cls, d, DROPPED_FIELDS)
+    return dataclass_from_dict(cls, {**CHANGED_DEFAULTS, **d}, DROPPED_FIELDS)
 
 
 def policy_weights(state_dict: dict) -> dict:

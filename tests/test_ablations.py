@@ -36,6 +36,7 @@ def test_dry_run_of_all_lists_every_variants_command(tmp_path):
             assert len(hits) == 1, (ablation, label, seed)
             assert "ppo_hetgraph.py" in hits[0] and flags in hits[0] and TINY in hits[0]
             assert f"--seed {seed}" in hits[0] and "--total-timesteps 256" in hits[0]
+            assert "--teacher-coef 0.0" in hits[0]  # the paper's PPO alone, not the training script's DAgger
     assert len(lines) == 2 * len(expected)
     assert not os.path.exists(tmp_path / "summary.json")  # a dry run runs nothing
 

@@ -151,21 +151,25 @@ def test_a_trained_policys_logits_follow_the_robot_when_its_index_moves():
 
 # --------------------------------------------------------------------------- the learner, pinned
 
-FINGERPRINT = ROOT / "tests" / "data" / "learner_fingerprint.json"
 PINNED_RUN = ["--map-side-m", "16", "16", "--res-m", "0.4", "--num-envs", "2", "--num-steps", "16",
               "--num-minibatches", "2", "--update-epochs", "2", "--no-progress-bar", "--no-async-envs", "--seed", "3",
               "--total-timesteps", "64", "--save-model"]
+PINNED = {  # fingerprint file -> the learner it pins: the paper's PPO alone, and the default (DAgger from the teacher)
+    "learner_fingerprint.json": ["--teacher-coef", "0"],
+    "learner_fingerprint_teacher.json": [],
+}
 
 
-def learner_fingerprint(cwd) -> dict:
+def learner_fingerprint(cwd, extra=()) -> dict:
     """What 2 PPO iterations of a fixed-seed run do to the weights: per parameter, the sum and the L2 norm of
     (trained - initial) weights, the initial weights being a learning-rate-0 run's. Any change to the rollout,
     GAE, the loss or the optimiser step moves these by far more than float rounding across machines (~1e-6)."""
     from test_ppo_e2e import ok, only_run_dir, run
 
     w = {}
-    for name, extra in (("trained", []), ("initial", ["--learning-rate", "0"])):
-        ok(run([*PINNED_RUN, *extra, "--exp-name", name], cwd))
+    extra_args = list(extra)
+    for name, lr in (("trained", []), ("initial", ["--learning-rate", "0"])):
+        ok(run([*PINNED_RUN, *extra_args, *lr, "--exp-name", name], cwd))
         w[name] = torch.load(f"{only_run_dir(cwd, name)}/checkpoint.pt", weights_only=True)["model_state_dict"]
     out = {}
     for k, v in w["trained"].items():
@@ -175,18 +179,27 @@ def learner_fingerprint(cwd) -> dict:
     return out
 
 
-def test_a_short_fixed_seed_run_trains_the_pinned_weights(tmp_path):
+@pytest.mark.parametrize("pinned", sorted(PINNED))
+def test_a_short_fixed_seed_run_trains_the_pinned_weights(tmp_path, pinned):
     """Regenerate on purpose, when the learner is meant to change: `python tests/test_ppo_core.py --regenerate`."""
     import json
 
-    pinned = json.load(open(FINGERPRINT))
-    got = learner_fingerprint(tmp_path)
-    assert set(got) == set(pinned["parameters"])
+    pinned_fp = json.load(open(ROOT / "tests" / "data" / pinned))
+    got = learner_fingerprint(tmp_path, PINNED[pinned])
+    assert set(got) == set(pinned_fp["parameters"])
     moved = sum(n for _, n in got.values())
     assert moved > 1e-3  # the run did train
-    for k, (s, n) in pinned["parameters"].items():
+    for k, (s, n) in pinned_fp["parameters"].items():
         assert got[k][1] == pytest.approx(n, rel=1e-3, abs=1e-7), k
         assert got[k][0] == pytest.approx(s, rel=1e-3, abs=1e-5), k
+
+
+def test_the_two_pinned_learners_differ():
+    """The teacher's loss moves the weights: the two pins are not the same run twice."""
+    import json
+
+    a, b = (json.load(open(ROOT / "tests" / "data" / f))["parameters"] for f in sorted(PINNED))
+    assert max(abs(a[k][1] - b[k][1]) / max(abs(a[k][1]), 1e-9) for k in a) > 0.01
 
 
 if __name__ == "__main__":
@@ -195,8 +208,10 @@ if __name__ == "__main__":
     import tempfile
 
     if "--regenerate" in sys.argv:
-        with tempfile.TemporaryDirectory() as d:
-            fp = learner_fingerprint(d)
-        json.dump(dict(command="python ppo_hetgraph.py " + " ".join(PINNED_RUN), torch=torch.__version__,
-                       parameters=fp), open(FINGERPRINT, "w"), indent=1)
-        print(f"wrote {FINGERPRINT} ({len(fp)} parameters)")
+        for name, extra in PINNED.items():
+            with tempfile.TemporaryDirectory() as d:
+                fp = learner_fingerprint(d, extra)
+            path = ROOT / "tests" / "data" / name
+            json.dump(dict(command="python ppo_hetgraph.py " + " ".join(PINNED_RUN + extra), torch=torch.__version__,
+                           parameters=fp), open(path, "w"), indent=1)
+            print(f"wrote {path} ({len(fp)} parameters)")

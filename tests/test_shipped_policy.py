@@ -12,6 +12,7 @@ from explore_env.policy import PolicyPlanner
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = {  # file under checkpoints/ -> its Table I row label
     "proposed.pt": "Proposed",
+    "proposed_v1.pt": "Proposed",
     "drle_like.pt": "DRLE-like",
     "proposed_imitate.pt": "Proposed",
     "proposed_long.pt": "Proposed",
