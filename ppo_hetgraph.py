@@ -119,8 +119,6 @@ class Args:
     """train only at this stage's decision frequency (1-4)"""
     total_episodes: Optional[int] = None
     """Algorithm 1's N: stages by episode index e / N and stop after N episodes; None: by timesteps"""
-    stage_shares: Optional[tuple[float, float, float, float]] = None
-    """each curriculum stage's share of the run (full traversal, 0.125, 0.5, 2 Hz; sum 1); None: the paper's"""
 
     # Network (paper section IV)
     encoder: Literal["hybrid", "gcn", "mha"] = "hybrid"
@@ -149,8 +147,6 @@ class Args:
     """the number of steps to run in each environment per policy rollout"""
     anneal_lr: bool = True
     """toggle learning rate annealing"""
-    lr_schedule: Literal["run", "stage"] = "run"
-    """with --anneal-lr: run: to zero over the whole run; stage: from the full rate to zero within each stage"""
     gamma: float = 0.99
     """the discount factor gamma (per decision)"""
     gae_lambda: float = 0.95
@@ -173,9 +169,6 @@ class Args:
     """toggles whether or not to use a clipped loss for the value function, as per the paper"""
     ent_coef: float = 0.01
     """coefficient of the entropy"""
-    stage_ent_coefs: Optional[tuple[float, float, float, float]] = None
-    """the entropy coefficient of each curriculum stage's decisions (full traversal, 0.125, 0.5, 2 Hz); None:
-    --ent-coef in every stage"""
     vf_coef: float = 0.5
     """coefficient of the value function"""
     max_grad_norm: float = 0.5
@@ -207,10 +200,6 @@ STAGE_SHARES = tuple(share for share, _ in CURRICULUM)
 STAGE_HZ = tuple(hz for _, hz in CURRICULUM)
 
 
-def stage_shares(args: Args) -> tuple:
-    return tuple(args.stage_shares) if args.stage_shares is not None else STAGE_SHARES
-
-
 def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
     """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
     if args.stage is not None:
@@ -218,19 +207,12 @@ def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
     if not args.curriculum:
         return len(CURRICULUM)
     progress = episode_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
-    return 1 + int(np.searchsorted(np.cumsum(stage_shares(args)), progress, side="right").clip(0, len(CURRICULUM) - 1))
+    return 1 + int(np.searchsorted(np.cumsum(STAGE_SHARES), progress, side="right").clip(0, len(CURRICULUM) - 1))
 
 
 def lr_fraction(args: Args, progress: float) -> float:
     """The learning rate's fraction of --learning-rate when a fraction `progress` (0-1) of the run is done."""
-    if not args.anneal_lr:
-        return 1.0
-    if args.lr_schedule == "stage" and args.curriculum and args.stage is None:
-        edges = np.concatenate([[0.0], np.cumsum(stage_shares(args))])
-        k = int(np.searchsorted(edges, progress, side="right").clip(1, len(CURRICULUM))) - 1
-        lo, hi = edges[k], edges[k + 1]
-        return float(np.clip(1.0 - (progress - lo) / (hi - lo), 0.0, 1.0))
-    return float(np.clip(1.0 - progress, 0.0, 1.0))
+    return float(np.clip(1.0 - progress, 0.0, 1.0)) if args.anneal_lr else 1.0
 
 
 def episode_seed(seed: int, episode_index: int) -> int:
@@ -319,7 +301,6 @@ def main(args: Args) -> None:
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
-    stages = torch.zeros((args.num_steps, args.local_num_envs), dtype=torch.long, device=device)  # each step's stage
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -398,7 +379,6 @@ def main(args: Args) -> None:
             for k in obs_buf:
                 obs_buf[k][step] = obs_t[k]
             teacher_labels[step] = torch.as_tensor(ep["teacher"], device=device)
-            stages[step] = torch.as_tensor(ep["stage"], device=device)
 
             # ALGO LOGIC: action logic
             with torch.no_grad():
@@ -449,8 +429,6 @@ def main(args: Args) -> None:
         b_values = values.reshape(-1)
         b_teacher = teacher_labels.reshape(-1)
         teacher_coef = args.teacher_coef * max(0.0, 1.0 - progress / args.teacher_decay)
-        b_ent_coef = None if args.stage_ent_coefs is None else \
-            torch.tensor(args.stage_ent_coefs, dtype=torch.float32, device=device)[stages.reshape(-1) - 1]
 
         # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
         # may use their cores (same seed, same thread counts: the same curve)
@@ -467,8 +445,7 @@ def main(args: Args) -> None:
                 _, logp_all, entropy, newvalue = agent.policy(mb_obs, chunked=args.chunk_minibatches)
                 newlogprob = logp_all.gather(1, b_actions[mb_inds].view(-1, 1)).squeeze(1)
                 loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
-                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy,
-                                       None if b_ent_coef is None else b_ent_coef[mb_inds])
+                                       newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
                 if teacher_coef > 0:  # DAgger: the teacher's label for the learner's own state
                     stats["teacher_ce"], stats["teacher_agree"] = teacher_loss(logp_all, b_teacher[mb_inds])
                     loss = loss + teacher_coef * stats["teacher_ce"]
@@ -772,9 +749,8 @@ def compute_gae(rewards, values, ends, bootstrap, next_value, gamma: float, gae_
     return advantages
 
 
-def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue, returns, entropy, ent_coef=None):
-    """The clipped PPO loss of one minibatch, and its parts (tensors; clipfrac a float). ent_coef: each decision's
-    entropy coefficient (--stage-ent-coefs); None: --ent-coef for all."""
+def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue, returns, entropy):
+    """The clipped PPO loss of one minibatch, and its parts (tensors; clipfrac a float)."""
     logratio = newlogprob - oldlogprob
     ratio = logratio.exp()
     with torch.no_grad():
@@ -797,8 +773,7 @@ def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue,
     else:
         v_loss = 0.5 * ((newvalue - returns) ** 2).mean()
     entropy_loss = entropy.mean()
-    entropy_bonus = args.ent_coef * entropy_loss if ent_coef is None else (ent_coef * entropy).mean()
-    loss = pg_loss - entropy_bonus + v_loss * args.vf_coef
+    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
     return loss, dict(policy_loss=pg_loss, value_loss=v_loss, entropy=entropy_loss, old_approx_kl=old_approx_kl,
                       approx_kl=approx_kl, clipfrac=clipfrac)
 

@@ -37,9 +37,10 @@ NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_head
 # network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
 # another value is refused by name (its network read something this one cannot)
 REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
-# training signals this version removed (issue 26's arms 2 and 3), each with its value in runs that did not use it:
-# a checkpoint trained with them still acts, but its run does not resume
-REMOVED_RUN_OPTIONS = {"critic_inputs": "none", "shaping_coef": 0.0}
+# training signals this version removed (issue 26's arms 0, 2, 3 and 5), each with its value in runs that did not use
+# it: a checkpoint trained with them still acts, but its run does not resume
+REMOVED_RUN_OPTIONS = {"critic_inputs": "none", "shaping_coef": 0.0, "lr_schedule": "run", "stage_shares": None,
+                       "stage_ent_coefs": None}
 # fields of older checkpoints that no longer exist: ignored (the removed options once checked)
 DROPPED_FIELDS = {"eval_checkpoint", "eval_episodes", "eval_map_side_m", "eval_decision_hz", "imitate",
                   "imitate_episodes", "imitate_epochs", "imitate_learning_rate", "imitate_hz", "imitate_dagger_rounds",

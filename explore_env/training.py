@@ -38,14 +38,6 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
     if getattr(args, "teacher_coef", 0.0) < 0 or not 0 < getattr(args, "teacher_decay", 1.0) <= 1:
         raise ValueError(f"--teacher-coef must be at least 0 and --teacher-decay in (0, 1], got {args.teacher_coef} "
                          f"and {args.teacher_decay}")
-    coefs = getattr(args, "stage_ent_coefs", None)
-    if coefs is not None and (len(coefs) != n_stages or min(coefs) < 0):
-        raise ValueError(f"--stage-ent-coefs takes {n_stages} coefficients of at least 0, got "
-                         f"{' '.join(map(str, coefs))}")
-    shares = getattr(args, "stage_shares", None)
-    if shares is not None and (len(shares) != n_stages or min(shares) <= 0 or abs(sum(shares) - 1.0) > 1e-6):
-        raise ValueError(f"--stage-shares takes {n_stages} positive shares that sum to 1, got "
-                         f"{' '.join(map(str, shares))}")
     args.world_size = world_size
     if args.local_num_envs is not None:
         args.num_envs = args.local_num_envs * world_size

@@ -193,8 +193,6 @@ CLI_CASES = [
      r"ppo_hetgraph: bad environment argument: sensor_range_m must be a positive number, got -1.0", None),
     ("cli-max-decisions", "--max-decisions 0", lambda t: ["--max-decisions", "0"],
      r"ppo_hetgraph: bad environment argument: max_decisions must be None or a positive integer, got 0", None),
-    ("cli-stage-shares", "--stage-shares 0.5 0.5 0.1 0.1", lambda t: ["--stage-shares", "0.5", "0.5", "0.1", "0.1"],
-     r"ppo_hetgraph: --stage-shares takes 4 positive shares that sum to 1, got 0.5 0.5 0.1 0.1", None),
     ("cli-teacher", "--teacher-coef -1", lambda t: ["--teacher-coef", "-1"],
      r"ppo_hetgraph: --teacher-coef must be at least 0 and --teacher-decay in \(0, 1\], got -1.0 and 0.5",
      "test_learning_signal.py::test_bad_teacher_settings_are_refused_by_name"),
@@ -220,6 +218,8 @@ def bad_checkpoint(t, kind):
                    os.path.join(t, "checkpoint.pt"))
     elif kind == "metric":
         torch.save({**ckpt, "args": {**ckpt["args"], "metric_features": True}}, os.path.join(t, "checkpoint.pt"))
+    elif kind == "removed-arm":
+        torch.save({**ckpt, "args": {**ckpt["args"], "lr_schedule": "stage"}}, os.path.join(t, "checkpoint.pt"))
     elif kind == "wrong-optimiser":
         torch.save({**ckpt, "optimizer_state_dict": {"state": {}, "param_groups": []}}, os.path.join(t, "checkpoint.pt"))
     return os.path.join(t, "checkpoint.pt")
@@ -244,6 +244,10 @@ CKPT_CASES = [
      r"holds a policy but not a run to resume", "test_ppo_e2e.py::test_resuming_a_policy_only_checkpoint_fails_clearly"),
     ("ckpt-wrong-optimiser", "--resume with an optimiser state that does not fit", "--resume", "wrong-optimiser",
      r"does not fit this network and optimiser", None),
+    ("ckpt-removed-arm", "--resume of a run trained with a removed training option (--lr-schedule stage)", "--resume",
+     "removed-arm", r"this run was trained with --lr-schedule stage, which this version removed; start a new run "
+     r"from its weights with --init-from",
+     "test_learning_signal.py::test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor"),
     ("ckpt-contradicted", "--resume with a contradicting command line (--encoder mha)", "--resume --encoder mha",
      "as-is", r"the command line does not match the checkpoint it resumes:\n  --encoder: checkpoint 'hybrid', "
      r"command line 'mha'", "test_ppo_e2e.py::test_resume_with_a_contradicting_command_line_fails_clearly"),
@@ -312,7 +316,7 @@ def test_load_policy_raises_checkpoint_error_for_each_bad_checkpoint(tmp_path):
     from ppo_hetgraph import CheckpointError, load_policy
 
     for _, _, _, kind, match, _ in CKPT_CASES:
-        if kind in ("policy-only", "wrong-optimiser", "as-is"):  # fine as policies: only --resume rejects them
+        if kind in ("policy-only", "wrong-optimiser", "as-is", "removed-arm"):  # fine as policies: only --resume rejects them
             continue
         path = ckpt_argv(str(tmp_path), "--init-from", kind)[1]
         with pytest.raises(CheckpointError, match=match):

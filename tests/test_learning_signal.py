@@ -1,8 +1,8 @@
-"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1) and issue 26's options (the learning-rate
-schedules, the stage shares, the teacher that knows the map, an entropy coefficient per stage), each checked against
-values worked out by hand or a plain reference; and the env's per-decision duration, against the clock. (The arms
-that lost their screens were removed: the time-consistent discount, potential-based shaping and the critic that knows
-the map; their results stay in docs/training/issue26.)"""
+"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1), the learning-rate schedule and issue 26's
+teacher that knows the map, each checked against values worked out by hand or a plain reference; the env's
+per-decision duration, against the clock; and the checkpoints of the arms that lost their screens and were removed
+(the per-stage learning-rate schedule and stage shares, the time-consistent discount, the critic that knows the map,
+potential-based shaping, the per-stage entropy coefficients; their results stay in docs/training/issue26)."""
 
 import math
 
@@ -43,44 +43,13 @@ def test_run_schedule_anneals_linearly_over_the_whole_run(progress, frac):
     assert ph.lr_fraction(args(), progress) == pytest.approx(frac)
 
 
-@pytest.mark.parametrize("progress, frac", [
-    (0.0, 1.0), (0.3125, 0.5), (0.624, 1 - 0.624 / 0.625),  # stage 1: [0, 0.625)
-    (0.625, 1.0), (0.6875, 0.5),                            # stage 2: [0.625, 0.75): restarts at the full rate
-    (0.75, 1.0), (0.8125, 0.5),                             # stage 3
-    (0.875, 1.0), (0.9375, 0.5), (0.999, 0.008),            # stage 4 (2 Hz): the same steps as stage 1
-])
-def test_stage_schedule_restarts_at_the_full_rate_at_each_stage(progress, frac):
-    assert ph.lr_fraction(args(lr_schedule="stage"), progress) == pytest.approx(frac)
-
-
-def test_stage_schedule_follows_the_stage_shares_and_gives_every_stage_the_same_mean_rate():
-    a = args(lr_schedule="stage", stage_shares=(0.25, 0.125, 0.125, 0.5))
-    assert ph.lr_fraction(a, 0.5) == 1.0 and ph.lr_fraction(a, 0.75) == pytest.approx(0.5)
+def test_the_paper_schedule_gives_the_2hz_stage_a_sixteenth_of_the_first_rate():
+    """The last 12.5 % of the run (2 Hz) gets a mean rate of 1/16 of --learning-rate (issue 26's finding; the
+    per-stage schedule that changed it, arm 0, danced at paper size and was removed)."""
     grid = np.linspace(0, 1, 80_001)[:-1]
-    stage = np.searchsorted(np.cumsum(a.stage_shares), grid, side="right")
-    lr = np.array([ph.lr_fraction(a, p) for p in grid])
-    for k in range(4):
-        assert lr[stage == k].mean() == pytest.approx(0.5, abs=1e-3)
-    # the paper's schedule gives the 2 Hz stage (the last 12.5 %) a mean rate of 1/16 of the first
     run = np.array([ph.lr_fraction(args(), p) for p in grid])
     assert run[grid >= 0.875].mean() == pytest.approx(0.0625, abs=1e-3)
-
-
-def test_stage_schedule_without_the_curriculum_is_the_run_schedule_and_no_anneal_is_constant():
-    assert ph.lr_fraction(args(lr_schedule="stage", curriculum=False), 0.7) == pytest.approx(0.3)
-    assert ph.lr_fraction(args(lr_schedule="stage", stage=4), 0.9) == pytest.approx(0.1)
-    assert ph.lr_fraction(args(anneal_lr=False, lr_schedule="stage"), 0.9) == 1.0
-
-
-def test_stage_shares_move_the_curriculum_stages():
-    a = args(stage_shares=(0.25, 0.125, 0.125, 0.5), total_timesteps=1000)
-    assert [ph.curriculum_stage(a, 0, s) for s in (0, 249, 250, 374, 375, 499, 500, 999)] == [1, 1, 2, 2, 3, 3, 4, 4]
-
-
-@pytest.mark.parametrize("shares", [(0.5, 0.5, 0.1, 0.1), (1.0, 0.0, 0.0, 0.0), (0.5, 0.5, 0.0)])
-def test_bad_stage_shares_are_refused_by_name(shares):
-    with pytest.raises(ValueError, match="--stage-shares"):
-        args(stage_shares=shares)
+    assert ph.lr_fraction(args(anneal_lr=False), 0.9) == 1.0
 
 
 # --------------------------------------------------------------------------- the env's decision durations
@@ -104,7 +73,7 @@ def test_duration_s_adds_up_to_the_episodes_clock(hz):
     env.close()
 
 
-# --------------------------------------------------------------------------- checkpoints of the removed arms 2 and 3
+# --------------------------------------------------------------------------- checkpoints of the removed arms
 
 def test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor(tmp_path):
     """Arm 2's checkpoints (docs/training/issue26/checkpoints) hold an extra critic input the actor never read: they
@@ -133,30 +102,16 @@ def test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor(
         check_resumable(saved)
     with pytest.raises(CheckpointError, match="--shaping-coef 0.001"):
         check_resumable({**asdict(ph.Args()), "shaping_coef": 1e-3})
+    with pytest.raises(CheckpointError, match="--lr-schedule stage"):
+        check_resumable({**asdict(ph.Args()), "lr_schedule": "stage", "stage_shares": [0.25, 0.125, 0.125, 0.5]})
+    with pytest.raises(CheckpointError, match="--stage-ent-coefs"):
+        check_resumable({**asdict(ph.Args()), "stage_ent_coefs": [0.01, 0.01, 0.01, 0.0]})
     check_resumable(asdict(ph.Args()))  # a run without them resumes
-
-
-# --------------------------------------------------------------------------- an entropy coefficient per stage
-
-def test_stage_entropy_coefficients_weigh_each_decisions_entropy_by_its_stage():
-    a = args(ent_coef=0.01)
-    g = torch.Generator().manual_seed(0)
-    new, old = torch.randn(6, generator=g), torch.randn(6, generator=g)
-    adv, v, vold, ret = (torch.randn(6, generator=g) for _ in range(4))
-    ent = torch.tensor([2.0, 3.0, 1.0, 0.5, 4.0, 2.5])
-    plain, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent)
-    same, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent, torch.full((6,), 0.01))
-    assert same.item() == pytest.approx(plain.item(), abs=1e-7)
-    coef = torch.tensor([0.1, 0.1, 0.0, 0.0, 0.0, 0.0])  # two full-traversal decisions, four at 2 Hz with none
-    staged, _ = ph.ppo_loss(a, new, old, adv, v, vold, ret, ent, coef)
-    assert staged.item() - plain.item() == pytest.approx(0.01 * ent.mean().item() - (0.1 * 2.0 + 0.1 * 3.0) / 6,
-                                                         abs=1e-7)
-
-
-@pytest.mark.parametrize("coefs", [(0.01, 0.01, 0.01), (0.01, 0.01, 0.01, -0.1)])
-def test_bad_stage_entropy_coefficients_are_refused_by_name(coefs):
-    with pytest.raises(ValueError, match="--stage-ent-coefs"):
-        args(stage_ent_coefs=coefs)
+    # and their settings load as the fields they were (dropped: this version has no such field)
+    stage_run = {**asdict(ph.Args()), "lr_schedule": "stage", "stage_shares": [0.25, 0.125, 0.125, 0.5],
+                 "stage_ent_coefs": [0.01, 0.01, 0.01, 0.0]}
+    save_policy(str(tmp_path / "a05.pt"), agent, stage_run)
+    assert ph.load_policy(str(tmp_path / "a05.pt"))[1] == ph.load_policy(str(tmp_path / "a2.pt"))[1]
 
 
 # --------------------------------------------------------------------------- arm 4: the teacher that knows the map
@@ -239,11 +194,11 @@ def test_bad_teacher_settings_are_refused_by_name():
 
 @pytest.mark.slow
 def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
-    """End to end, with per-stage entropy coefficients too."""
+    """End to end."""
     from test_ppo_e2e import TINY, only_run_dir, run, scalars
 
-    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5",
-                       "--stage-ent-coefs", "0.01", "0.01", "0.01", "0"], tmp_path)  # (and the per-stage entropy)
+    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5"],
+               tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = scalars(only_run_dir(tmp_path, "t4"))
     assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
