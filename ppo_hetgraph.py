@@ -140,7 +140,7 @@ class Args:
 
     # PPO
     total_timesteps: int = 100_000
-    """total env decisions of the experiment (the default: roughly 50-100 min on 2 cores, 30-60 without the teacher)"""
+    """total env decisions of the experiment (the default: roughly 40-75 min on 2 cores, 30-60 without the teacher)"""
     learning_rate: float = 2.5e-4
     """the learning rate of the optimizer"""
     num_steps: int = 128
