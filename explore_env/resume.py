@@ -155,7 +155,7 @@ def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space
     torch.set_rng_state(resume["torch_rng_state"])
     random.setstate(state["python_rng"])
     np.random.set_state(state["numpy_rng"])
-    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (older checkpoints' extra keys are ignored)
+    ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (an older one's extra keys: ignored)
     counters = {k: resume[k] for k in COUNTERS}
     if not state["env_states"]:
         return counters, None

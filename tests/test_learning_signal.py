@@ -197,8 +197,8 @@ def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
     """End to end."""
     from test_ppo_e2e import TINY, only_run_dir, run, scalars
 
-    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher-decay", "0.5"],
-               tmp_path)
+    proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0",
+                       "--teacher-decay", "0.5"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = scalars(only_run_dir(tmp_path, "t4"))
     assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
