@@ -16,7 +16,7 @@ from scipy import ndimage as ndi
 
 from .floorplans import fill_unreachable
 from .grid import cells_nearest
-from .maps import START_CLEARANCE_M, GridMap, clearance_map
+from .maps import GridMap, start_cells
 
 ROCK_P = 0.45
 SMOOTHING_ROUNDS = 5
@@ -44,8 +44,8 @@ def cave(rng: np.random.Generator, h: int, w: int, res: float) -> np.ndarray:
     if n == 0 or ndi.distance_transform_edt(~occ).max() * res < MIN_CHAMBER_M:
         occ = _chamber(h, w, t)  # all rock, or no spot wide enough for a start (small maps)
     occ = fill_unreachable(occ, res)
-    if not (clearance_map(GridMap(occ, res)) >= START_CLEARANCE_M - 1e-9).any():
-        occ = fill_unreachable(_chamber(h, w, t), res)  # no cell has the clearance a start needs (maps' rule)
+    if not start_cells(GridMap(occ, res)).any():
+        occ = fill_unreachable(_chamber(h, w, t), res)  # no cell a start could be drawn on (the maps' own rule)
     return occ
 
 

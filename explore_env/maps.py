@@ -113,12 +113,16 @@ def largest_free_component(gm: GridMap) -> np.ndarray:
 START_CLEARANCE_M = 0.5  # a drawn start's least clearance (generated scenes, maps without a start)
 
 
+def start_cells(gm: GridMap, clearance_m: float = START_CLEARANCE_M) -> np.ndarray:
+    """(H, W) bool: the cells a start may be drawn on, those of the largest free region with at least
+    `clearance_m` to the nearest obstacle."""
+    return largest_free_component(gm) & (clearance_map(gm) >= clearance_m - 1e-9)
+
+
 def random_start(gm: GridMap, rng, clearance_m: float = START_CLEARANCE_M) -> tuple[float, float]:
-    """A random free cell centre (map-frame metres) with at least `clearance_m` to the
-    nearest obstacle, in the largest free region. rng: a Generator or a seed."""
+    """A random free cell centre (map-frame metres) among `start_cells`. rng: a Generator or a seed."""
     rng = np.random.default_rng(rng)
-    ok = largest_free_component(gm) & (clearance_map(gm) >= clearance_m - 1e-9)
-    cells = np.argwhere(ok)
+    cells = np.argwhere(start_cells(gm, clearance_m))
     if len(cells) == 0:
         raise ValueError(
             f"{gm.name}: no free cell with clearance >= {clearance_m} m in the largest free "

@@ -27,7 +27,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from . import caves, office, warehouse
 from .grid import WALL_M, cells_at_least, cells_nearest
-from .maps import START_CLEARANCE_M, GridMap, _check_number, complexity, random_start, validate_map
+from .maps import GridMap, _check_number, complexity, random_start, validate_map
 from .occupancy import two_cells_thick
 
 PAPER_SCENES = ("pillars", "partitions", "maze")
@@ -398,7 +398,7 @@ def make_scene(
     occ = _fill_pockets(two_cells_thick(_GENERATORS[scene](rng, h, w, res_m)))
     gm = GridMap(occ, res_m, name=f"{scene}-{seed}",
                  meta={"scene": scene, "seed": int(seed), "extent_m": (width_m, height_m)})
-    gm.start_xy = random_start(gm, rng, clearance_m=START_CLEARANCE_M)
+    gm.start_xy = random_start(gm, rng)
     validate_map(gm)
     return gm
 
