@@ -301,6 +301,7 @@ def main(args: Args) -> None:
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
+    labelling = bool(args.teacher_coef)  # the envs label each decision, until the teacher's weight reaches 0
 
     def start_episodes(mask, obs, global_step, episodes_started, ep):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
@@ -320,7 +321,7 @@ def main(args: Args) -> None:
             obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
                                          for k, v in obs.items()}
             ep["start_coverage"][sub] = info["coverage"][sub]
-            if args.teacher_coef:
+            if labelling:
                 ep["teacher"][sub] = info["teacher_action"][sub]
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
         return obs, episodes_started + len(idx)
@@ -367,11 +368,15 @@ def main(args: Args) -> None:
         if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
             break
         iteration += 1
-        # Annealing the rate if instructed to do so (over the run, or within each curriculum stage).
+        # Annealing the rate if instructed to do so.
         progress = (iteration - 1.0) / args.num_iterations
         if args.total_episodes:
             progress = max(progress, finished_all / args.total_episodes)
         optimizer.param_groups[0]["lr"] = lr_fraction(args, progress) * args.learning_rate
+        teacher_coef = args.teacher_coef * max(0.0, 1.0 - progress / args.teacher_decay)
+        if labelling and teacher_coef == 0:  # its weight never rises again: the envs stop labelling (their true
+            envs.set_attr("teacher", None)   # scans are most of the teacher's cost); the weights are the same
+            labelling = False
 
         for step in range(0, args.num_steps):
             global_step += args.num_envs
@@ -395,7 +400,7 @@ def main(args: Args) -> None:
             bootstrap[step] = 0.0
             ep["ret"] += reward
             ep["len"] += 1
-            if args.teacher_coef:
+            if labelling:
                 ep["teacher"] = np.asarray(infos["teacher_action"], np.int64)
             if done.any():
                 time_limit = np.logical_and(truncations, ~terminations)
@@ -428,7 +433,6 @@ def main(args: Args) -> None:
         b_returns = returns.reshape(-1)
         b_values = values.reshape(-1)
         b_teacher = teacher_labels.reshape(-1)
-        teacher_coef = args.teacher_coef * max(0.0, 1.0 - progress / args.teacher_decay)
 
         # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
         # may use their cores (same seed, same thread counts: the same curve)

@@ -197,13 +197,19 @@ def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
     """End to end."""
     from test_ppo_e2e import TINY, only_run_dir, run, scalars
 
+    import pickle
+
     proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0",
-                       "--teacher-decay", "0.5"], tmp_path)
+                       "--teacher-decay", "0.5", "--save-model"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = scalars(only_run_dir(tmp_path, "t4"))
     assert s["charts/teacher_coef"] == pytest.approx([1.0, 0.5])  # 4 iterations: 1 - progress / 0.5, then 0
     assert len(s["losses/teacher_ce"]) == 2 and all(0 < v < 10 for v in s["losses/teacher_ce"])
     assert all(0 <= v <= 1 for v in s["charts/teacher_agreement"])
+    # once its weight is 0 the envs stop labelling: the saved envs hold no teacher
+    ckpt = torch.load(f"{only_run_dir(tmp_path, 't4')}/checkpoint.pt", weights_only=False)
+    envs = [pickle.loads(e) for e in pickle.loads(ckpt["resume_state"])["env_states"]]
+    assert len(envs) == 2 and all(e.teacher is None for e in envs)
 
 
 @pytest.mark.slow
