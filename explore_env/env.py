@@ -138,7 +138,8 @@ class HetGraphExploreEnv(gym.Env):
     ``decisions``, ``completed`` (coverage goal reached), ``no_viewpoints``,
     ``n_frontier``/``n_border``/``n_skeleton``/``n_viewpoint``, ``path_cost_m`` (this
     decision), ``duration_s`` (this decision's simulated seconds; 0 at reset),
-    ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
+    ``decision_hz`` (0 for full traversal: no decision period), ``dropped_nodes`` and
+    ``dropped_edges`` (edges beyond ``max_edges``, left out of the observation; in
     practice 0), ``n_bridges`` and ``n_fallback_viewpoints``. Wall-clock timings stay out
     of ``info`` (it is deterministic, as gymnasium's checker wants): the last decision's
     sensing and graph update take ``env.last_compute_s`` seconds, by stage in
