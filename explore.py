@@ -25,8 +25,9 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-from explore_env.policy import DEFAULT_CHECKPOINT, PolicyPlanner
-from explore_env.env import DEFAULT_DECISION_HZ
+from explore_env.planners.policy import DEFAULT_CHECKPOINT, PolicyPlanner
+from explore_env.world.specs import ROBOT
+
 
 @dataclass
 class Args:
@@ -40,9 +41,9 @@ class Args:
     """the policy keeps its goal when a state recurs (as the classical planners do): an exact loop cannot repeat"""
     res_m: Optional[float] = None
     """map resolution in metres per cell (default: the YAML's, or 0.2 for a PNG)"""
-    sensor_range_m: float = 40.0
+    sensor_range_m: float = ROBOT.sensor_range_m
     """LiDAR range in metres"""
-    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
+    decision_hz: Optional[float] = ROBOT.decision_hz
     """decisions per second of motion; None means drive to each chosen viewpoint"""
     coverage_goal: float = 0.95
     """stop when this fraction of the free space reachable from the start is known"""
@@ -67,9 +68,9 @@ def main(args: Args) -> dict:
 
     import explore_env  # noqa: F401
     from explore_env.episode import run_episode
-    from explore_env.mapio import load_map
-    from explore_env.planners import make_planner
+    from explore_env.planners.classical import make_planner
     from explore_env.render import draw_frame, plot_trajectory, save_gif
+    from explore_env.world.mapio import load_map
 
     if not os.path.exists(args.map):
         raise SystemExit(f"error: map file not found: {args.map}")

@@ -9,7 +9,7 @@
 # Evaluate a checkpoint with benchmarks/table1.py --checkpoint; warm-start from a planner with ppo_hetgraph_imitate.py.
 # Read top to bottom: Args, the curriculum, main (the rollout and the PPO update), then the network (eqs. 2-7), the
 # loss, logging and the network's kernels. The run's argument checks, the NaN-guarded optimiser step, torchrun's
-# all-reduce and rank-0 logging: explore_env/training.py; what a checkpoint holds and --resume: explore_env/resume.py.
+# all-reduce and rank-0 logging: explore_env/training/run.py; what a checkpoint holds and --resume: explore_env/training/resume.py.
 import math
 import os
 import random
@@ -28,13 +28,14 @@ import torch.nn.functional as F
 import tyro
 
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
-from explore_env.checkpoint import CheckpointError, env_pickles, load_checkpoint, read_resume_state
-from explore_env import resume as resume_rules
-from explore_env.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS,
-                                check_resumable, policy_weights, restore_env, restore_run, resumed_args, save_policy,
-                                save_run)
-from explore_env.training import (check_run_args, default_update_threads, guarded_step, init_distributed, make_writer,
-                                  size_chunks, weights_are_finite, weights_checksum)
+from explore_env.training import resume as resume_rules
+from explore_env.training.checkpoint import CheckpointError, env_pickles, load_checkpoint, read_resume_state
+from explore_env.training.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS,
+                                         check_resumable, policy_weights, restore_env, restore_run, resumed_args,
+                                         save_policy, save_run)
+from explore_env.training.run import (check_run_args, default_update_threads, guarded_step, init_distributed,
+                                      make_writer, size_chunks, weights_are_finite, weights_checksum)
+from explore_env.world.specs import GRID, ROBOT
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
 
@@ -87,9 +88,9 @@ class Args:
     """scenes drawn from at each reset"""
     map_side_m: tuple[float, float] = (24.0, 40.0)
     """training map side range (lo, hi) in metres, drawn per episode (equal values: a fixed size)"""
-    res_m: float = 0.2
+    res_m: float = GRID.res_m
     """grid resolution in metres"""
-    sensor_range_m: float = 40.0
+    sensor_range_m: float = ROBOT.sensor_range_m
     """LiDAR range in metres"""
     max_nodes: int = 512
     """graph nodes kept in an observation (the action space is Discrete(max_nodes))"""
@@ -326,7 +327,7 @@ def main(args: Args) -> None:
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
         return obs, episodes_started + len(idx)
 
-    def checkpoint(iteration):  # everything a resumed run needs (explore_env/resume.py)
+    def checkpoint(iteration):  # everything a resumed run needs (explore_env/training/resume.py)
         save_run(ckpt_path, agent, optimizer, args, dict(global_step=global_step, iteration=iteration,
                  episodes_started=episodes_started, episodes_finished=episodes_finished,
                  skipped_updates=skipped_updates), envs, envs_picklable, next_obs, ep)
@@ -950,7 +951,7 @@ def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):
 
 
 # ------------------------------------------------------------------------------------------------ checkpoint
-# What a checkpoint holds, what --resume takes from where, saving and restoring a run: explore_env/resume.py.
+# What a checkpoint holds, what --resume takes from where, saving and restoring a run: explore_env/training/resume.py.
 def args_from_dict(d: dict) -> Args:
     return resume_rules.args_from_dict(Args, d)
 

@@ -33,7 +33,7 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-from explore_env.env import DEFAULT_DECISION_HZ, hz_label
+from explore_env.world.specs import ROBOT, hz_label
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TRAIN_SCRIPT = os.path.join(HERE, "ppo_hetgraph.py")
@@ -66,7 +66,7 @@ class Args:
     """evaluation episodes per run; the same episode seeds (maps, scenes, starts) for every variant and seed"""
     eval_seed: int = 12345
     """seed of the evaluation episodes (episode e uses ppo_hetgraph.episode_seed(eval_seed, e))"""
-    eval_decision_hz: Optional[float] = DEFAULT_DECISION_HZ
+    eval_decision_hz: Optional[float] = ROBOT.decision_hz
     """decision frequency of the evaluation (the paper's 2 Hz target); None is full traversal"""
     eval_map_side_m: Optional[float] = None
     """map side of the evaluation episodes in metres; None draws from the training range"""
@@ -194,8 +194,8 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     import torch
 
     import ppo_hetgraph as ph
-    from explore_env.policy import PolicyPlanner
     from explore_env.episode import run_episode
+    from explore_env.planners.policy import PolicyPlanner
 
     torch.set_num_threads(1)
     planner = PolicyPlanner(ckpt)

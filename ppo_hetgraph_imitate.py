@@ -23,10 +23,10 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 import ppo_hetgraph as ph
-from explore_env.env import DEFAULT_DECISION_HZ, check_decision_hz
-from explore_env.planners import make_planner
-from explore_env.resume import save_policy
-from explore_env.training import default_update_threads, guarded_step
+from explore_env.planners.classical import make_planner
+from explore_env.training.resume import save_policy
+from explore_env.training.run import default_update_threads, guarded_step
+from explore_env.world.specs import ROBOT, check_decision_hz
 
 
 @dataclass
@@ -39,7 +39,7 @@ class Args(ph.Args):
     """passes over the expert's decisions (minibatches of `minibatch_size`)"""
     bc_learning_rate: float = 1e-3
     """Adam learning rate of the cloning, annealed linearly to 0 over its passes"""
-    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
+    decision_hz: Optional[float] = ROBOT.decision_hz
     """decision frequency of the expert episodes (Hz); None: full traversal"""
     dagger_rounds: int = 0
     """DAgger rounds after the first fit: the network drives, the planner labels, one more pass"""

@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+from report import machine_info, write_json
 from tqdm import tqdm
 
-from report import machine_info, write_json
-from explore_env.env import DEFAULT_DECISION_HZ
+from explore_env.world.specs import ROBOT
 
 
 @dataclass
@@ -39,7 +39,7 @@ class Args:
     """seed of trial 0 (1000: held out from Table I's 0-9)"""
     map_side_m: float | None = None
     """side of the generated maps in metres; None is the paper's size"""
-    decision_hz: float = DEFAULT_DECISION_HZ
+    decision_hz: float = ROBOT.decision_hz
     """decision frequency of every episode"""
     workers: int = 2
     """worker processes (one episode each at a time)"""
@@ -62,7 +62,7 @@ def run_job(job: tuple) -> dict:
     import torch
 
     from explore_env.episode import run_episode
-    from explore_env.planners import FAEL
+    from explore_env.planners.classical import FAEL
 
     torch.set_num_threads(1)
     env = _env(scene, args)
@@ -70,7 +70,7 @@ def run_job(job: tuple) -> dict:
         rec = run_episode(env, FAEL(route=kind == "fael"), seed)
         env.close()
         return dict(kind=kind, scene=scene, seed=seed, distance_m=rec["distance_m"], completed=rec["completed"])
-    from explore_env.policy import PolicyPlanner
+    from explore_env.planners.policy import PolicyPlanner
 
     policy, teacher, no_route = PolicyPlanner(args["checkpoint"]), FAEL(), FAEL(route=False)
     agree, on_argmax = [], []
@@ -93,7 +93,7 @@ def main(args: Args) -> dict:
         raise SystemExit(f"error: no checkpoint at {args.checkpoint!r}")
     if args.trials < 1 or args.workers < 1:
         raise SystemExit(f"error: --trials and --workers must be at least 1, got {args.trials} and {args.workers}")
-    from explore_env.scenes import SCENES
+    from explore_env.world.scenes import SCENES
 
     bad = [sc for sc in args.scenes if sc not in SCENES]
     if bad or not args.scenes:

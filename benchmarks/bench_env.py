@@ -29,7 +29,7 @@ import tyro
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.env import DEFAULT_DECISION_HZ
+from explore_env.world.specs import GRID, ROBOT
 from report import machine_info, write_json
 
 STAGES = ("sensing", "boundaries", "skeleton", "viewpoints", "reach", "delaunay", "edge_checks", "paths", "bridges",
@@ -44,11 +44,11 @@ class Args:
     """episodes per scene (seeds 0..episodes-1)"""
     max_decisions: int = 2000
     """cap on decisions per episode"""
-    res_m: float = 0.2
+    res_m: float = GRID.res_m
     """map resolution (m/cell)"""
-    decision_hz: float = DEFAULT_DECISION_HZ
+    decision_hz: float = ROBOT.decision_hz
     """decision frequency"""
-    sensor_range_m: float = 40.0
+    sensor_range_m: float = ROBOT.sensor_range_m
     """the LiDAR range in metres"""
     map_dir: str | None = None
     """run on the map files (PNG or ROS YAML) in this folder instead of the generated scenes"""

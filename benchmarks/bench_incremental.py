@@ -22,15 +22,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+from report import machine_info, write_json
 from tqdm import tqdm
 
-from explore_env.axis import AxisCache, medial_axis
-from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
 from explore_env.env import HetGraphExploreEnv
-from explore_env.planners import make_planner
-from report import machine_info, write_json
-from explore_env.skeleton import ESDFCache, axis_inputs, esdf
-from explore_env.viewpoints import GainCache, gain_m2
+from explore_env.graph.axis import AxisCache, medial_axis
+from explore_env.graph.boundaries import BoundaryCache, boundary_masks, thin_cells
+from explore_env.graph.skeleton import ESDFCache, axis_inputs, esdf
+from explore_env.graph.viewpoints import GainCache, gain_m2
+from explore_env.planners.classical import make_planner
+from explore_env.world.specs import ROBOT
 
 
 class _RecordingGains(GainCache):
@@ -60,7 +61,7 @@ class Args:
 
 
 def run(scene: str, args: Args) -> dict:
-    env = HetGraphExploreEnv(scene=scene, decision_hz=2.0)
+    env = HetGraphExploreEnv(scene=scene, decision_hz=ROBOT.decision_hz)
     planner = make_planner("nearest_frontier")
     obs, _ = env.reset(seed=args.seed)
     planner.reset(env)

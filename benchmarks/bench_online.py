@@ -1,4 +1,4 @@
-"""The online explorer's cost per decision (explore_env.online.OnlineExplorer.update, network included), and how
+"""The online explorer's cost per decision (explore_env.robot.online.OnlineExplorer.update, network included), and how
 torch's thread count behaves on an idle and on a busy machine.
 
 The simulator plays the robot: each decision its belief goes to the explorer as a ROS-style int8 OccupancyGrid
@@ -23,12 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
+from report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.maps import FREE, UNKNOWN
-from explore_env.online import OnlineExplorer
-from report import machine_info, write_json
+from explore_env.robot.online import OnlineExplorer
+from explore_env.world.maps import FREE, UNKNOWN
+from explore_env.world.specs import GRID, ROBOT
 
 
 @dataclass
@@ -93,10 +94,10 @@ def main(args: Args) -> dict:
     warm = np.zeros((22, 22), np.int8)
     warm[0, :] = warm[-1, :] = warm[:, 0] = warm[:, -1] = 100
     warm[1:-1, 15:-1] = -1
-    OnlineExplorer(args.planner, args.checkpoint).update(warm, 0.2, (0.0, 0.0), (1.0, 2.0))
+    OnlineExplorer(args.planner, args.checkpoint).update(warm, GRID.res_m, (0.0, 0.0), (1.0, 2.0))
     results = {"machine": machine_info(cores_used=len(cores) if cores else os.cpu_count()),
                "settings": {"scene": args.scene, "episodes": args.episodes, "planner": args.planner,
-                            "checkpoint": args.checkpoint, "res_m": 0.2, "sensor_range_m": 40.0, "decision_hz": 2.0,
+                            "checkpoint": args.checkpoint, "res_m": GRID.res_m, "sensor_range_m": ROBOT.sensor_range_m, "decision_hz": ROBOT.decision_hz,
                             "busy_procs": args.busy_procs},
                "runs": {}}
     if cores:

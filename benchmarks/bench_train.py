@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import tyro
-
 from report import machine_info, write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

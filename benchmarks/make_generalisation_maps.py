@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 
 import tyro
 
-from explore_env.mapio import save_png
-from explore_env.scenes import make_scene
+from explore_env.world.mapio import save_png
+from explore_env.world.scenes import make_scene
+from explore_env.world.specs import GRID
 
 
 @dataclass
@@ -28,7 +29,7 @@ class Args:
     """folder to write the PNGs into"""
     n: int = 2
     """maps of each kind"""
-    res_m: float = 0.2
+    res_m: float = GRID.res_m
     """resolution the maps are drawn at (metres per pixel)"""
     kinds: list[str] = field(default_factory=lambda: ["cave", "office", "warehouse"])
     """scene families to write (make_scene names), each at its default size"""

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import tyro
-
 from report import write_json
 
 

@@ -18,12 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import tyro
-
+from report import machine_info, write_json
 from tqdm import tqdm
 
 from explore_env.env import HetGraphExploreEnv
-from report import machine_info, write_json
-from explore_env.scenes import SCENES
+from explore_env.world.scenes import SCENES
 from ppo_hetgraph import STAGE_HZ
 
 

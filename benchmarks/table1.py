@@ -3,7 +3,7 @@ method on Pillars, Partitions and Maze, from identical random starts, to 95% cov
 
 Every method runs in the same env (``explore_env/HetGraphExplore-v0``: 40 m LiDAR, 2 m/s,
 2.5 m/s^2, 2 Hz decisions by default) through the planner interface of
-``explore_env.planners``. Trial ``t`` of a scene resets every method's env with the seed
+``explore_env.planners.classical``. Trial ``t`` of a scene resets every method's env with the seed
 ``seed + t``, so all methods get the same map and start (both are recorded and checked).
 The oracle (the true map known in advance: a greedy cover by viewpoints and a tour) is
 the reference row; each method's distance is also given as a ratio to it.
@@ -39,10 +39,9 @@ from typing import Optional
 
 import numpy as np
 import tyro
-
 from report import machine_info, write_json
-from explore_env.env import DEFAULT_DECISION_HZ, hz_label
 
+from explore_env.world.specs import ROBOT, hz_label, positive
 
 
 @dataclass
@@ -69,7 +68,7 @@ class Args:
     """seed of trial 0"""
     map_side_m: Optional[float] = None
     """side of the generated maps in metres; None is the paper's size"""
-    decision_hz: Optional[float] = DEFAULT_DECISION_HZ
+    decision_hz: Optional[float] = ROBOT.decision_hz
     """decision frequency in Hz for every method; None is full traversal (drive to each goal)"""
     coverage_goal: float = 0.95
     """an episode ends at this coverage"""
@@ -137,14 +136,14 @@ def run_task(task: dict) -> dict:
     """One task: an episode of one method, or (method "map") the map's statistics and oracle."""
     _init_worker()
     from explore_env.episode import run_episode
-    from explore_env.oracle import TruthTeacher, oracle_tour
-    from explore_env.planners import make_planner
+    from explore_env.planners.classical import make_planner
+    from explore_env.planners.oracle import TruthTeacher, oracle_tour
 
     keep = task["trial"] == task["fig_trial"]
     base = {k: task[k] for k in ("scene", "trial", "seed")}
     t0 = time.perf_counter()
     if task["method"] == "map":
-        from explore_env.maps import complexity
+        from explore_env.world.maps import complexity
 
         env = _make_env(task)
         env.reset(seed=task["seed"])
@@ -163,7 +162,7 @@ def run_task(task: dict) -> dict:
         env.close()
     else:
         if task["method"] == "policy":
-            from explore_env.policy import PolicyPlanner
+            from explore_env.planners.policy import PolicyPlanner
 
             planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
         elif task["method"] == "teacher":  # knows the true map: a reference for imitation, never a classical row
@@ -366,7 +365,7 @@ def figure(png: Path, episodes: list[dict], maps: list[dict], order: list[str], 
 
 def map_files(folder: str) -> list[str]:
     """Map files of a folder: ROS YAMLs, and images no YAML of the folder names."""
-    from explore_env.mapio import IMAGE_EXTS, YAML_EXTS
+    from explore_env.world.mapio import IMAGE_EXTS, YAML_EXTS
 
     d = Path(folder)
     if not d.is_dir():
@@ -455,9 +454,11 @@ def main(args: Args) -> dict:
     if args.trials < 1:
         raise SystemExit("table1: --trials must be at least 1")
     for name in ("res_m", "sensor_range_m"):
-        v = getattr(args, name)
-        if v is not None and not (np.isfinite(v) and v > 0):
-            raise SystemExit(f"table1: --{name.replace('_', '-')} must be a positive number, got {v!r}")
+        if getattr(args, name) is not None:
+            try:
+                positive(getattr(args, name), f"--{name.replace('_', '-')}")
+            except ValueError as e:
+                raise SystemExit(f"table1: {e}") from None
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
     os.environ.setdefault("MKL_NUM_THREADS", "1")
     # (numba's threads: _init_worker sets them per process; NUMBA_NUM_THREADS set here, after numba was imported,
@@ -467,7 +468,7 @@ def main(args: Args) -> dict:
     if args.map_dir is not None:
         sources = [(Path(p).stem, p) for p in map_files(args.map_dir)]
     else:
-        from explore_env.scenes import SCENES
+        from explore_env.world.scenes import SCENES
 
         bad = [s for s in args.scenes if s not in SCENES]
         if bad:
@@ -516,7 +517,7 @@ def main(args: Args) -> dict:
     maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
     episodes = sorted((r for r in results if r["method"] != "map"),
                       key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
-    from explore_env.planners import LABELS
+    from explore_env.planners.classical import LABELS
 
     merged_planners = [LABELS[m] for m in ("nearest_frontier", "fael", "tare") if any(e["method"] == m for e in merged)]
     order = list(dict.fromkeys([LABELS[m] for m in args.methods] + merged_planners + [e["label"] for e in episodes]))

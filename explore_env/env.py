@@ -13,46 +13,30 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 
-from . import mapio as mapio_mod
-from . import maps as maps_mod
-from . import scenes as scenes_mod
-from .axis import AxisCache
-from .boundaries import BoundaryCache
-from .graph import (
+from .decision import action_mask, decision_observation, mark_scanned, route_to
+from .graph.axis import AxisCache
+from .graph.boundaries import BoundaryCache
+from .graph.hetgraph import (
     NUM_FEATURES,
     GraphParams,
     HetGraph,
     build_graph,
     dropped_edges,
-    homogeneous,
     max_edges,
-    observation,
 )
-from .grid import cell_index
-from .lidar import scan
-from .maps import FREE, UNKNOWN, GridMap
-from .motion import drive, polyline_cum
-from .oracle import TruthTeacher
-from .reach import true_reach
-from .skeleton import ESDFCache
+from .graph.reach import true_reach
+from .graph.skeleton import ESDFCache
+from .graph.viewpoints import GainCache
+from .planners.oracle import TruthTeacher
 from .spaces import MaskedDiscrete, observation_space
-from .viewpoints import GainCache
-
-DEFAULT_DECISION_HZ = 2.0  # the paper's evaluation frequency: every script's default
-
-
-def check_decision_hz(hz) -> None:
-    """ValueError unless ``hz`` is None (full traversal: drive to each goal) or a positive finite frequency."""
-    if hz is not None and (isinstance(hz, bool) or not (isinstance(hz, (int, float)) and math.isfinite(hz) and hz > 0)):
-        raise ValueError(f"decision_hz must be None (full traversal) or a positive frequency, got {hz!r}")
-
-
-def hz_label(hz) -> str:
-    """How tables and plots name a decision frequency: "full traversal" or "N Hz"."""
-    return "full traversal" if hz is None else f"{hz:g} Hz"
-
-
-PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
+from .world import mapio as mapio_mod
+from .world import maps as maps_mod
+from .world import scenes as scenes_mod
+from .world.grid import cell_index
+from .world.lidar import scan
+from .world.maps import FREE, UNKNOWN, GridMap
+from .world.motion import drive, polyline_cum
+from .world.specs import GRID, ROBOT, GridSpec, RobotSpec, check_decision_hz
 
 
 def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cost_m: float) -> bool:
@@ -76,7 +60,7 @@ class HetGraphExploreEnv(gym.Env):
     edges that cross no occupied or unknown cell, and by bridges (polylines along the
     grid's shortest path) wherever those leave a place the robot can stand unreachable or
     too far round: through a door it fits, every such node is reachable (see
-    ``explore_env.bridges``). The agent picks a node; the robot
+    ``explore_env.graph.bridges``). The agent picks a node; the robot
     drives the shortest graph path towards it (max 2 m/s, 2.5 m/s^2, slowing for turns),
     sensing every 0.5 m, for one decision period: until it arrives (``decision_hz=None``,
     full traversal) or for ``1 / decision_hz`` seconds of motion (speed carries over).
@@ -108,7 +92,7 @@ class HetGraphExploreEnv(gym.Env):
     | robot_index | () | int64 | the robot's node |
     | prev_goal | (max_nodes,) | int8 | 1 on the valid node within ``PREV_GOAL_M`` (1 m) of the goal the robot is still driving to (none after it arrived or stayed put) |
 
-    Nodes beyond ``max_nodes`` are dropped by the rule in ``explore_env.graph`` (robot,
+    Nodes beyond ``max_nodes`` are dropped by the rule in ``explore_env.graph.hetgraph`` (robot,
     viewpoints, then the nodes nearest the robot are kept); ``info["dropped_nodes"]``.
 
     ## Rewards
@@ -129,7 +113,7 @@ class HetGraphExploreEnv(gym.Env):
     left. Coverage is the known share of the free space the robot can reach in the true
     map, its radius counted (``graph_params.robot_radius_m``, 0.25 m): the free cells
     within the radius of a place with that clearance connected to the start
-    (``explore_env.reach.true_reach``), so the goal is always attainable. When classical
+    (``explore_env.graph.reach.true_reach``), so the goal is always attainable. When classical
     extraction offers no viewpoint the robot can stand on, fallback viewpoints are placed
     where it can still look at a frontier (within ``vp_search_m``, in line of sight, not
     yet scanned from), so "no viewpoint left" means no frontier is within reach.
@@ -160,7 +144,7 @@ class HetGraphExploreEnv(gym.Env):
       ``max_decisions`` (None: 400 for full traversal, else 1,500 s of decisions).
     - ``graph_params``: a ``GraphParams`` to tune node spacing and viewpoint extraction.
     - ``teacher``: label every decision with the choice of a teacher that knows the true map
-      (``explore_env.oracle.TruthTeacher``) in ``info["teacher_action"]``, for imitation while
+      (``explore_env.planners.oracle.TruthTeacher``) in ``info["teacher_action"]``, for imitation while
       the learner drives (DAgger). Training only: the label reads the ground truth.
     - ``render_mode``: None or "rgb_array".
     """
@@ -172,9 +156,9 @@ class HetGraphExploreEnv(gym.Env):
         scene: str | Sequence[str] = "pillars",
         map_path: str | None = None,
         map_side_m: float | tuple[float, float] | None = None,
-        res_m: float = 0.2,
-        sensor_range_m: float = 40.0,
-        decision_hz: float | None = DEFAULT_DECISION_HZ,
+        res_m: float = GRID.res_m,
+        sensor_range_m: float = ROBOT.sensor_range_m,
+        decision_hz: float | None = ROBOT.decision_hz,
         max_nodes: int = 2048,
         graph: str = "hetero",
         action_mask: str = "viewpoint",
@@ -183,9 +167,9 @@ class HetGraphExploreEnv(gym.Env):
         r_f: float = 10.0,
         gamma: float = 0.99,
         max_decisions: int | None = None,
-        v_max_mps: float = 2.0,
-        a_max_mps2: float = 2.5,
-        sense_every_m: float = 0.5,
+        v_max_mps: float = ROBOT.v_max_mps,
+        a_max_mps2: float = ROBOT.a_max_mps2,
+        sense_every_m: float = ROBOT.sense_every_m,
         graph_params: GraphParams | None = None,
         check_reward_scale: bool = False,
         teacher: bool = False,
@@ -204,10 +188,9 @@ class HetGraphExploreEnv(gym.Env):
             raise ValueError(f"action_mask must be 'viewpoint' or 'none', got {action_mask!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        for name, val in (("res_m", res_m), ("sensor_range_m", sensor_range_m), ("v_max_mps", v_max_mps),
-                          ("a_max_mps2", a_max_mps2), ("sense_every_m", sense_every_m)):
-            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"{name} must be a positive number, got {val!r}")
+        res_m = GridSpec(res_m).res_m
+        robot = RobotSpec(sensor_range_m=sensor_range_m, v_max_mps=v_max_mps, a_max_mps2=a_max_mps2,
+                          sense_every_m=sense_every_m, decision_hz=decision_hz)
         if not (0.0 < coverage_goal <= 1.0):
             raise ValueError(f"coverage_goal must be in (0, 1], got {coverage_goal!r}")
         if int(max_nodes) < 2:
@@ -220,7 +203,6 @@ class HetGraphExploreEnv(gym.Env):
             raise ValueError(f"r_f (completion reward) must be a finite number, got {r_f!r}")
         if max_decisions is not None and not (isinstance(max_decisions, (int, np.integer)) and max_decisions >= 1):
             raise ValueError(f"max_decisions must be None or a positive integer, got {max_decisions!r}")
-        check_decision_hz(decision_hz)
         if map_side_m is not None:
             lo, hi = (map_side_m, map_side_m) if np.isscalar(map_side_m) else tuple(map_side_m)
             if not (lo > 0 and hi >= lo):
@@ -238,7 +220,7 @@ class HetGraphExploreEnv(gym.Env):
         self.map_path = map_path
         self.map_side_m = map_side_m
         self.res_m = float(res_m)
-        self.sensor_range_m = float(sensor_range_m)
+        self.sensor_range_m = robot.sensor_range_m
         self.decision_hz = decision_hz
         self.max_nodes = int(max_nodes)
         self.max_edges = max_edges(self.max_nodes)
@@ -249,9 +231,9 @@ class HetGraphExploreEnv(gym.Env):
         self.r_f = float(r_f)
         self.gamma = float(gamma)
         self._max_decisions_arg = max_decisions
-        self.v_max = float(v_max_mps)
-        self.a_max = float(a_max_mps2)
-        self.sense_every_m = float(sense_every_m)
+        self.v_max = robot.v_max_mps
+        self.a_max = robot.a_max_mps2
+        self.sense_every_m = robot.sense_every_m
         self.graph_params = graph_params or GraphParams()
         self.check_reward_scale = bool(check_reward_scale)
         self.teacher = TruthTeacher() if teacher else None
@@ -466,58 +448,3 @@ class HetGraphExploreEnv(gym.Env):
         from .render import draw_frame
 
         return draw_frame(self.truth, self.belief, self.graph, np.asarray(self.trajectory), self.res_m)
-
-
-# ------------------------------------------------------------------ one decision's pieces (the env's and the
-# online explorer's, explore_env.online)
-def mark_scanned(scanned_from: np.ndarray, xy, visited_m: float, res_m: float) -> None:
-    """Remember where the LiDAR scanned from (cells within ``visited_m`` of ``xy``): no viewpoint is placed there
-    again."""
-    rad = visited_m / res_m
-    r0, c0 = float(xy[1]) / res_m, float(xy[0]) / res_m
-    H, W = scanned_from.shape
-    ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
-    ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
-    rr, cc = np.ogrid[ra:rb, ca:cb]
-    scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
-
-
-def action_mask(g: HetGraph, mask_kind: str) -> tuple[np.ndarray, bool]:
-    """(the valid actions over the graph's nodes, int8 (n,); True when no viewpoint is reachable). "viewpoint":
-    the reachable viewpoints; "none": every reachable node. With nothing to choose, staying put is the one action."""
-    mask = np.zeros(g.n, np.int8)
-    if mask_kind == "viewpoint":
-        mask[g.reachable_viewpoints] = 1
-        mask[g.robot] = 0
-    else:
-        mask[np.isfinite(g.dist)] = 1
-    if not mask.any():
-        mask[g.robot] = 1
-    return mask, len(g.reachable_viewpoints) == 0
-
-
-def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None) -> dict:
-    """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None."""
-    homo = graph_kind == "homo"
-    obs = observation(homogeneous(g) if homo else g, max_nodes, mask, homo=homo)
-    obs["prev_goal"] = np.zeros(max_nodes, np.int8)
-    valid = np.flatnonzero(mask)
-    if goal_xy is not None and valid.size:
-        # the valid node nearest that goal, within PREV_GOAL_M (the graph is rebuilt at every decision: the goal's
-        # viewpoint may move a little or vanish)
-        d = np.hypot(*(g.pos[valid] - np.asarray(goal_xy)).T)
-        i = int(np.argmin(d))
-        if d[i] <= PREV_GOAL_M:
-            obs["prev_goal"][valid[i]] = 1
-    return obs
-
-
-def route_to(g: HetGraph, a: int, kept=None) -> np.ndarray:
-    """The polyline to drive to node ``a``: the graph's shortest path, or, when ``kept`` = (goal xy, the rest of
-    the route being driven to it) names the same goal and that rest is shorter, the rest (see
-    ``HetGraphExploreEnv._route_to``)."""
-    path = g.path_xy(a)
-    if kept is not None and np.array_equal(kept[0], g.pos[a]) and \
-            polyline_cum(kept[1])[-1] < polyline_cum(path)[-1] - 1e-9:
-        return kept[1]
-    return path

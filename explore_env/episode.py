@@ -1,4 +1,4 @@
-"""The one episode loop: any planner (classical, or ``explore_env.policy.PolicyPlanner``) from
+"""The one episode loop: any planner (classical, or ``explore_env.planners.policy.PolicyPlanner``) from
 ``env.reset(seed)`` to the episode's end, returning the Table I record. Every caller uses it:
 ``benchmarks/table1.py``, the ablations' evaluation, ``benchmarks/agreement.py`` and
 ``explore.py``."""
@@ -22,7 +22,7 @@ def run_episode(env, planner, seed: int, keep_trajectory: bool = False, on_step=
     never reached), ``goal_switches`` (decisions whose goal lies more than 1 m from the
     previous decision's goal while that goal was still more than 1 m away: a change of
     mind, not an arrival); ``return`` (the sum of rewards), ``start_coverage``, ``loops_broken`` (how often
-    the planner's loop breaker acted, see explore_env.planners.Planner); and ``trajectory`` (M, 2) when
+    the planner's loop breaker acted, see explore_env.planners.classical.Planner); and ``trajectory`` (M, 2) when
     asked. ``planner`` is anything with ``reset(env)`` and ``planner(env, obs) -> action``;
     ``on_step(env, obs, action)``, when given, is called before every step (the observation the action was
     chosen from). Raises ``ValueError`` if the planner picks a masked action."""

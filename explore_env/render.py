@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .maps import FREE, OCCUPIED
+from .world.maps import FREE, OCCUPIED
+from .world.specs import GRID
 
 #: RGB per node type: frontier, border, skeleton, viewpoint, robot
 NODE_COLOURS = np.array(
@@ -26,7 +27,7 @@ def _line(img: np.ndarray, r0, c0, r1, c1, colour) -> None:
     img[rr, cc] = colour
 
 
-def draw_frame(truth, belief, graph=None, trajectory=None, res_m: float = 0.2, scale: int = 1,
+def draw_frame(truth, belief, graph=None, trajectory=None, res_m: float = GRID.res_m, scale: int = 1,
                show_edges: bool = True) -> np.ndarray:
     """Ground truth (faint), belief, graph nodes by type, edges (bridges along their
     polylines) and the path so far."""

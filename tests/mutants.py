@@ -18,7 +18,7 @@ BUGS = [
   ["tests/test_ppo_core.py::test_advantages_are_normalised_per_minibatch", "tests/test_ppo_core.py::test_a_short_fixed_seed_run_trains_the_pinned_weights"]),
  ("query-node-0", "ppo_hetgraph.py", "h_c = h_o.gather(1, robot.view(-1, 1, 1).expand(-1, 1, h_o.shape[-1])).squeeze(1)", "h_c = h_o[:, 0]",
   ["tests/test_ppo_core.py::test_a_trained_policys_logits_follow_the_robot_when_its_index_moves"]),
- ("lidar-short", "explore_env/lidar.py", "            if t > range_cells:\n", "            if t > range_cells - 1.0:\n",
+ ("lidar-short", "explore_env/world/lidar.py", "            if t > range_cells:\n", "            if t > range_cells - 1.0:\n",
   ["tests/test_ppo_core.py::test_a_cell_exactly_at_the_lidar_range_is_seen_and_the_next_one_is_not"]),
  ("goal-strict", "explore_env/env.py", "completed = coverage >= self.coverage_goal", "completed = coverage > self.coverage_goal",
   ["tests/test_ppo_core.py::test_coverage_exactly_at_the_goal_completes_the_episode"]),

@@ -13,8 +13,8 @@ import threading
 import time
 from pathlib import Path
 
-from explore_env.ros_node import import_rospy
-from explore_env.scenes import make_scene
+from explore_env.robot.ros_node import import_rospy
+from explore_env.world.scenes import make_scene
 from tests.sim_robot import SimRobot
 
 
@@ -22,7 +22,8 @@ def main():
     out, pose_source, scene, seed, side, rng, timeout = sys.argv[1:8]
     rospy = import_rospy()
     from geometry_msgs.msg import PoseStamped, TransformStamped
-    from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    from nav_msgs.msg import Path as PathMsg
     from std_msgs.msg import String
 
     rospy.init_node("sim_robot", disable_signals=True)

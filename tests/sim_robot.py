@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from explore_env.lidar import scan
-from explore_env.maps import FREE, UNKNOWN, random_start
-from explore_env.motion import drive
-from explore_env.reach import true_reach
+from explore_env.graph.reach import true_reach
+from explore_env.world.lidar import scan
+from explore_env.world.maps import FREE, UNKNOWN, random_start
+from explore_env.world.motion import drive
 
 
 class SimRobot:

@@ -21,9 +21,9 @@ IMITATE = os.path.join(ROOT, "ppo_hetgraph_imitate.py")
 FORMAT1 = os.path.join(ROOT, "tests", "data", "checkpoint_format1.pt")
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.mapio import load_map
-from explore_env.maps import GridMap, random_start, validate_map
-from explore_env.scenes import make_scene
+from explore_env.world.mapio import load_map
+from explore_env.world.maps import GridMap, random_start, validate_map
+from explore_env.world.scenes import make_scene
 
 
 def room(h, w, res=0.2, start=None):
@@ -41,7 +41,7 @@ def sealed(tmp=None):
     gm = GridMap(occ, 0.2, (38.3, 3.0), name="sealed")
     if tmp is None:
         return gm
-    from explore_env.mapio import save_png
+    from explore_env.world.mapio import save_png
 
     path = os.path.join(tmp, "sealed.png")
     save_png(gm, path)
@@ -52,7 +52,7 @@ def narrow_png(tmp):
     """Corridors 0.2 m wide (one cell) and nothing wider."""
     occ = np.ones((20, 20), bool)
     occ[2:18:3, 1:19] = False
-    from explore_env.mapio import save_png
+    from explore_env.world.mapio import save_png
 
     path = os.path.join(tmp, "narrow.png")
     save_png(GridMap(occ, 0.2, name="narrow"), path)
@@ -91,7 +91,7 @@ MAP_CASES = [
     ("no-start-room", "no cell with room for a random start", lambda t: random_start(room(4, 40), 0), ValueError,
      r"no free cell with clearance >= 0.5 m", "test_maps.py::test_random_start_without_room_is_an_error"),
     ("bad-resolution", "map resolution <= 0", lambda t: validate_map(GridMap(np.zeros((5, 5), bool), -0.2)), ValueError,
-     r"resolution res_m must be positive", "test_maps.py::test_validate_map_rejects_maps_without_room_for_the_robot"),
+     r"resolution res_m must be a positive number", "test_maps.py::test_validate_map_rejects_maps_without_room_for_the_robot"),
     ("scene-res-too-coarse", "scene resolution above 0.5 m", lambda t: make_scene("maze", 0, res_m=0.8), ValueError,
      r"res_m must be at most 0.5", "test_maps.py::test_bad_scene_arguments_are_rejected"),
     ("unknown-scene", "unknown scene name", lambda t: make_scene("forest", 0), ValueError,
@@ -106,7 +106,7 @@ MAP_CASES = [
      ValueError, r"bad.yaml: not valid YAML", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
     ("yaml-bad-resolution", "ROS yaml with resolution <= 0",
      lambda t: load_map(write(t, "res.yaml", b"image: a.pgm\nresolution: -0.1\norigin: [0, 0, 0]\n")), ValueError,
-     r"res.yaml: resolution must be positive", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
+     r"res.yaml: resolution must be a positive number", "test_mapio.py::test_bad_map_files_are_value_errors_naming_file_and_problem"),
 ]
 
 ENV_CASES = [

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from explore_env.boundaries import border_cells, frontier_cells, thin_cells
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+from explore_env.graph.boundaries import border_cells, frontier_cells, thin_cells
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
 U, F, O = UNKNOWN, FREE, OCCUPIED
 
@@ -52,7 +52,7 @@ def test_thinning_keeps_one_node_per_block_on_the_mask():
 
 
 def test_thinning_a_cell_list_equals_thinning_its_mask():
-    from explore_env.boundaries import thin_cell_list
+    from explore_env.graph.boundaries import thin_cell_list
 
     rng = np.random.default_rng(3)
     for shape, p, s in [((37, 51), 0.3, 5), ((20, 20), 0.02, 3), ((9, 64), 0.9, 4), ((5, 5), 0.0, 2)]:

@@ -1,15 +1,14 @@
-"""The bridges that connect the graph through doors the robot fits (explore_env.bridges): rooms behind narrow doors
+"""The bridges that connect the graph through doors the robot fits (explore_env.graph.bridges): rooms behind narrow doors
 reachable, a bridge driven along its polyline, both ways, drawn through the door, and graphs pickled before bridges
 existed brought up to date. The connectivity invariant over whole episodes: tests/test_reach.py."""
 
 import numpy as np
 import pytest
-
-from explore_env.env import HetGraphExploreEnv
-from explore_env.graph import GraphParams, build_graph
-from explore_env.maps import FREE
 from test_reach import assert_connected, explored, office_corridor, violations
 
+from explore_env.env import HetGraphExploreEnv
+from explore_env.graph.hetgraph import GraphParams, build_graph
+from explore_env.world.maps import FREE
 
 SCANS = [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)]  # from the corridor and through both doors
 
@@ -49,7 +48,7 @@ def test_a_bridge_is_driven_along_its_polyline_through_the_door():
 def test_a_bridge_reads_both_ways_and_old_pickled_graphs_are_brought_up_to_date():
     import pickle
 
-    from explore_env.resume import upgrade_env_state
+    from explore_env.training.resume import upgrade_env_state
 
     res, truth, start, belief, g = corridor_graph()
     (i, j), poly = next(iter(g.via.items()))

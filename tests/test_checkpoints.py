@@ -10,7 +10,7 @@ import pytest
 import torch
 
 import ppo_hetgraph as ph
-from explore_env.checkpoint import save_checkpoint
+from explore_env.training.checkpoint import save_checkpoint
 
 PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt")
 
@@ -59,7 +59,7 @@ def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
     ("global_attention", "kernel", "paper", "--global-attention kernel"),
 ])
 def test_a_checkpoint_trained_with_a_removed_network_option_is_refused_by_name(tmp_path, field, used, unused, flag):
-    from explore_env.checkpoint import CheckpointError
+    from explore_env.training.checkpoint import CheckpointError
 
     ckpt = torch.load(PROPOSED, weights_only=True)
     ckpt["args"] = dict(ckpt["args"], **{field: used})
@@ -81,7 +81,7 @@ def test_an_env_pickled_by_an_older_version_resumes_to_the_same_episode():
     import gymnasium as gym
     import numpy as np
 
-    from explore_env.resume import restore_env
+    from explore_env.training.resume import restore_env
 
     def make():
         return gym.make("explore_env/HetGraphExplore-v0", scene="partitions", map_side_m=20, res_m=0.4)

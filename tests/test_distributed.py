@@ -8,9 +8,8 @@ import os
 import subprocess
 import sys
 
-import torch
-
 import pytest
+import torch
 
 pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 

@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 
 import explore_env
 from explore_env.env import HetGraphExploreEnv, reward_scale_ok
-from explore_env.graph import VIEWPOINT
+from explore_env.graph.hetgraph import VIEWPOINT
 
 SMALL = dict(map_side_m=20.0, res_m=0.2, sensor_range_m=10.0, max_nodes=256)
 
@@ -173,7 +173,7 @@ def test_the_robot_keeps_the_shorter_of_its_route_and_the_graphs_new_path_to_an_
     """Driving to the same goal decision after decision, what is left to drive never exceeds what was left
     before minus what was driven: a rebuilt graph whose path to that goal is longer (a bridge built from one
     spot but not the next) does not send the robot round the other way."""
-    from explore_env.motion import polyline_cum
+    from explore_env.world.motion import polyline_cum
 
     longer = 0
     for scene, seed in (("office", 1), ("maze", 2), ("partitions", 3)):

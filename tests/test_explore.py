@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from explore_env.policy import DEFAULT_CHECKPOINT
-from explore_env.mapio import save_png
-from explore_env.scenes import make_scene
+from explore_env.planners.policy import DEFAULT_CHECKPOINT
+from explore_env.world.mapio import save_png
+from explore_env.world.scenes import make_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 

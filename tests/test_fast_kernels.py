@@ -4,11 +4,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from explore_env.boundaries import border_cells, boundary_masks, frontier_cells, thin_cells
-from explore_env.edges import unique_edges
-from explore_env.grid import unique_rows
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN
-from explore_env.grid import coarse_belief
+from explore_env.graph.boundaries import border_cells, boundary_masks, frontier_cells, thin_cells
+from explore_env.graph.edges import unique_edges
+from explore_env.world.grid import coarse_belief, unique_rows
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
 CODES = np.array([UNKNOWN, FREE, OCCUPIED], np.int8)
 

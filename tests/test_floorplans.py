@@ -1,4 +1,4 @@
-"""Tests for explore_env.office, warehouse and floorplans: the "office" and "warehouse"
+"""Tests for explore_env.world.office, warehouse and floorplans: the "office" and "warehouse"
 scenes, checked on the grid by independent code (clearances, connected regions, free
 runs), not only on the generators' own layout records."""
 
@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from explore_env import floorplans, office, scenes, warehouse
-from explore_env.occupancy import two_cells_thick
-from explore_env.maps import GridMap, clearance_map, validate_map
-from explore_env.scenes import DEFAULT_EXTENT_M, SCENES, make_scene
+from explore_env.world import floorplans, office, scenes, warehouse
+from explore_env.world.maps import GridMap, clearance_map, validate_map
+from explore_env.world.occupancy import two_cells_thick
+from explore_env.world.scenes import DEFAULT_EXTENT_M, SCENES, make_scene
 
 FLOORPLANS = ("office", "warehouse")
 RADIUS = 0.25  # the robot

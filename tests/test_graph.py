@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from explore_env.edges import delaunay_edges
-from explore_env.graph import (
+from explore_env.graph.edges import delaunay_edges
+from explore_env.graph.hetgraph import (
     ROBOT,
     VIEWPOINT,
     build_graph,
@@ -16,8 +16,8 @@ from explore_env.graph import (
     max_edges,
     observation,
 )
-from explore_env.lidar import scan
-from explore_env.maps import FREE
+from explore_env.world.lidar import scan
+from explore_env.world.maps import FREE
 
 
 def explored_belief(seed, h=70, w=70, n_obst=12):

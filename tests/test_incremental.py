@@ -6,11 +6,11 @@ import pytest
 
 from explore_env.env import HetGraphExploreEnv
 from explore_env.episode import run_episode
-from explore_env.graph import build_graph
-from explore_env.planners import make_planner
-from explore_env.scenes import SCENES
-from explore_env.skeleton import ESDFCache, esdf
-from explore_env.viewpoints import GainCache, gain_m2
+from explore_env.graph.hetgraph import build_graph
+from explore_env.graph.skeleton import ESDFCache, esdf
+from explore_env.graph.viewpoints import GainCache, gain_m2
+from explore_env.planners.classical import make_planner
+from explore_env.world.scenes import SCENES
 
 
 @pytest.mark.parametrize("decision_hz", [2.0, None])
@@ -53,7 +53,7 @@ def test_the_kept_gains_follow_random_edits_and_candidates_that_come_and_go():
     """Random edits of a random belief (walls, unknown, free, on the map's edge), a candidate set that
     changes every call, axis-parallel rays (60 rays include 0 and 90 degrees only at half-steps, so 4 rays
     as well), and a range past the map: the kept rays give the fresh floats."""
-    from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+    from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
     rng = np.random.default_rng(1)
     belief = np.full((96, 80), UNKNOWN, np.int8)
@@ -76,7 +76,7 @@ def test_the_kept_gains_follow_random_edits_and_candidates_that_come_and_go():
 def test_the_kept_esdf_follows_cells_that_close_and_open_anywhere():
     """Random edits of a random belief: obstacles appearing (distances shrink), unknown turning free far from
     every obstacle (distances grow past the old maximum), edits on the map's edge."""
-    from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+    from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
     rng = np.random.default_rng(0)
     belief = np.full((90, 70), FREE, np.int8)
@@ -113,7 +113,7 @@ def test_the_kept_medial_axis_follows_random_edits():
     window equals a thinning of the whole grid, and both the window and the widened-window paths ran."""
     from scipy import ndimage as ndi
 
-    from explore_env.axis import AxisCache, medial_axis
+    from explore_env.graph.axis import AxisCache, medial_axis
 
     rng = np.random.default_rng(2)
     for kind in ("edt", "noise"):
@@ -139,8 +139,8 @@ def test_the_kept_medial_axis_follows_random_edits():
 def test_the_kept_boundaries_follow_random_edits():
     """Random edits of a random belief, on the grid's edge too, with block sizes that do not divide the grid:
     the kept masks and node cells equal the fresh ones."""
-    from explore_env.boundaries import BoundaryCache, boundary_masks, thin_cells
-    from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+    from explore_env.graph.boundaries import BoundaryCache, boundary_masks, thin_cells
+    from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
     rng = np.random.default_rng(4)
     belief = np.full((53, 67), UNKNOWN, np.int8)

@@ -36,7 +36,7 @@ def test_installed_env_and_planner_run_outside_the_checkout(installed, tmp_path)
     code = """
 import gymnasium as gym, explore_env, ppo_hetgraph
 from explore_env.episode import run_episode
-from explore_env.planners import make_planner
+from explore_env.planners.classical import make_planner
 env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=16.0, sensor_range_m=8.0)
 rec = run_episode(env, make_planner("fael"), seed=2)
 print(explore_env.__file__, ppo_hetgraph.__file__, rec["completed"], rec["distance_m"] > 0)
@@ -49,8 +49,8 @@ print(explore_env.__file__, ppo_hetgraph.__file__, rec["completed"], rec["distan
 
 
 def test_installed_explore_runs_a_shipped_checkpoint_on_a_map_file(installed, tmp_path):
-    from explore_env.mapio import save_png
-    from explore_env.scenes import make_scene
+    from explore_env.world.mapio import save_png
+    from explore_env.world.scenes import make_scene
 
     save_png(make_scene("partitions", 2, width_m=16, height_m=16), tmp_path / "small.png")
     p = run_installed(installed, tmp_path, argv=["-m", "explore", "--map", "small.png", "--sensor-range-m", "10",
@@ -65,7 +65,7 @@ def test_installed_explore_runs_a_shipped_checkpoint_on_a_map_file(installed, tm
 def test_installed_online_explorer_finds_its_default_policy(installed, tmp_path):
     code = """
 import numpy as np
-from explore_env.online import OnlineExplorer
+from explore_env.robot.online import OnlineExplorer
 g = np.zeros((30, 40), np.int8); g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = 100; g[1:-1, 30:-1] = -1
 goal = OnlineExplorer(sensor_range_m=5.0).update(g, 0.2, (0.0, 0.0), (2.0, 3.0))
 print(goal.done, 0 < goal.x < 8)

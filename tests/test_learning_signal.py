@@ -13,7 +13,7 @@ import torch
 
 import explore_env  # noqa: F401  (registers the env)
 import ppo_hetgraph as ph
-from explore_env.training import check_run_args
+from explore_env.training.run import check_run_args
 
 
 def args(**kw):
@@ -80,8 +80,8 @@ def test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor(
     load, with every actor weight as saved; resuming such a run, or a shaped one, is refused by name."""
     from dataclasses import asdict
 
-    from explore_env.checkpoint import CheckpointError
-    from explore_env.resume import check_resumable, save_policy
+    from explore_env.training.checkpoint import CheckpointError
+    from explore_env.training.resume import check_resumable, save_policy
 
     torch.manual_seed(3)
     agent = ph.Agent(ph.Args())
@@ -128,9 +128,9 @@ def test_teacher_loss_is_the_cross_entropy_to_the_labels_that_exist():
 def test_true_gain_sets_equal_a_scan_over_the_whole_map():
     """The windowed scans against the plain reference: one scan into a map-sized unknown grid, then the target cells
     it saw; points near the map's edges and corners, where the window is cut."""
-    from explore_env.lidar import scan
-    from explore_env.maps import UNKNOWN
-    from explore_env.oracle import true_gain_sets
+    from explore_env.planners.oracle import true_gain_sets
+    from explore_env.world.lidar import scan
+    from explore_env.world.maps import UNKNOWN
 
     rng = np.random.default_rng(5)
     truth = rng.random((60, 80)) < 0.08
@@ -164,8 +164,8 @@ def test_the_teacher_labels_every_decision_with_a_valid_action_and_only_when_ask
 def test_the_teachers_stops_cover_the_cells_the_episode_still_needs():
     """Reference: the union of the chosen stops' true sets against the cells still needed (or, if short of them,
     no other candidate that would add at least min_new_cells)."""
-    from explore_env.maps import UNKNOWN
-    from explore_env.oracle import TruthTeacher, true_gain_sets
+    from explore_env.planners.oracle import TruthTeacher, true_gain_sets
+    from explore_env.world.maps import UNKNOWN
 
     env = gym.make("explore_env/HetGraphExplore-v0", scene="partitions", map_side_m=30, res_m=0.4).unwrapped
     obs, _ = env.reset(seed=8)
@@ -195,9 +195,9 @@ def test_bad_teacher_settings_are_refused_by_name():
 @pytest.mark.slow
 def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
     """End to end."""
-    from test_ppo_e2e import TINY, only_run_dir, run, scalars
-
     import pickle
+
+    from test_ppo_e2e import TINY, only_run_dir, run, scalars
 
     proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0",
                        "--teacher-decay", "0.5", "--save-model"], tmp_path)

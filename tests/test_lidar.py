@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from explore_env.grid import segment_is_free
-from explore_env.lidar import num_rays, scan
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN
+from explore_env.world.grid import segment_is_free
+from explore_env.world.lidar import num_rays, scan
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
 
 def clear_line(truth, x0, y0, px, py, target, samples_per_cell):

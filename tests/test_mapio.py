@@ -1,4 +1,4 @@
-"""Map files (explore_env.mapio): PNG maps read with row 0 at the bottom and their start block, colour images by
+"""Map files (explore_env.world.mapio): PNG maps read with row 0 at the bottom and their start block, colour images by
 luminance, PNG and ROS round trips, map_server's thresholds, and bad files named with their problem."""
 
 from pathlib import Path
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from explore_env import mapio
-from explore_env.mapio import load_map, save_png, save_ros
-from explore_env.maps import clearance_map
-from explore_env.scenes import make_scene
+from explore_env.world import mapio
+from explore_env.world.mapio import load_map, save_png, save_ros
+from explore_env.world.maps import clearance_map
+from explore_env.world.scenes import make_scene
 
 
 def dungeon_image(tmp_path, name="map.png"):
@@ -200,7 +200,7 @@ def test_missing_file_is_a_file_not_found_error(tmp_path):
         ("list.yaml", b"- 1\n- 2\n", r"list.yaml: expected a YAML mapping"),
         ("keys.yaml", b"image: a.pgm\n", r"keys.yaml: missing YAML key\(s\): resolution, origin"),
         ("res.yaml", b"image: a.pgm\nresolution: -0.1\norigin: [0, 0, 0]\n",
-         r"res.yaml: resolution must be positive"),
+         r"res.yaml: resolution must be a positive number"),
         ("origin.yaml", b"image: a.pgm\nresolution: 0.1\norigin: 3\n",
          r"origin.yaml: origin must be"),
         ("mode.yaml", b"image: a.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nmode: fancy\n",
@@ -230,7 +230,7 @@ def test_corrupt_image_named_in_yaml_is_a_value_error(tmp_path):
 
 def test_bad_starts_and_resolutions_in_load_map_are_value_errors(tmp_path):
     path, img = dungeon_image(tmp_path)
-    with pytest.raises(ValueError, match=r"map.png: res_m must be positive"):
+    with pytest.raises(ValueError, match=r"map.png: res_m must be a positive number"):
         load_map(path, res_m=0)
     with pytest.raises(ValueError, match=r"map.png: start \(0.10, 0.10\) m is inside an obstacle"):
         load_map(path, start_xy=(0.1, 0.1))

@@ -1,4 +1,4 @@
-"""Tests for explore_env.maps: the scenes of sec. V-B, the complexity measure, map files."""
+"""Tests for explore_env.world.maps: the scenes of sec. V-B, the complexity measure, map files."""
 
 import math
 
@@ -8,9 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from explore_env.maps import GridMap, clearance_map, complexity, random_start, validate_map
-from explore_env.scenes import PAPER_SCENES, PAPER_TARGETS, SCENES, make_scene
-
+from explore_env.world.maps import GridMap, clearance_map, complexity, random_start, validate_map
+from explore_env.world.scenes import PAPER_SCENES, PAPER_TARGETS, SCENES, make_scene
 
 # ----------------------------------------------------------------- independent checks
 
@@ -114,9 +113,9 @@ def test_any_small_scene_validates_and_has_a_clear_start(scene, seed, width_m, h
     "kwargs, match",
     [
         (dict(scene="forest"), r"unknown scene 'forest'; valid scenes: pillars, partitions, maze"),
-        (dict(width_m=-5.0), r"width_m must be positive"),
-        (dict(height_m=float("nan")), r"height_m must be positive and finite"),
-        (dict(res_m=0.0), r"res_m must be positive"),
+        (dict(width_m=-5.0), r"width_m must be a positive number"),
+        (dict(height_m=float("nan")), r"height_m must be a positive number, got nan"),
+        (dict(res_m=0.0), r"res_m must be a positive number"),
         (dict(res_m=0.8), r"res_m must be at most 0.5"),
         (dict(width_m=5.0), r"at least 8.0 m"),
         (dict(seed=1.5), r"seed must be an integer"),
@@ -229,7 +228,7 @@ def test_validate_map_rejects_maps_without_room_for_the_robot():
         validate_map(GridMap(np.ones((5, 5), bool), 0.2, name="full"))
     with pytest.raises(ValueError, match="too small for the robot"):
         validate_map(room(3, 30), robot_radius_m=0.25)
-    with pytest.raises(ValueError, match="resolution res_m must be positive"):
+    with pytest.raises(ValueError, match="resolution res_m must be a positive number"):
         validate_map(GridMap(np.zeros((5, 5), bool), -0.2))
 
 
@@ -249,7 +248,7 @@ def test_a_small_cave_without_room_for_a_start_becomes_one_chamber():
     """cave seed 35090 at 8 m and 0.3 m/cell: the automaton's widest spot passed the generator's own check (0.6 m
     from a cell centre to the nearest rock centre) but no cell had the 0.5 m clearance a start needs; the start's
     own rule now decides, and the map gets its chamber."""
-    from explore_env.maps import START_CLEARANCE_M
+    from explore_env.world.maps import START_CLEARANCE_M
 
     gm = make_scene("cave", seed=35090, width_m=8.0, height_m=8.0, res_m=0.3)
     assert clearance_map(gm).max() >= START_CLEARANCE_M

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from explore_env.motion import drive
+from explore_env.world.motion import drive
 
 
 def test_straight_line_matches_the_trapezoid_formula():

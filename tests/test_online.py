@@ -1,4 +1,4 @@
-"""The online explorer (explore_env.online): the same goals as the env's episode on a fixed map, closed loops with a
+"""The online explorer (explore_env.robot.online): the same goals as the env's episode on a fixed map, closed loops with a
 simulated robot on a map that grows and moves its origin, the frames, and every bad input refused by name with the
 explorer's state left as it was."""
 
@@ -10,11 +10,11 @@ import pytest
 
 import explore_env  # noqa: F401
 from explore_env.episode import run_episode
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN
-from explore_env.online import Goal, OnlineExplorer
-from explore_env.planners import make_planner
-from explore_env.policy import PolicyPlanner
-from explore_env.scenes import make_scene
+from explore_env.planners.classical import make_planner
+from explore_env.planners.policy import PolicyPlanner
+from explore_env.robot.online import Goal, OnlineExplorer
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
+from explore_env.world.scenes import make_scene
 from tests.sim_robot import SimRobot
 
 

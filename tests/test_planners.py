@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import explore_env  # noqa: F401
-from explore_env.checkpoint import save_checkpoint
 from explore_env.episode import run_episode
-from explore_env.oracle import oracle_tour
-from explore_env.planners import FAEL, TARE, NearestFrontier, make_planner
-from explore_env.tours import _discounted, greedy_set_cover, route_discounted, tour_2opt, tour_length
+from explore_env.planners.classical import FAEL, TARE, NearestFrontier, make_planner
+from explore_env.planners.oracle import oracle_tour
+from explore_env.planners.tours import _discounted, greedy_set_cover, route_discounted, tour_2opt, tour_length
+from explore_env.training.checkpoint import save_checkpoint
 
 SCENES = ("pillars", "partitions", "maze")
 PLANNERS = ("nearest_frontier", "fael", "tare")
@@ -197,10 +197,11 @@ def test_oracle_path_stays_in_free_space():
 
 def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
     ppo = pytest.importorskip("ppo_hetgraph")
-    import torch
     from dataclasses import asdict
 
-    from explore_env.policy import PolicyPlanner
+    import torch
+
+    from explore_env.planners.policy import PolicyPlanner
 
     for encoder, label in (("hybrid", "Proposed"), ("mha", "DRLE-like")):
         args = ppo.Args(encoder=encoder, max_nodes=256)
@@ -256,7 +257,7 @@ def _stub(pos_x, belief):
 def test_a_recurring_state_commits_to_its_goal(new_information):
     """The same position, belief and previous goal seen twice is a loop: the goal chosen there is
     kept (the robot leaves the swing); while scans still change the belief nothing is kept."""
-    from explore_env.maps import FREE, UNKNOWN
+    from explore_env.world.maps import FREE, UNKNOWN
     p = _Swing()
     belief = np.full((4, 4), UNKNOWN, np.int8)
     p.reset(None)
@@ -276,8 +277,8 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
 def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
     """A checkpoint as a planner gets the classical planners' loop breaker when asked (explore.py asks): a network
     that swings between two goals from two positions, with nothing new to see, is held to one goal."""
-    from explore_env.policy import PolicyPlanner
-    from explore_env.maps import UNKNOWN
+    from explore_env.planners.policy import PolicyPlanner
+    from explore_env.world.maps import UNKNOWN
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     p = PolicyPlanner(os.path.join(root, "checkpoints", "proposed.pt"), loop_breaker=loop_breaker)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import ppo_hetgraph as ph
 from explore_env.spaces import stack_observations, synthetic_observation
-from explore_env.training import guarded_step, size_chunks
+from explore_env.training.run import guarded_step, size_chunks
 
 torch.set_num_threads(1)
 

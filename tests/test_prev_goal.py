@@ -10,7 +10,7 @@ import torch
 
 import explore_env  # noqa: F401
 import ppo_hetgraph as ph
-from explore_env.env import PREV_GOAL_M
+from explore_env.decision import PREV_GOAL_M
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROPOSED = os.path.join(ROOT, "checkpoints", "proposed.pt")

@@ -15,9 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.mapio import save_ros
-from explore_env.maps import FREE, GridMap, clearance_map, largest_free_component
-from explore_env.scenes import SCENES, make_scene
+from explore_env.world.mapio import save_ros
+from explore_env.world.maps import FREE, GridMap, clearance_map, largest_free_component
+from explore_env.world.scenes import SCENES, make_scene
 
 HORIZON = 60  # decisions per episode: keeps the file well under a minute
 

@@ -1,4 +1,4 @@
-"""The graph stays connected through doors and clutter (explore_env.bridges, explore_env.reach).
+"""The graph stays connected through doors and clutter (explore_env.graph.bridges, explore_env.graph.reach).
 
 The invariant, checked at every decision of whole episodes against obvious brute-force code
 (scipy's distance transform and Dijkstra over an 8-connected grid with sqrt(2) diagonals,
@@ -18,12 +18,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from explore_env.env import HetGraphExploreEnv
-from explore_env.graph import VIEWPOINT, GraphParams, build_graph
-from explore_env.lidar import scan
-from explore_env.mapio import save_png
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN, GridMap
-from explore_env.reach import grid_distance, true_reach
-from explore_env.scenes import make_scene
+from explore_env.graph.hetgraph import VIEWPOINT, GraphParams, build_graph
+from explore_env.graph.reach import grid_distance, true_reach
+from explore_env.world.lidar import scan
+from explore_env.world.mapio import save_png
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN, GridMap
+from explore_env.world.scenes import make_scene
 
 STRETCH, SLACK_M = 1.2, 1.0
 
@@ -184,7 +184,7 @@ def unreached_frontier(env):
     nb[:, 1:] |= unk[:, :-1]
     nb[:, :-1] |= unk[:, 1:]
     fr = np.argwhere(free & nb)
-    from explore_env.grid import segment_is_free
+    from explore_env.world.grid import segment_is_free
 
     k = int(math.ceil(1.5 / res))
     left = 0
@@ -260,7 +260,7 @@ def test_every_planner_completes_maps_of_every_family(scene):
     of each family (full traversal and 2 Hz), which the graph of straight edges alone did not
     promise through 0.8 m doors."""
     from explore_env.episode import run_episode
-    from explore_env.planners import make_planner
+    from explore_env.planners.classical import make_planner
 
     for seed, hz in ((0, 2.0), (1, None)):
         env = HetGraphExploreEnv(scene=scene, map_side_m=24.0, sensor_range_m=12.0, decision_hz=hz,
@@ -271,8 +271,8 @@ def test_every_planner_completes_maps_of_every_family(scene):
 
 
 def test_reachable_frontier_needs_line_of_sight_and_a_place_to_stand_not_yet_scanned_from():
-    from explore_env.reach import reachable_frontier, standing_mask
-    from explore_env.skeleton import esdf
+    from explore_env.graph.reach import reachable_frontier, standing_mask
+    from explore_env.graph.skeleton import esdf
 
     res = 0.2
     belief = np.full((30, 30), FREE, np.int8)

@@ -14,11 +14,11 @@ import torch
 
 import explore_env  # noqa: F401
 import ppo_hetgraph as ph
-from explore_env.graph import HetGraph, shortest_paths
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN, GridMap
-from explore_env.mapio import save_png
-from explore_env.planners import FAEL, NearestFrontier
-from explore_env.viewpoints import gain_m2
+from explore_env.graph.hetgraph import HetGraph, shortest_paths
+from explore_env.graph.viewpoints import gain_m2
+from explore_env.planners.classical import FAEL, NearestFrontier
+from explore_env.world.mapio import save_png
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN, GridMap
 
 torch.set_num_threads(1)
 
@@ -224,8 +224,8 @@ def test_encoder_mixes_eqs_4_and_5_with_alpha_and_beta_as_written(alpha, beta):
 # --------------------------------------------------------------------------- boundary values a careless edit would shift by one
 
 def test_a_cell_exactly_at_the_lidar_range_is_seen_and_the_next_one_is_not():
-    from explore_env.lidar import scan
-    from explore_env.maps import FREE, UNKNOWN
+    from explore_env.world.lidar import scan
+    from explore_env.world.maps import FREE, UNKNOWN
 
     t = np.zeros((41, 41), bool)
     t[0], t[-1], t[:, 0], t[:, -1] = True, True, True, True
@@ -252,7 +252,7 @@ def test_coverage_exactly_at_the_goal_completes_the_episode():
 
 
 def test_a_decision_period_ending_exactly_on_arrival_arrives():
-    from explore_env.motion import drive
+    from explore_env.world.motion import drive
 
     path = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 2.0]])
     full = drive(path, 0.0, 0.0)
@@ -286,7 +286,7 @@ def test_table1_means_count_every_episode_completed_or_not():
     (1.1, 0.1, 11, 11, 11),  # 11.000000000000002 cells
 ])
 def test_metres_to_cells_by_each_rule(length_m, res_m, at_least, at_most, nearest):
-    from explore_env.grid import cells_at_least, cells_at_most, cells_nearest
+    from explore_env.world.grid import cells_at_least, cells_at_most, cells_nearest
 
     assert (cells_at_least(length_m, res_m), cells_at_most(length_m, res_m), cells_nearest(length_m, res_m)) == \
         (at_least, at_most, nearest)
@@ -295,6 +295,6 @@ def test_metres_to_cells_by_each_rule(length_m, res_m, at_least, at_most, neares
 @pytest.mark.parametrize("x_m, res_m, cell", [(0.0, 0.2, 0), (0.1999, 0.2, 0), (0.2, 0.2, 1), (3.9, 0.4, 9),
                                                 (4.0, 0.4, 10), (-0.1, 0.2, -1)])
 def test_a_position_is_in_the_cell_that_spans_it(x_m, res_m, cell):
-    from explore_env.grid import cell_index
+    from explore_env.world.grid import cell_index
 
     assert cell_index(x_m, res_m) == cell  # cell c spans [c, c + 1) * res_m

@@ -1,4 +1,4 @@
-"""The ROS node (explore_env.ros_node) against a real ROS 1 master on 127.0.0.1: a simulated robot in its own
+"""The ROS node (explore_env.robot.ros_node) against a real ROS 1 master on 127.0.0.1: a simulated robot in its own
 process publishes a growing map and its pose and drives along the routes the node publishes, until the map is
 explored, through ROS messages alone. Skipped, with the reason, where ROS 1 is not installed."""
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from explore_env.ros_node import import_rospy
+from explore_env.robot.ros_node import import_rospy
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -60,7 +60,7 @@ def master(tmp_path):
 
 @pytest.mark.parametrize("planner, pose_source, scene", [("policy", "odom", "pillars"), ("fael", "tf", "maze")])
 def test_the_node_explores_a_map_through_ros_messages_alone(master, tmp_path, planner, pose_source, scene):
-    node = subprocess.Popen([sys.executable, "-m", "explore_env.ros_node", f"_planner:={planner}",
+    node = subprocess.Popen([sys.executable, "-m", "explore_env.robot.ros_node", f"_planner:={planner}",
                              f"_pose_source:={pose_source}", "_sensor_range:=8.0", "_decision_hz:=5.0"],
                             cwd=ROOT, env=master, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     out = tmp_path / "robot.json"

@@ -7,7 +7,7 @@ import pytest
 
 import explore_env  # noqa: F401
 from explore_env.episode import run_episode
-from explore_env.policy import PolicyPlanner
+from explore_env.planners.policy import PolicyPlanner
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = {  # file under checkpoints/ -> its Table I row label

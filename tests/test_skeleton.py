@@ -4,9 +4,9 @@ import numpy as np
 from scipy import ndimage as ndi
 from skimage.morphology import medial_axis as sk_medial_axis
 
-from explore_env.axis import medial_axis
-from explore_env.maps import FREE, OCCUPIED, UNKNOWN
-from explore_env.skeleton import esdf, skeleton_nodes
+from explore_env.graph.axis import medial_axis
+from explore_env.graph.skeleton import esdf, skeleton_nodes
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
 
 
 def corridor_belief():
@@ -49,8 +49,8 @@ def test_skeleton_nodes_lie_in_free_space_with_their_clearance():
 
 
 def test_axis_inputs_are_the_block_centres_clearance_bit_for_bit():
-    from explore_env.skeleton import axis_inputs
-    from explore_env.grid import coarse_belief
+    from explore_env.graph.skeleton import axis_inputs
+    from explore_env.world.grid import coarse_belief
 
     rng = np.random.default_rng(5)
     b = np.where(rng.random((41, 57)) < 0.9, FREE, np.where(rng.random((41, 57)) < 0.5, OCCUPIED, UNKNOWN))

@@ -108,8 +108,8 @@ def test_the_oracle_is_below_every_planner_in_the_table(quick):
 
 
 def test_map_dir_runs_on_every_map_file(tmp_path):
-    from explore_env.mapio import save_png, save_ros
-    from explore_env.scenes import make_scene
+    from explore_env.world.mapio import save_png, save_ros
+    from explore_env.world.scenes import make_scene
 
     maps = tmp_path / "maps"
     maps.mkdir()
@@ -126,8 +126,8 @@ def test_map_dir_runs_on_every_map_file(tmp_path):
 def test_map_dir_runs_at_the_given_resolution_and_sensor_range(tmp_path):
     """--res-m / --sensor-range-m: the map folder's files are read at that resolution and sensed at that range;
     results.json records both, and --merge refuses a run at another resolution."""
-    from explore_env.mapio import save_png
-    from explore_env.scenes import make_scene
+    from explore_env.world.mapio import save_png
+    from explore_env.world.scenes import make_scene
 
     maps = tmp_path / "maps"
     maps.mkdir()

@@ -19,8 +19,8 @@ What this module holds (in: a ``GridMap``):
 * ``complexity(gm)``: the paper's scene complexity, the mean ratio of the shortest
   collision-free path to the straight-line distance between random free points.
 
-Scenes are drawn by ``explore_env.scenes`` (``make_scene``); map files are read and
-written by ``explore_env.mapio`` (``load_map``, ``save_png``, ``save_ros``).
+Scenes are drawn by ``explore_env.world.scenes`` (``make_scene``); map files are read and
+written by ``explore_env.world.mapio`` (``load_map``, ``save_png``, ``save_ros``).
 
 Every bad map (no free cell, no room for the robot, a start in an obstacle, ...) raises
 ``ValueError`` whose message names the problem and the map.
@@ -43,6 +43,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .grid import FREE, OCCUPIED, ROBOT_RADIUS_M, UNKNOWN, cells_at_most  # noqa: F401  (the cell codes live in grid)
 from .occupancy import largest_region
+from .specs import GRID, positive
 
 
 @dataclass
@@ -82,17 +83,6 @@ class GridMap:
         return np.stack(
             [np.floor(xy[..., 1] / self.res_m), np.floor(xy[..., 0] / self.res_m)], -1
         ).astype(np.int64)
-
-
-def _check_number(value, what: str, where: str = "") -> float:
-    prefix = f"{where}: " if where else ""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{prefix}{what} must be a number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0:
-        raise ValueError(f"{prefix}{what} must be positive and finite, got {value!r}")
-    return number
 
 
 # --------------------------------------------------------------------------- checks
@@ -149,7 +139,7 @@ def validate_map(gm: GridMap, robot_radius_m: float = ROBOT_RADIUS_M) -> None:
                          f"{getattr(occ, 'dtype', type(occ))} with shape {np.shape(occ)}")
     if min(occ.shape) < 1:
         raise ValueError(f"{name}: the map is empty (shape {occ.shape})")
-    _check_number(gm.res_m, "resolution res_m", name)
+    positive(gm.res_m, "resolution res_m", name)
     if robot_radius_m < 0:
         raise ValueError(f"{name}: robot_radius_m must be >= 0, got {robot_radius_m}")
     if not np.all(np.isfinite(np.asarray(gm.origin_m, dtype=float))) or len(gm.origin_m) != 2:
@@ -231,7 +221,7 @@ def complexity(
     seed: int = 0,
     *,
     min_dist_m: float | None = None,
-    grid_res_m: float = 0.2,
+    grid_res_m: float = GRID.res_m,
     max_sources: int = 64,
     octile: bool = True,
 ) -> float:
@@ -255,7 +245,7 @@ def complexity(
     coarser grids also narrow passages, so the default keeps 0.2 m). ``octile=False``
     divides by the Euclidean distance instead (the raw ratio, ~1.05 in an empty room).
     """
-    n_pairs = int(_check_number(n_pairs, "n_pairs"))
+    n_pairs = int(positive(n_pairs, "n_pairs"))
     rng = np.random.default_rng(seed)
     f = max(1, cells_at_most(grid_res_m, gm.res_m))
     free = gm.free

@@ -1,5 +1,5 @@
-"""Floor-plan machinery shared by the ``office`` (``explore_env.office``) and ``warehouse``
-(``explore_env.warehouse``) scenes: the painter (walls, doors, rows of rooms, furniture),
+"""Floor-plan machinery shared by the ``office`` (``explore_env.world.office``) and ``warehouse``
+(``explore_env.world.warehouse``) scenes: the painter (walls, doors, rows of rooms, furniture),
 the layout records (``Plan``, ``Room``, ``Door``) and ``fill_unreachable``.
 
 Both generators have the signature of the paper's scenes in ``scenes.py``:

@@ -1,17 +1,17 @@
 """Scenes: the randomized maps ``make_scene`` draws (in: a scene name and a seed; out: a
-``GridMap``, in the grid convention of ``explore_env.maps``).
+``GridMap``, in the grid convention of ``explore_env.world.maps``).
 
 * The paper's three randomized scenes (sec. V-B, Table I; ``PAPER_SCENES``),
   ``"pillars"``, ``"partitions"`` and ``"maze"``, drawn so that at the default size their
   free area and scene complexity match the paper's (5491 m^2 / 1.100, 5462 m^2 / 1.643,
   3888 m^2 / 1.500).
 * Two floor-plan scenes that are not in the paper: ``"office"`` (furnished rooms with
-  0.8-1.2 m doors off a network of corridors; ``explore_env.office``) and
+  0.8-1.2 m doors off a network of corridors; ``explore_env.world.office``) and
   ``"warehouse"`` (halls of long shelf aisles, pallets, an office block;
-  ``explore_env.warehouse``).
-* ``"cave"``: a cellular-automaton cave (``explore_env.caves``).
+  ``explore_env.world.warehouse``).
+* ``"cave"``: a cellular-automaton cave (``explore_env.world.caves``).
 
-``SCENES`` lists all six. ``python -m explore_env.scenes`` prints the measured values.
+``SCENES`` lists all six. ``python -m explore_env.world.scenes`` prints the measured values.
 Every bad argument (unknown scene, bad seed or size) raises ``ValueError`` whose message
 names the problem.
 """
@@ -27,8 +27,9 @@ from scipy.sparse.csgraph import dijkstra
 
 from . import caves, office, warehouse
 from .grid import WALL_M, cells_at_least, cells_nearest
-from .maps import GridMap, _check_number, complexity, random_start, validate_map
+from .maps import GridMap, complexity, random_start, validate_map
 from .occupancy import two_cells_thick
+from .specs import GRID, positive
 
 PAPER_SCENES = ("pillars", "partitions", "maze")
 """The paper's three scenes (sec. V-B, Table I)."""
@@ -346,9 +347,9 @@ def check_scene_args(scene: str, width_m: float | None, height_m: float | None, 
     if scene not in SCENES:
         raise ValueError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
     default_w, default_h = DEFAULT_EXTENT_M[scene]
-    width_m = _check_number(default_w if width_m is None else width_m, "width_m")
-    height_m = _check_number(default_h if height_m is None else height_m, "height_m")
-    res_m = _check_number(res_m, "res_m")
+    width_m = positive(default_w if width_m is None else width_m, "width_m")
+    height_m = positive(default_h if height_m is None else height_m, "height_m")
+    res_m = positive(res_m, "res_m")
     if res_m > MAX_RES_M:
         raise ValueError(f"res_m must be at most {MAX_RES_M} m for a generated scene, got {res_m}")
     if min(width_m, height_m) < MIN_EXTENT_M:
@@ -367,7 +368,7 @@ def make_scene(
     seed: int,
     width_m: float | None = None,
     height_m: float | None = None,
-    res_m: float = 0.2,
+    res_m: float = GRID.res_m,
 ) -> GridMap:
     """Draw one of the paper's randomized scenes (sec. V-B) or a floor-plan scene.
 
@@ -377,8 +378,8 @@ def make_scene(
         or ``"office"`` (rooms 2-6 m across, with furniture and 0.8-1.2 m doors, off
         1.5-3 m corridors) or ``"warehouse"`` (one to three halls joined by 1-2 m
         openings: shelf rows 0.8-1.2 m deep along 1.5-3 m aisles, pallets, an office
-        block); see ``explore_env.office`` and ``explore_env.warehouse``; or ``"cave"`` (a cellular-automaton cave,
-        organic walls; ``explore_env.caves``).
+        block); see ``explore_env.world.office`` and ``explore_env.world.warehouse``; or ``"cave"`` (a cellular-automaton cave,
+        organic walls; ``explore_env.world.caves``).
     seed: the only source of randomness; equal arguments give an identical map.
     width_m, height_m: extent in metres, outer wall included (``DEFAULT_EXTENT_M`` when
         None; for the paper's scenes the defaults give the paper's free area).

@@ -4,11 +4,12 @@ What a checkpoint holds (``POLICY_KEYS`` for a policy, ``RUN_KEYS`` besides for 
 ``--resume`` takes from the command line and which from the checkpoint, which saved fields older versions had, and
 the two halves of a resumed run: ``save_run`` writes everything a run needs to go on as if it had never stopped
 (weights, optimiser, RNGs, the envs mid-episode, the episode bookkeeping), ``restore_run`` and ``restore_env`` put it
-back. The network and its Args stay in the script; the file format itself is ``explore_env.checkpoint``'s.
+back. The network and its Args stay in the script; the file format itself is ``explore_env.training.checkpoint``'s.
 """
 
 from __future__ import annotations
 
+import io
 import pickle
 import random
 import sys
@@ -17,13 +18,13 @@ from dataclasses import asdict
 import numpy as np
 import torch
 
-from .axis import AxisCache
-from .boundaries import BoundaryCache
+from ..graph.axis import AxisCache
+from ..graph.boundaries import BoundaryCache
+from ..graph.edges import edge_lengths
+from ..graph.skeleton import ESDFCache
+from ..graph.viewpoints import GainCache
 from .checkpoint import CheckpointError, dataclass_from_dict, merge_resumed, save_checkpoint
-from .edges import edge_lengths
-from .skeleton import ESDFCache
-from .training import weights_are_finite
-from .viewpoints import GainCache
+from .run import weights_are_finite
 
 CHECKPOINT_FORMAT = "ppo_hetgraph/1"
 # On --resume: per-invocation fields come from the command line; run-control fields from it when given there;
@@ -54,6 +55,37 @@ RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "sk
             "resume_state")
 COUNTERS = ("global_step", "iteration", "episodes_started", "episodes_finished", "skipped_updates")
 RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
+# Module paths before issue 34 put the package's modules in stage folders: envs pickled by older versions name
+# the old ones, and the unpickler below reads them at the new ones
+MOVED_MODULES = {
+    "explore_env.grid": "explore_env.world.grid", "explore_env.occupancy": "explore_env.world.occupancy",
+    "explore_env.maps": "explore_env.world.maps", "explore_env.scenes": "explore_env.world.scenes",
+    "explore_env.floorplans": "explore_env.world.floorplans", "explore_env.office": "explore_env.world.office",
+    "explore_env.warehouse": "explore_env.world.warehouse", "explore_env.caves": "explore_env.world.caves",
+    "explore_env.mapio": "explore_env.world.mapio", "explore_env.lidar": "explore_env.world.lidar",
+    "explore_env.motion": "explore_env.world.motion", "explore_env.boundaries": "explore_env.graph.boundaries",
+    "explore_env.axis": "explore_env.graph.axis", "explore_env.skeleton": "explore_env.graph.skeleton",
+    "explore_env.viewpoints": "explore_env.graph.viewpoints", "explore_env.reach": "explore_env.graph.reach",
+    "explore_env.edges": "explore_env.graph.edges", "explore_env.bridges": "explore_env.graph.bridges",
+    "explore_env.dijkstra": "explore_env.graph.dijkstra", "explore_env.graph": "explore_env.graph.hetgraph",
+    "explore_env.planners": "explore_env.planners.classical", "explore_env.tours": "explore_env.planners.tours",
+    "explore_env.oracle": "explore_env.planners.oracle", "explore_env.policy": "explore_env.planners.policy",
+    "explore_env.online": "explore_env.robot.online", "explore_env.ros_node": "explore_env.robot.ros_node",
+    "explore_env.resume": "explore_env.training.resume", "explore_env.checkpoint": "explore_env.training.checkpoint",
+    "explore_env.training": "explore_env.training.run",
+}
+
+
+class _Unpickler(pickle.Unpickler):
+    """Reads a pickle written before the modules moved (``MOVED_MODULES``) as one written today."""
+
+    def find_class(self, module, name):
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
+def load_env_pickle(state: bytes):
+    """An env (or any object) pickled by this or an older version, older module paths included."""
+    return _Unpickler(io.BytesIO(state)).load()
 
 
 def args_from_dict(cls, d: dict):
@@ -115,10 +147,10 @@ def save_run(path: str, agent, optimizer, args, counters: dict, envs, envs_pickl
 
 def restore_env(env, state: bytes):
     """A freshly made env put back mid-episode from its pickled unwrapped env (``save_run``'s), brought up to this
-    version (``upgrade_env_state``)."""
+    version (``load_env_pickle``: older module paths; ``upgrade_env_state``: older fields)."""
     env.reset(seed=0)  # satisfies the order-enforcing wrapper; the state below replaces it all
     space = env.unwrapped.observation_space  # this version's (an older pickle may lack a key)
-    env.unwrapped.__dict__.update(pickle.loads(state).__dict__)
+    env.unwrapped.__dict__.update(load_env_pickle(state).__dict__)
     env.unwrapped.observation_space = space
     upgrade_env_state(env.unwrapped)
     return env

@@ -1,6 +1,6 @@
 """The online explorer: a live SLAM map and the robot's pose in, the next exploration goal out.
 
-    from explore_env.online import OnlineExplorer
+    from explore_env.robot.online import OnlineExplorer
     explorer = OnlineExplorer()                       # the shipped policy; or planner="fael", checkpoint=...
     goal = explorer.update(grid, resolution, origin, pose)   # a nav_msgs/OccupancyGrid's parts, (x, y, yaw)
     if goal.done: ...                                 # no reachable frontier is left
@@ -14,8 +14,8 @@ pose (x, y) or (x, y, yaw) in the map frame. No ground truth anywhere: what the 
 Out: a :class:`Goal`: the next viewpoint (x, y), the route to it along the graph (a polyline from the robot,
 map frame), or ``done`` with the reason when no reachable frontier is left.
 
-The decision is the simulator's: the same graph (``explore_env.graph.build_graph`` with the env's incremental
-caches), the same action mask, network and loop breaker (``explore_env.env`` and ``explore_env.planners``), so on
+The decision is the simulator's: the same graph (``explore_env.graph.hetgraph.build_graph`` with the env's incremental
+caches), the same action mask, network and loop breaker (``explore_env.env`` and ``explore_env.planners.classical``), so on
 the same belief, pose and scan positions it picks the same goals as ``HetGraphExploreEnv`` with the same
 planner. Viewpoints are not placed where the LiDAR already scanned from: every pose given is such a place, and
 so is the straight path from the previous pose (every ``sense_every_m``), unless ``scan_points`` names them.
@@ -37,16 +37,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .axis import AxisCache
-from .boundaries import BoundaryCache
-from .env import DEFAULT_DECISION_HZ, action_mask, decision_observation, mark_scanned, route_to
-from .graph import GraphParams, build_graph
-from .grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
-from .maps import FREE, OCCUPIED, UNKNOWN
-from .motion import polyline_cum
-from .planners import METHODS, make_planner
-from .skeleton import ESDFCache
-from .viewpoints import GainCache
+from ..decision import action_mask, decision_observation, mark_scanned, route_to
+from ..graph.axis import AxisCache
+from ..graph.boundaries import BoundaryCache
+from ..graph.hetgraph import GraphParams, build_graph
+from ..graph.skeleton import ESDFCache
+from ..graph.viewpoints import GainCache
+from ..planners.classical import METHODS, make_planner
+from ..world.grid import cell_index, cells_at_least, cells_nearest
+from ..world.maps import FREE, OCCUPIED, UNKNOWN
+from ..world.motion import polyline_cum
+from ..world.specs import ROBOT, RobotSpec, positive
 
 FREE_THRESH = 25  # map_saver's: a cell at most this is free
 OCCUPIED_THRESH = 65  # and at least this occupied; in between (and -1) unknown
@@ -75,21 +76,20 @@ class OnlineExplorer:
     planner: "policy" (a checkpoint: ``checkpoint``, default the shipped one) or a classical planner
     ("nearest_frontier", "fael", "tare"). robot_radius_m: the robot's radius (where it fits: doors, standing
     cells); sensor_range_m: its LiDAR's range; decision_hz: how often ``update`` is meant to be called (the
-    ROS node's rate; the choice itself does not read it). loop_breaker: a decision from a state seen before
-    keeps that state's goal (as in ``explore.py``). threads: torch's intra-op threads for the network.
+    ROS node's rate; None: when the last goal is reached; the choice itself does not read it). loop_breaker: a
+    decision from a state seen before keeps that state's goal (as in ``explore.py``). threads: torch's intra-op threads for the network.
 
     Attributes a planner reads, in the explorer's own canvas frame (metres from the canvas's corner):
     ``belief``, ``graph``, ``pos``, ``res_m``, ``sensor_range_m``; ``to_world`` / ``to_canvas`` convert."""
 
-    def __init__(self, planner: str = "policy", checkpoint: str | None = None, robot_radius_m: float = ROBOT_RADIUS_M,
-                 sensor_range_m: float = 40.0, decision_hz: float = DEFAULT_DECISION_HZ, max_nodes: int = 2048,
-                 loop_breaker: bool = True, free_thresh: int = FREE_THRESH, occupied_thresh: int = OCCUPIED_THRESH,
-                 sense_every_m: float = 0.5, canvas_margin_m: float = 20.0, threads: int | None = 1,
+    def __init__(self, planner: str = "policy", checkpoint: str | None = None,
+                 robot_radius_m: float = ROBOT.robot_radius_m, sensor_range_m: float = ROBOT.sensor_range_m,
+                 decision_hz: float | None = ROBOT.decision_hz, max_nodes: int = 2048, loop_breaker: bool = True,
+                 free_thresh: int = FREE_THRESH, occupied_thresh: int = OCCUPIED_THRESH,
+                 sense_every_m: float = ROBOT.sense_every_m, canvas_margin_m: float = 20.0, threads: int | None = 1,
                  device: str = "cpu"):
-        for name, val in (("robot_radius_m", robot_radius_m), ("sensor_range_m", sensor_range_m),
-                          ("decision_hz", decision_hz), ("sense_every_m", sense_every_m)):
-            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"{name} must be a positive number, got {val!r}")
+        robot = RobotSpec(robot_radius_m=robot_radius_m, sensor_range_m=sensor_range_m, decision_hz=decision_hz,
+                          sense_every_m=sense_every_m)
         if not (isinstance(canvas_margin_m, (int, float)) and math.isfinite(canvas_margin_m) and canvas_margin_m >= 0):
             raise ValueError(f"canvas_margin_m must be a non-negative number, got {canvas_margin_m!r}")
         if not (0 <= int(free_thresh) < int(occupied_thresh) <= 100):
@@ -97,7 +97,7 @@ class OnlineExplorer:
         if int(max_nodes) < 2:
             raise ValueError(f"max_nodes must be at least 2, got {max_nodes!r}")
         if planner == "policy":
-            from .policy import PolicyPlanner
+            from ..planners.policy import PolicyPlanner
 
             self.planner = PolicyPlanner(checkpoint, device=device, loop_breaker=loop_breaker, threads=threads)
             self.graph_kind = self.planner.args.graph
@@ -110,12 +110,12 @@ class OnlineExplorer:
         else:
             raise ValueError(f"planner must be 'policy' or one of {', '.join(METHODS)}, got {planner!r}")
         self.planner_name = planner
-        self.robot_radius_m = float(robot_radius_m)
-        self.sensor_range_m = float(sensor_range_m)
-        self.decision_hz = float(decision_hz)
+        self.robot_radius_m = robot.robot_radius_m
+        self.sensor_range_m = robot.sensor_range_m
+        self.decision_hz = robot.decision_hz
         self.max_nodes = int(max_nodes)
         self.free_thresh, self.occupied_thresh = int(free_thresh), int(occupied_thresh)
-        self.sense_every_m = float(sense_every_m)
+        self.sense_every_m = robot.sense_every_m
         self.canvas_margin_m = float(canvas_margin_m)
         self.graph_params = GraphParams(robot_radius_m=self.robot_radius_m)
         self.reset()
@@ -159,7 +159,7 @@ class OnlineExplorer:
         positions the LiDAR scanned from since the last call (default: the straight path from the last pose)."""
         t0 = time.perf_counter()
         grid = self._check_grid(occupancy, width, height)
-        res = _positive(resolution, "resolution")
+        res = positive(resolution, "resolution")
         if self.res_m is not None and not math.isclose(res, self.res_m, rel_tol=1e-9):
             raise ValueError(f"the map's resolution changed from {self.res_m} to {res} m/cell mid-run; "
                              "call reset() to start over at the new resolution")
@@ -355,13 +355,6 @@ def _scan_array(scan_points) -> np.ndarray:
     if not np.isfinite(pts).all():
         raise ValueError("scan_points must be finite (x, y) positions")
     return pts
-
-
-def _positive(v, name) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) \
-            or v <= 0:
-        raise ValueError(f"{name} must be a positive number, got {v!r}")
-    return float(v)
 
 
 def _numbers(v, name, n_ok) -> tuple:

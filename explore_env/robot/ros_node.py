@@ -1,11 +1,11 @@
 """A ROS 1 node around the online explorer: a SLAM map and the robot's pose in, exploration goals out.
 
-    python -m explore_env.ros_node                           # or the `explore-ros` command once installed
-    python -m explore_env.ros_node _planner:=fael _pose_source:=odom _decision_hz:=1.0
+    python -m explore_env.robot.ros_node                           # or the `explore-ros` command once installed
+    python -m explore_env.robot.ros_node _planner:=fael _pose_source:=odom _decision_hz:=1.0
 
 Subscribes to ``~map_topic`` (``nav_msgs/OccupancyGrid``, default ``/map``) and takes the robot's pose from tf
 (``~map_frame`` -> ``~base_frame``) or from ``~odom_topic`` (``nav_msgs/Odometry``, read as a pose in the map's
-frame). At ``~decision_hz`` it asks ``explore_env.online.OnlineExplorer`` for the next goal and publishes it as
+frame). At ``~decision_hz`` it asks ``explore_env.robot.online.OnlineExplorer`` for the next goal and publishes it as
 ``geometry_msgs/PoseStamped`` on ``~goal_topic`` (default ``/move_base_simple/goal``, as move_base takes it,
 facing along the route's last leg), the route to it as ``nav_msgs/Path`` on ``~path`` (for RViz), and
 ``std_msgs/String`` on ``~status`` ("exploring", or "done: <why>" once no reachable frontier is left).
@@ -54,16 +54,17 @@ def yaw_of(q) -> float:
 class ExplorerNode:
     def __init__(self, rospy):
         from geometry_msgs.msg import PoseStamped
-        from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
+        from nav_msgs.msg import OccupancyGrid, Odometry
+        from nav_msgs.msg import Path as PathMsg
         from std_msgs.msg import String
 
-        from .grid import ROBOT_RADIUS_M
+        from ..world.specs import ROBOT
         from .online import OnlineExplorer
 
         self.rospy = rospy
         self.PoseStamped, self.PathMsg, self.String = PoseStamped, PathMsg, String
         p = lambda name, default: rospy.get_param("~" + name, default)  # noqa: E731
-        self.hz = float(p("decision_hz", 2.0))
+        self.hz = float(p("decision_hz", ROBOT.decision_hz))
         self.pose_source = str(p("pose_source", "tf"))
         if self.pose_source not in ("tf", "odom"):
             raise ValueError(f"~pose_source must be tf or odom, got {self.pose_source!r}")
@@ -71,8 +72,8 @@ class ExplorerNode:
         self.base_frame = str(p("base_frame", "base_link"))
         checkpoint = p("checkpoint", "") or None
         self.explorer = OnlineExplorer(str(p("planner", "policy")), checkpoint,
-                                       robot_radius_m=float(p("robot_radius", ROBOT_RADIUS_M)),
-                                       sensor_range_m=float(p("sensor_range", 40.0)), decision_hz=self.hz,
+                                       robot_radius_m=float(p("robot_radius", ROBOT.robot_radius_m)),
+                                       sensor_range_m=float(p("sensor_range", ROBOT.sensor_range_m)), decision_hz=self.hz,
                                        threads=int(p("threads", 1)))
         self.lock = threading.Lock()
         self.map_msg = None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .maps import FREE, OCCUPIED, UNKNOWN
+from ..world.maps import FREE, OCCUPIED, UNKNOWN
 
 
 @njit(cache=True, nogil=True)

@@ -1,6 +1,6 @@
 """The heterogeneous graph (paper III-B): nodes, edges, shortest paths, and the fixed-shape
 observation made from it. The edges' geometry (Delaunay triangulation, collision check,
-lengths) is in ``explore_env.edges``, the bridges in ``explore_env.bridges``.
+lengths) is in ``explore_env.graph.edges``, the bridges in ``explore_env.graph.bridges``.
 
 In:  ``belief`` (H, W) int8, the robot position (map-frame metres), resolution, sensor range.
 Out: a :class:`HetGraph` (node positions in metres, types, attributes, collision-free
@@ -23,7 +23,7 @@ It stays out of the triangulation (unless
 ``robot_in_delaunay``): a robot inside it re-cuts the triangles around itself at every
 step, and where two routes to a goal are of nearly equal length they swapped back and
 forth with it, a robot dancing on the spot for thousands of decisions. Then bridges
-(``explore_env.bridges``): wherever the straight edges leave a node the robot can stand on
+(``explore_env.graph.bridges``): wherever the straight edges leave a node the robot can stand on
 unreachable, or more than 1.2 x its grid shortest path + 1 m away, a polyline edge along
 the grid's shortest path joins it. Viewpoints that are not reachable from the robot along
 kept edges are never offered as actions; when no viewpoint is reachable, fallback
@@ -41,12 +41,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..world.grid import ROBOT_RADIUS_M, cells_nearest, coarse_belief, unique_rows
 from .axis import AxisCache
 from .boundaries import BoundaryCache, boundary_masks, thin_cells
 from .bridges import bridge
 from .dijkstra import graph_dijkstra
 from .edges import containing_triangles, delaunay_edges, edge_lengths, free_edges, unique_edges
-from .grid import ROBOT_RADIUS_M, cells_nearest, coarse_belief, unique_rows
 from .reach import grid_distance, reachable_frontier, standing_mask
 from .skeleton import ESDFCache, esdf, skeleton_nodes
 from .viewpoints import GainCache, extract_viewpoints, gain_m2, nms
@@ -178,7 +178,7 @@ def build_graph(
     """Build the heterogeneous graph of the current belief (see module docstring).
 
     ``scanned_from`` (H, W) bool marks cells near past scan positions, where no viewpoint
-    is placed (see ``explore_env.viewpoints``). ``esdf_cache`` (the env's, kept between
+    is placed (see ``explore_env.graph.viewpoints``). ``esdf_cache`` (the env's, kept between
     decisions) recomputes the clearance only where the free space changed, ``gain_cache``
     (the env's too) the viewpoint gains' rays only where the belief changed, ``axis_cache``
     the skeleton's thinning only around the coarse cells that changed, and ``boundary_cache``
@@ -309,7 +309,7 @@ def _leg_under(poly: np.ndarray, xy: np.ndarray, tol_m: float = 0.02) -> int:
 def _connect(belief, pos, res_m, robot_rc, stand, p, tm):
     """Edges (straight Delaunay edges that cross only FREE cells, the robot's k nearest,
     and bridges), their lengths, the shortest paths from the robot and the bridges'
-    polylines (see ``explore_env.bridges``). Adds its stage times to ``tm``."""
+    polylines (see ``explore_env.graph.bridges``). Adds its stage times to ``tm``."""
     t4 = time.perf_counter()
     if p.robot_in_delaunay:
         cand = delaunay_edges(pos, p.delaunay_backend)

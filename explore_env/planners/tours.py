@@ -17,7 +17,7 @@ from numba import njit
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .grid import segment_is_free
+from ..world.grid import segment_is_free
 
 # --------------------------------------------------------------------------- tours
 

@@ -21,14 +21,15 @@ import numpy as np
 from scipy import ndimage as ndi
 from scipy.sparse.csgraph import dijkstra
 
-from .bridges import string_pull
-from .grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
-from .lidar import scan
-from .maps import FREE, UNKNOWN, grid_graph
-from .motion import points_at, polyline_cum
-from .planners import LABELS, TARE
-from .reach import true_reach
+from ..graph.bridges import string_pull
+from ..graph.reach import true_reach
+from ..world.grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_nearest
+from ..world.lidar import scan
+from ..world.maps import FREE, UNKNOWN, grid_graph
+from ..world.motion import points_at, polyline_cum
+from .classical import LABELS, TARE
 from .tours import graph_csr, tour_2opt
+
 
 @dataclass
 class OracleTour:

@@ -1,5 +1,5 @@
 """Office scene: ``office`` (registered in ``scenes.make_scene``), drawn with the parts it
-shares with the warehouse (``explore_env.floorplans``: the painter, doors, rows of rooms,
+shares with the warehouse (``explore_env.world.floorplans``: the painter, doors, rows of rooms,
 furniture, ``fill_unreachable``), with the same signature and conventions.
 
 * ``office``: rooms off a corridor network. A main corridor (2.2-3 m wide) runs along the

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import Delaunay, QhullError
 
-from .grid import segment_is_free, unique_rows
+from ..world.grid import segment_is_free, unique_rows
 
 
 @njit(cache=True, nogil=True)

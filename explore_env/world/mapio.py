@@ -1,5 +1,5 @@
 """Map files: read a map file into a ``GridMap`` (``load_map``) and write one back
-(``save_png``, ``save_ros``), in the grid convention of ``explore_env.maps``.
+(``save_png``, ``save_ros``), in the grid convention of ``explore_env.world.maps``.
 
 * A DungeonMaps-style image (PNG, ...; colour read by luminance, as that dataset's code
   does).
@@ -21,7 +21,8 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from .grid import ROBOT_RADIUS_M
-from .maps import GridMap, _check_number, random_start, validate_map
+from .maps import GridMap, random_start, validate_map
+from .specs import GRID, positive
 
 IMAGE_EXTS = (".png", ".pgm", ".ppm", ".bmp", ".gif", ".jpg", ".jpeg", ".tif", ".tiff")
 YAML_EXTS = (".yaml", ".yml")
@@ -93,7 +94,7 @@ def _read_ros(path: Path, res_m: float | None):
     missing = [k for k in ("image", "resolution", "origin") if k not in data]
     if missing:
         raise ValueError(f"{path}: missing YAML key(s): {', '.join(missing)}")
-    resolution = _check_number(data["resolution"], "resolution", str(path))
+    resolution = positive(data["resolution"], "resolution", str(path))
     origin = data["origin"]
     if (not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3)
             or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
@@ -162,7 +163,7 @@ def load_map(
       (127, 127, 127), free (195, 195, 194), start (255, 216, 0)) are read by luminance as
       that dataset's code does (``rgb2gray`` * 255, cut to a whole number: 127, 194, 208;
       alpha ignored). The start is the cell of the 208 block nearest its centroid.
-      ``res_m`` defaults to 0.2 m; origin (0, 0).
+      ``res_m`` defaults to ``GRID.res_m`` (0.2 m); origin (0, 0).
     * ROS map_server ``.yaml``/``.yml``: keys ``image`` (relative to the YAML's folder),
       ``resolution``, ``origin`` [x, y, yaw] (required), ``negate``, ``occupied_thresh``,
       ``free_thresh``, ``mode`` (trinary, scale or raw; default trinary). A colour image
@@ -187,7 +188,7 @@ def load_map(
     if not path.is_file():
         raise ValueError(f"{path}: not a file")
     if res_m is not None:
-        res_m = _check_number(res_m, "res_m", str(path))
+        res_m = positive(res_m, "res_m", str(path))
     ext = path.suffix.lower()
     file_start = None
     if ext in YAML_EXTS:
@@ -195,7 +196,7 @@ def load_map(
         meta["format"] = "ros"
     elif ext in IMAGE_EXTS:
         occupied, start_rc = _read_dungeon_image(path)
-        res, origin, meta = (0.2 if res_m is None else res_m), (0.0, 0.0), {"format": "dungeon"}
+        res, origin, meta = (GRID.res_m if res_m is None else res_m), (0.0, 0.0), {"format": "dungeon"}
         if start_rc is not None:
             file_start = ((start_rc[1] + 0.5) * res, (start_rc[0] + 0.5) * res)
     else:

@@ -6,7 +6,7 @@ Out: ``esdf_m`` (H, W) float32, the distance in metres from each FREE cell to th
      elsewhere; ``skeleton_nodes`` (K, 2) int (row, col) skeleton node cells with their
      clearance.
 
-The skeleton is the medial axis of the known free space (``explore_env.axis``, scikit-image's
+The skeleton is the medial axis of the known free space (``explore_env.graph.axis``, scikit-image's
 algorithm), computed on a grid coarsened by ``coarsen`` (a coarse cell is free when all
 its fine cells are): skeleton nodes are thinned to metre spacing anyway, and the work
 falls by ``coarsen**2``.
@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..world.grid import coarse_belief
+from ..world.maps import FREE
 from .axis import AxisCache, medial_axis
 from .boundaries import thin_cell_list
-from .maps import FREE
-from .grid import coarse_belief
 
 
 @njit(cache=True, nogil=True)

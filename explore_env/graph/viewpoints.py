@@ -27,9 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import axis_step, cells_nearest, coarse_belief, unique_rows
-from .maps import FREE, OCCUPIED, UNKNOWN
-
+from ..world.grid import axis_step, cells_nearest, coarse_belief, unique_rows
+from ..world.maps import FREE, OCCUPIED, UNKNOWN
 
 
 @njit(cache=True, nogil=True)

@@ -6,7 +6,7 @@ Out: grid distances (and predecessors) from the robot over the standing space; t
      cells the robot can still reach, and the cells to stand on to look at them (fallback
      viewpoints); where the robot can stand and what it can cover in the true map
      (coverage's denominator). The bridges that follow these grid paths to keep the graph
-     connected are in ``explore_env.bridges``.
+     connected are in ``explore_env.graph.bridges``.
 
 Standing space: FREE cells whose ESDF clearance (cell centre to the nearest non-FREE cell
 centre, as ``skeleton.esdf``) is at least the robot radius, plus the FREE cells under the
@@ -24,8 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import cells_at_least, segment_is_free
-from .maps import FREE, OCCUPIED
+from ..world.grid import cells_at_least, segment_is_free
+from ..world.maps import FREE, OCCUPIED
 
 SIDE, DIAG = 5, 7  # chamfer step costs, fifths of a cell
 _DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], np.int64)

@@ -6,7 +6,7 @@ Out: the index of the graph node to drive to next: always a valid action (mask 1
 
 Every planner is a :class:`Planner`: ``reset(env)`` at the start of an episode, then
 ``planner(env, obs) -> int`` at every decision. They all run in the same env (same
-sensor, motion model and decision frequency); only ``explore_env.oracle`` sees the true map.
+sensor, motion model and decision frequency); only ``explore_env.planners.oracle`` sees the true map.
 
 - ``nearest_frontier``: the classical frontier method: the reachable viewpoint with the
   shortest graph path (Yamauchi's nearest frontier, with viewpoints as the goals).
@@ -23,7 +23,7 @@ sensor, motion model and decision frequency); only ``explore_env.oracle`` sees t
   (graph path lengths; nearest neighbour, then 2-opt and Or-opt) gives the goal: its first
   leg. The previous goal is kept while a tour through it is nearly as short (hysteresis).
 
-The learned policy is a planner too: ``explore_env.policy.PolicyPlanner`` (the network lives in
+The learned policy is a planner too: ``explore_env.planners.policy.PolicyPlanner`` (the network lives in
 ``ppo_hetgraph``). ``explore_env.episode.run_episode`` runs any planner for one episode.
 
 Replanning: every planner re-plans at every decision from the current belief and graph
@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .boundaries import frontier_cells, thin_cells
-from .grid import cells_nearest
-from .maps import UNKNOWN
+from ..graph.boundaries import frontier_cells, thin_cells
+from ..world.grid import cells_nearest
+from ..world.maps import UNKNOWN
 from .tours import coverage_pairs, greedy_set_cover, pairwise_path_lengths, route_discounted, tour_2opt, tour_length
 
 METHODS = ("nearest_frontier", "fael", "tare")
@@ -115,7 +115,7 @@ class Planner:
         return self._remember(g, goal)
 
     def shift(self, dxy) -> None:
-        """The map frame moved by ``dxy`` metres (explore_env.online's canvas grew): every remembered goal moves
+        """The map frame moved by ``dxy`` metres (explore_env.robot.online's canvas grew): every remembered goal moves
         with it; remembered states (keyed by exact positions) are forgotten."""
         dxy = np.asarray(dxy, np.float64)
         for name in ("_goal_xy", "_commit_xy"):
@@ -274,7 +274,7 @@ class TARE(Planner):
 
 def make_planner(name: str, **kw) -> Planner:
     """A classical planner by name: "nearest_frontier", "fael" or "tare" (keyword arguments go
-    to its constructor). The learned policy is ``explore_env.policy.PolicyPlanner(checkpoint)``."""
+    to its constructor). The learned policy is ``explore_env.planners.policy.PolicyPlanner(checkpoint)``."""
     if name == "nearest_frontier":
         return NearestFrontier(**kw)
     if name == "fael":

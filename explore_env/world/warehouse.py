@@ -1,5 +1,5 @@
 """Warehouse scene: ``warehouse`` (registered in ``scenes.make_scene``), drawn with the
-parts it shares with the office (``explore_env.floorplans``: the painter, doors, rooms,
+parts it shares with the office (``explore_env.world.floorplans``: the painter, doors, rooms,
 furniture, ``fill_unreachable``), with the same signature and conventions.
 
 ``warehouse``: one hall, or two or three halls in a row along the long axis joined by

@@ -1,9 +1,9 @@
 """Bridges: polyline edges that keep the graph connected through doors and clutter, and the
-string pulling they need (their shortest paths: ``explore_env.dijkstra``).
+string pulling they need (their shortest paths: ``explore_env.graph.dijkstra``).
 
 In:  ``belief`` (H, W) int8, the graph's nodes and straight edges with their graph distances
      from the robot, and the grid distances and predecessors over the standing space
-     (``explore_env.reach.grid_distance``).
+     (``explore_env.graph.reach.grid_distance``).
 Out: bridge edges (polylines that follow the grid's shortest path) that make every standing
      node reachable in the graph within ``stretch`` x its grid distance + ``slack_m``
      (``bridge``).
@@ -21,8 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..world.grid import cells_nearest, segment_is_free
 from .dijkstra import csr, relax_from
-from .grid import cells_nearest, segment_is_free
 
 
 @njit(cache=True, nogil=True)

@@ -1,7 +1,7 @@
 """A trained checkpoint as a planner, and the default policy shipped inside the package.
 
 ``PolicyPlanner`` runs ``ppo_hetgraph``'s network greedily behind the classical planners' interface
-(``explore_env.planners.Planner``): ``explore.py``, Table I, the online explorer (``explore_env.online``) and the
+(``explore_env.planners.classical.Planner``): ``explore.py``, Table I, the online explorer (``explore_env.robot.online``) and the
 ROS node all use it. ``DEFAULT_CHECKPOINT`` is the shipped policy (``checkpoints/proposed.pt`` in the checkout
 points at the same file), installed with the package so that ``pip install`` alone finds it.
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .planners import Planner
+from .classical import Planner
 
 #: The policy used when no checkpoint is given (trained with ppo_hetgraph.py; see checkpoints/README.md).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "proposed.pt"
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt"
 
 #: torch's intra-op threads for inference unless told otherwise (see the module docstring).
 INFERENCE_THREADS = 1
@@ -27,7 +27,7 @@ class PolicyPlanner(Planner):
     """A checkpoint as a planner (greedy actions) for explore_env.episode.run_episode, table1 and explore.py.
     Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
     (explore.py's default) a decision from a state seen before keeps that state's goal, as every classical
-    planner does (explore_env.planners.Planner); without it (Table I's default) the network acts alone.
+    planner does (explore_env.planners.classical.Planner); without it (Table I's default) the network acts alone.
     ``threads``: torch's intra-op threads (process-wide); None leaves torch's setting alone."""
 
     name = "policy"

@@ -1,0 +1,69 @@
+"""One decision's pieces, shared by the env (``explore_env.env``) and the online explorer
+(``explore_env.robot.online``), so that both build the same observation and drive the same route.
+
+In:  a ``HetGraph`` (``explore_env.graph.hetgraph``), the kind of action mask and graph, the goal being driven to.
+Out: the valid actions, the padded observation dict (with ``prev_goal``), the route to a chosen node, and the
+     cells the LiDAR has scanned from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .graph.hetgraph import HetGraph, homogeneous, observation
+from .world.motion import polyline_cum
+
+PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
+
+
+def mark_scanned(scanned_from: np.ndarray, xy, visited_m: float, res_m: float) -> None:
+    """Remember where the LiDAR scanned from (cells within ``visited_m`` of ``xy``): no viewpoint is placed there
+    again."""
+    rad = visited_m / res_m
+    r0, c0 = float(xy[1]) / res_m, float(xy[0]) / res_m
+    H, W = scanned_from.shape
+    ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
+    ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
+    rr, cc = np.ogrid[ra:rb, ca:cb]
+    scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
+
+
+def action_mask(g: HetGraph, mask_kind: str) -> tuple[np.ndarray, bool]:
+    """(the valid actions over the graph's nodes, int8 (n,); True when no viewpoint is reachable). "viewpoint":
+    the reachable viewpoints; "none": every reachable node. With nothing to choose, staying put is the one action."""
+    mask = np.zeros(g.n, np.int8)
+    if mask_kind == "viewpoint":
+        mask[g.reachable_viewpoints] = 1
+        mask[g.robot] = 0
+    else:
+        mask[np.isfinite(g.dist)] = 1
+    if not mask.any():
+        mask[g.robot] = 1
+    return mask, len(g.reachable_viewpoints) == 0
+
+
+def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None) -> dict:
+    """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None."""
+    homo = graph_kind == "homo"
+    obs = observation(homogeneous(g) if homo else g, max_nodes, mask, homo=homo)
+    obs["prev_goal"] = np.zeros(max_nodes, np.int8)
+    valid = np.flatnonzero(mask)
+    if goal_xy is not None and valid.size:
+        # the valid node nearest that goal, within PREV_GOAL_M (the graph is rebuilt at every decision: the goal's
+        # viewpoint may move a little or vanish)
+        d = np.hypot(*(g.pos[valid] - np.asarray(goal_xy)).T)
+        i = int(np.argmin(d))
+        if d[i] <= PREV_GOAL_M:
+            obs["prev_goal"][valid[i]] = 1
+    return obs
+
+
+def route_to(g: HetGraph, a: int, kept=None) -> np.ndarray:
+    """The polyline to drive to node ``a``: the graph's shortest path, or, when ``kept`` = (goal xy, the rest of
+    the route being driven to it) names the same goal and that rest is shorter, the rest (see
+    ``HetGraphExploreEnv._route_to``)."""
+    path = g.path_xy(a)
+    if kept is not None and np.array_equal(kept[0], g.pos[a]) and \
+            polyline_cum(kept[1])[-1] < polyline_cum(path)[-1] - 1e-9:
+        return kept[1]
+    return path
