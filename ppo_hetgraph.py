@@ -28,13 +28,12 @@ import torch.nn.functional as F
 import tyro
 
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
-from explore_env.training import resume as resume_rules
-from explore_env.training.checkpoint import CheckpointError, env_pickles, load_checkpoint, read_resume_state
-from explore_env.training.resume import (CHECKPOINT_FORMAT, NETWORK_FIELDS, POLICY_KEYS, RANK_SEED_OFFSET, RUN_KEYS,
-                                         check_resumable, policy_weights, restore_env, restore_run, resumed_args,
-                                         save_policy, save_run)
-from explore_env.training.run import (check_run_args, default_update_threads, guarded_step, init_distributed,
-                                      make_writer, size_chunks, weights_are_finite, weights_checksum)
+from explore_env.training.checkpoint import CheckpointError, env_pickles, load_checkpoint
+from explore_env.training.resume import (CHECKPOINT_FORMAT, POLICY_KEYS, RANK_SEED_OFFSET, RunCounters, args_from_dict,
+                                         policy_weights, prepare_run, restore_env, restore_run, save_policy, save_run)
+from explore_env.training.run import (EPISODE_INFO, all_ranks_sum, default_update_threads, guarded_step, init_distributed,
+                                      kl_says_stop, log_episode, make_writer, run_paths, say_stopped, size_chunks,
+                                      start_ranks_together, weights_are_finite, write_rank_checksum)
 from explore_env.world.specs import GRID, ROBOT
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
@@ -154,8 +153,7 @@ class Args:
     """the lambda for the general advantage estimation"""
     teacher_coef: float = 0.5
     """DAgger: the learner drives, a teacher that knows the true map labels each decision, and this weight times the
-    policy's cross-entropy to the label joins the loss (simulator only; the policy never reads the map); 0: the
-    paper's PPO alone"""
+    policy's cross-entropy to the label joins the loss (the policy never reads the map); 0: the paper's PPO alone"""
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
     num_minibatches: int = 4
@@ -201,13 +199,16 @@ STAGE_SHARES = tuple(share for share, _ in CURRICULUM)
 STAGE_HZ = tuple(hz for _, hz in CURRICULUM)
 
 
-def curriculum_stage(args: Args, episode_index: int, global_step: int) -> int:
-    """The stage (1-4) of a new episode: Algorithm 1, line 5 ("determine stage s by index")."""
+def curriculum_stage(args: Args, episode_index: int, global_step: int, rank: int = 0, world_size: int = 1) -> int:
+    """The stage (1-4) of a rank's new episode `episode_index` (under torchrun, episode index * world_size + rank of
+    the whole run): Algorithm 1, line 5 ("determine stage s by index"). The decision, the logs and the snapshots all
+    ask here."""
     if args.stage is not None:
         return args.stage
     if not args.curriculum:
         return len(CURRICULUM)
-    progress = episode_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
+    run_index = episode_index * world_size + rank
+    progress = run_index / args.total_episodes if args.total_episodes else global_step / args.total_timesteps
     return 1 + int(np.searchsorted(np.cumsum(STAGE_SHARES), progress, side="right").clip(0, len(CURRICULUM) - 1))
 
 
@@ -251,7 +252,9 @@ def main(args: Args) -> None:
     # torchrun sets WORLD_SIZE, RANK and LOCAL_RANK; without them this is one process
     world_size, rank = int(os.environ.get("WORLD_SIZE", "1")), int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    args, resume, state, init_weights = prepare_run(args, world_size)  # checked, envs split over the ranks
+    args, resume, state, init_weights = prepare_run(  # checked, envs split over the ranks
+        args, world_size, Args, load_policy, lambda a: gym.make(a.env_id, **env_kwargs(a, run_map_side(a))).close(),
+        len(CURRICULUM))
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.local_batch_size = int(args.local_num_envs * args.num_steps)
@@ -291,33 +294,31 @@ def main(args: Args) -> None:
         agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
-        flat = nn.utils.parameters_to_vector(agent.parameters())
-        dist.broadcast(flat, src=0)
-        nn.utils.vector_to_parameters(flat, agent.parameters())
-        random.seed(env_seed)
-        np.random.seed(env_seed % 2**32)
-        torch.manual_seed(env_seed)
+        start_ranks_together(agent, env_seed)
 
     # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
     # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
     labelling = bool(args.teacher_coef)  # the envs label each decision, until the teacher's weight reaches 0
+    n_local = args.local_num_envs
+    ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
+              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local),
+              teacher=np.full(n_local, -1, dtype=np.int64))
+    c = RunCounters()  # global_step, iteration, episodes started and finished, skipped updates: saved by name
 
-    def start_episodes(mask, obs, global_step, episodes_started, ep):
+    def start_episodes(mask, obs, labelling):
         """Reset the envs in `mask` into their next episodes, each with its index's seed and its curriculum
-        stage's decision frequency (Algorithm 1, line 5). Returns the merged observation and the episode count."""
+        stage's decision frequency (Algorithm 1, line 5); returns the merged observation."""
         idx = np.flatnonzero(mask)
         for n, i in enumerate(idx):
-            ep["index"][i] = episodes_started + n
-            # rank r's k-th episode stands for episode k * world_size + r of the whole run
-            ep["stage"][i] = curriculum_stage(args, (episodes_started + n) * world_size + rank, global_step)
+            ep["index"][i] = c.episodes_started + n
+            ep["stage"][i] = curriculum_stage(args, c.episodes_started + n, c.global_step, rank, world_size)
         hz_of = {i: STAGE_HZ[ep["stage"][i] - 1] for i in idx}
         for hz in dict.fromkeys(hz_of.values()):  # one masked reset per decision frequency
-            sub = np.zeros(args.local_num_envs, dtype=bool)
+            sub = np.zeros(n_local, dtype=bool)
             sub[[i for i in idx if hz_of[i] == hz]] = True
-            seeds = [episode_seed(env_seed, int(ep["index"][i])) if sub[i] else None
-                     for i in range(args.local_num_envs)]
+            seeds = [episode_seed(env_seed, int(ep["index"][i])) if sub[i] else None for i in range(n_local)]
             o, info = envs.reset(seed=seeds, options={"reset_mask": sub, "decision_hz": hz})
             obs = o if obs is None else {k: np.where(sub.reshape((-1,) + (1,) * (v.ndim - 1)), o[k], v)
                                          for k, v in obs.items()}
@@ -325,52 +326,39 @@ def main(args: Args) -> None:
             if labelling:
                 ep["teacher"][sub] = info["teacher_action"][sub]
         ep["ret"][idx], ep["len"][idx] = 0.0, 0
-        return obs, episodes_started + len(idx)
-
-    def checkpoint(iteration):  # everything a resumed run needs (explore_env/training/resume.py)
-        save_run(ckpt_path, agent, optimizer, args, dict(global_step=global_step, iteration=iteration,
-                 episodes_started=episodes_started, episodes_finished=episodes_finished,
-                 skipped_updates=skipped_updates), envs, envs_picklable, next_obs, ep)
+        c.episodes_started += len(idx)
+        return obs
 
     # TRY NOT TO MODIFY: start the game
-    n_local = args.local_num_envs
-    ep = dict(ret=np.zeros(n_local), len=np.zeros(n_local, dtype=np.int64), index=np.zeros(n_local, dtype=np.int64),
-              stage=np.ones(n_local, dtype=np.int64), start_coverage=np.zeros(n_local),
-              teacher=np.full(n_local, -1, dtype=np.int64))
-    global_step, iteration, episodes_started, episodes_finished = 0, 0, 0, 0
-    skipped_updates, consecutive_skips, last_return, next_obs = 0, 0, float("nan"), None
+    consecutive_skips, last_return, next_obs = 0, float("nan"), None
     if resume is not None:
         try:
-            counters, next_obs = restore_run(resume, state, agent, optimizer, ep, envs.single_observation_space)
+            c, next_obs = restore_run(resume, state, agent, optimizer, ep, envs.single_observation_space)
         except CheckpointError as e:
             envs.close()
             sys.exit(f"ppo_hetgraph: checkpoint {args.resume!r} {e}")
-        global_step, iteration, episodes_started, episodes_finished, skipped_updates = counters.values()
-    if next_obs is None:
-        if resume is not None:
+        if next_obs is None:
             print("ppo_hetgraph: the checkpoint holds no env states; resuming with fresh episodes (not exact)")
-        next_obs, episodes_started = start_episodes(np.ones(n_local, bool), None, global_step, episodes_started, ep)
+    if next_obs is None:
+        next_obs = start_episodes(np.ones(n_local, bool), None, labelling)
 
     pbar = None
     if args.progress_bar and is_main_process:
         from tqdm import tqdm
 
-        pbar = tqdm(total=args.num_iterations * args.batch_size, initial=global_step, unit="step", dynamic_ncols=True)
-    start_time, start_step, first_iteration, saved_iteration = time.time(), global_step, iteration + 1, iteration
+        pbar = tqdm(total=args.num_iterations * args.batch_size, initial=c.global_step, unit="step", dynamic_ncols=True)
+    start_time, start_step, first_iteration, saved_iteration = time.time(), c.global_step, c.iteration + 1, c.iteration
     stopped_early = False
-    while iteration < args.num_iterations:
-        finished_all = episodes_finished  # episodes ended on all ranks: they must agree on when to stop
-        if world_size > 1 and args.total_episodes:
-            t = torch.tensor([episodes_finished], dtype=torch.float64, device=device)
-            dist.all_reduce(t, op=dist.ReduceOp.SUM)
-            finished_all = int(t.item())
+    while c.iteration < args.num_iterations:
+        # episodes ended on all ranks: they must agree on when to stop
+        finished_all = all_ranks_sum(c.episodes_finished, world_size, device) if args.total_episodes else 0
         if args.total_episodes and finished_all >= args.total_episodes:
             break
-        if args.exit_after_iterations and iteration - first_iteration + 1 >= args.exit_after_iterations:
+        if args.exit_after_iterations and c.iteration - first_iteration + 1 >= args.exit_after_iterations:
             break
-        iteration += 1
+        c.iteration += 1
         # Annealing the rate if instructed to do so.
-        progress = (iteration - 1.0) / args.num_iterations
+        progress = (c.iteration - 1.0) / args.num_iterations
         if args.total_episodes:
             progress = max(progress, finished_all / args.total_episodes)
         optimizer.param_groups[0]["lr"] = lr_fraction(args, progress) * args.learning_rate
@@ -380,7 +368,7 @@ def main(args: Args) -> None:
             labelling = False
 
         for step in range(0, args.num_steps):
-            global_step += args.num_envs
+            c.global_step += args.num_envs
             obs_t = obs_to_tensors(next_obs, device)
             for k in obs_buf:
                 obs_buf[k][step] = obs_t[k]
@@ -410,14 +398,14 @@ def main(args: Args) -> None:
                         v_final = agent.get_value(obs_to_tensors(next_obs, device)).flatten()
                     bootstrap[step] = torch.where(torch.as_tensor(time_limit, device=device), v_final, 0.0)
                 for i in np.flatnonzero(done):
-                    episodes_finished += 1
+                    c.episodes_finished += 1
                     last_return = float(ep["ret"][i])
-                    log_episode(writer, global_step, last_return, ep["len"][i], ep["start_coverage"][i],
+                    log_episode(writer, c.global_step, last_return, ep["len"][i], ep["start_coverage"][i],
                                 {k: infos[k][i] for k in EPISODE_INFO})
-                next_obs, episodes_started = start_episodes(done, next_obs, global_step, episodes_started, ep)
+                next_obs = start_episodes(done, next_obs, labelling)
             if pbar is not None:
                 pbar.update(args.num_envs)
-                pbar.set_postfix(stage=int(ep["stage"].max()), episodes=episodes_finished, ret=f"{last_return:.2f}",
+                pbar.set_postfix(stage=int(ep["stage"].max()), episodes=c.episodes_finished, ret=f"{last_return:.2f}",
                                  refresh=False)
 
         # bootstrap value if not done
@@ -428,12 +416,8 @@ def main(args: Args) -> None:
 
         # flatten the batch
         b_obs = {k: v.reshape((-1,) + v.shape[2:]) for k, v in obs_buf.items()}
-        b_logprobs = logprobs.reshape(-1)
-        b_actions = actions.reshape(-1)
-        b_advantages = advantages.reshape(-1)
-        b_returns = returns.reshape(-1)
-        b_values = values.reshape(-1)
-        b_teacher = teacher_labels.reshape(-1)
+        b_logprobs, b_actions, b_advantages, b_returns, b_values, b_teacher = (
+            x.reshape(-1) for x in (logprobs, actions, advantages, returns, values, teacher_labels))
 
         # Optimizing the policy and value network; the env workers idle until the next rollout, so the update
         # may use their cores (same seed, same thread counts: the same curve)
@@ -457,25 +441,19 @@ def main(args: Args) -> None:
                 clipfracs += [stats["clipfrac"]]
 
                 # a non-finite loss or gradient is counted and skipped, never applied to the weights
-                if guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size):
-                    consecutive_skips = 0
-                else:
-                    skipped_updates += 1
-                    consecutive_skips += 1
-                    if consecutive_skips >= args.max_skipped_updates:
-                        stopped_early = True
-                        break
-            if stopped_early:
+                ok = guarded_step(agent, optimizer, loss, args.max_grad_norm, world_size)
+                c.skipped_updates += not ok
+                consecutive_skips = 0 if ok else consecutive_skips + 1
+                stopped_early = consecutive_skips >= args.max_skipped_updates
+                if stopped_early:
+                    break
+            if stopped_early or (args.target_kl is not None and
+                                 kl_says_stop(stats["approx_kl"], args.target_kl, world_size)):
                 break
-            if args.target_kl is not None and kl_says_stop(stats["approx_kl"], args.target_kl, world_size):
-                break
-
         torch.set_num_threads(args.torch_threads)
         if stopped_early:
-            writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
-            print(f"ppo_hetgraph: stopping at iteration {iteration}: {consecutive_skips} consecutive updates had a "
-                  f"non-finite loss or gradient and were skipped; the last good checkpoint is "
-                  f"{ckpt_path if os.path.exists(ckpt_path) else '(none was written)'}", file=sys.stderr)
+            writer.add_scalar("charts/skipped_updates", c.skipped_updates, c.global_step)
+            say_stopped("ppo_hetgraph", c.iteration, consecutive_skips, ckpt_path)
             break
 
         y_pred, y_true = b_values.cpu().numpy(), b_returns.cpu().numpy()
@@ -483,39 +461,36 @@ def main(args: Args) -> None:
         explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
 
         # TRY NOT TO MODIFY: record rewards for plotting purposes
-        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        stage_now = curriculum_stage(args, c.episodes_started, c.global_step, rank, world_size)
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], c.global_step)
         for k in ("value_loss", "policy_loss", "entropy", "old_approx_kl", "approx_kl"):
-            writer.add_scalar(f"losses/{k}", stats[k].item(), global_step)
+            writer.add_scalar(f"losses/{k}", stats[k].item(), c.global_step)
         if teacher_coef > 0:
-            writer.add_scalar("losses/teacher_ce", stats["teacher_ce"].item(), global_step)
-            writer.add_scalar("charts/teacher_agreement", stats["teacher_agree"].item(), global_step)
-            writer.add_scalar("charts/teacher_coef", teacher_coef, global_step)
-        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
-        writer.add_scalar("losses/explained_variance", explained_var, global_step)
-        writer.add_scalar("charts/skipped_updates", skipped_updates, global_step)
-        writer.add_scalar("charts/curriculum_stage", curriculum_stage(args, episodes_started, global_step),
-                          global_step)
-        writer.add_scalar("charts/SPS", int((global_step - start_step) / (time.time() - start_time)), global_step)
+            writer.add_scalar("losses/teacher_ce", stats["teacher_ce"].item(), c.global_step)
+            writer.add_scalar("charts/teacher_agreement", stats["teacher_agree"].item(), c.global_step)
+            writer.add_scalar("charts/teacher_coef", teacher_coef, c.global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), c.global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, c.global_step)
+        writer.add_scalar("charts/skipped_updates", c.skipped_updates, c.global_step)
+        writer.add_scalar("charts/curriculum_stage", stage_now, c.global_step)
+        writer.add_scalar("charts/SPS", int((c.global_step - start_step) / (time.time() - start_time)), c.global_step)
 
-        stage_now = curriculum_stage(args, episodes_started * world_size, global_step)
-        if args.save_model and is_main_process and args.curriculum and args.stage is None:
-            stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")
-            if stage_now > 1 and not os.path.exists(stage_file) and weights_are_finite(agent):  # as the stage began
-                save_policy(stage_file, agent, args, global_step, iteration)
-        if args.save_model and is_main_process and iteration % args.save_every == 0:
-            checkpoint(iteration)
-            saved_iteration = iteration
+        if args.save_model and is_main_process and args.curriculum and args.stage is None and stage_now > 1:
+            stage_file = os.path.join(run_dir, f"stage{stage_now}_start.pt")  # the weights as the stage began
+            if not os.path.exists(stage_file) and weights_are_finite(agent):
+                save_policy(stage_file, agent, args, c.global_step, c.iteration)
+        if args.save_model and is_main_process and c.iteration % args.save_every == 0:
+            save_run(ckpt_path, agent, optimizer, args, c, envs, envs_picklable, next_obs, ep)
+            saved_iteration = c.iteration
 
     if args.save_model and is_main_process and not stopped_early:
-        if saved_iteration != iteration:
-            checkpoint(iteration)
+        if saved_iteration != c.iteration:
+            save_run(ckpt_path, agent, optimizer, args, c, envs, envs_picklable, next_obs, ep)
         print(f"model saved to {ckpt_path}")
     if pbar is not None:
         pbar.close()
     if args.rank_checksum_dir:
-        os.makedirs(args.rank_checksum_dir, exist_ok=True)
-        with open(os.path.join(args.rank_checksum_dir, f"rank{rank}.sha256"), "w") as f:
-            f.write(weights_checksum(agent) + "\n")
+        write_rank_checksum(args.rank_checksum_dir, rank, agent)
     envs.close()
     writer.close()
     if world_size > 1:
@@ -721,15 +696,6 @@ class Agent(nn.Module):
         return action if np.ndim(obs["node_mask"]) == 2 else action[0]
 
 
-def run_paths(args: Args):
-    """(run name, run folder, checkpoint path): a resumed run writes back to its own checkpoint."""
-    if args.resume:
-        run_dir = os.path.dirname(os.path.abspath(args.resume))
-        return os.path.basename(run_dir), run_dir, args.resume
-    run_name = f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
-    return run_name, os.path.join("runs", run_name), os.path.join("runs", run_name, "checkpoint.pt")
-
-
 def rollout_storage(args: Args, envs, device):
     """The rollout buffers: observations (a dict of (T, E, ...) tensors), then actions, log-probabilities,
     rewards, ends, bootstrap values and values (T, E)."""
@@ -794,35 +760,6 @@ def teacher_loss(logp_all, labels):
     return -lp.gather(1, lab.view(-1, 1)).mean(), (lp.argmax(1) == lab).float().mean()
 
 
-def kl_says_stop(approx_kl, target_kl: float, world_size: int) -> bool:
-    """The target_kl early stop; under torchrun on the ranks' mean KL, so all ranks stop together."""
-    if world_size > 1:
-        dist.all_reduce(approx_kl, op=dist.ReduceOp.SUM)
-        approx_kl /= world_size
-    return bool(approx_kl > target_kl)
-
-
-# ------------------------------------------------------------------------------------------------ logging
-EPISODE_INFO = ("coverage", "distance_m", "exploration_time_s", "completed", "decision_hz")
-
-
-def exploration_rate(coverage_gain: float, distance_m: float) -> float:
-    """charts/exploration_rate: coverage gained per metre driven, x100 (percent of the map per metre)."""
-    return 100.0 * coverage_gain / distance_m if distance_m > 0 else 0.0
-
-
-def log_episode(writer, global_step: int, ret: float, length: int, start_coverage: float, info: dict) -> None:
-    writer.add_scalar("charts/episodic_return", ret, global_step)
-    writer.add_scalar("charts/episodic_length", length, global_step)
-    writer.add_scalar("charts/coverage", info["coverage"], global_step)
-    writer.add_scalar("charts/travel_distance", info["distance_m"], global_step)
-    writer.add_scalar("charts/exploration_time", info["exploration_time_s"], global_step)
-    writer.add_scalar("charts/exploration_rate", exploration_rate(info["coverage"] - start_coverage,
-                                                                  info["distance_m"]), global_step)
-    writer.add_scalar("charts/completed", float(info["completed"]), global_step)
-    writer.add_scalar("charts/decision_hz", info["decision_hz"], global_step)
-
-
 # ------------------------------------------------------------------------------------------------ network ops
 def masked_categorical(logits, action_mask):
     """Log-probabilities and entropy over valid actions only: masked logits get the dtype's minimum, so their
@@ -880,12 +817,6 @@ def linear_attention_terms(q, k, v, node_mask):
     k_sum = k.sum(1).unsqueeze(-1) * c  # K~^T 1 / N, (B, d, 1)
     diag = (1.0 + torch.bmm(q, k_sum)).clamp_min(1e-6)  # eq. (3): D = diag(1 + Q~(K~^T 1)/N)
     return torch.baddbmm(v, q, kv), diag  # V + Q~(K~^T V)/N, D
-
-
-def linear_global_attention(q, k, v, node_mask):
-    """Eqs. (2)-(4) without the beta residual: D^-1 [V + Q~(K~^T V)/N]; padded rows give 0."""
-    bracket, diag = linear_attention_terms(q, k, v, node_mask)
-    return bracket / diag
 
 
 def gcn_operator(edge_index, edge_mask, n_nodes: int):
@@ -952,57 +883,16 @@ def graph_attention_mask(edge_index, edge_mask, node_mask, mode: str):
 
 # ------------------------------------------------------------------------------------------------ checkpoint
 # What a checkpoint holds, what --resume takes from where, saving and restoring a run: explore_env/training/resume.py.
-def args_from_dict(d: dict) -> Args:
-    return resume_rules.args_from_dict(Args, d)
-
-
 def load_policy(path: str, device="cpu"):
     """(agent, args) from a checkpoint, agent in eval mode; CheckpointError on a corrupt or mismatched file."""
     ckpt = load_checkpoint(path, CHECKPOINT_FORMAT, POLICY_KEYS, device)
-    args = args_from_dict(ckpt["args"])
+    args = args_from_dict(Args, ckpt["args"])
     agent = Agent(args).to(device)
     try:
         agent.load_state_dict(policy_weights(ckpt["model_state_dict"]))
     except RuntimeError as e:
         raise CheckpointError(f"checkpoint {path!r} does not match the network its args describe: {e}") from e
     return agent.eval(), args
-
-
-def prepare_run(args: Args, world_size: int):
-    """Check the command line, read --resume / --init-from, fill the runtime fields.
-    Returns (args, resume checkpoint or None, its resume state or None, initial weights or None)."""
-    def fail(msg):
-        sys.exit(f"ppo_hetgraph: {msg}")
-
-    if world_size > 1 and args.resume:
-        fail("--resume is single-process only (a checkpoint holds rank 0's envs alone); run it without torchrun")
-    if args.resume and args.init_from:
-        fail("give --resume (continue a run) or --init-from (a new run from its weights), not both")
-    resume = state = init_weights = None
-    try:
-        if args.init_from:
-            init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
-            clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
-                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
-            if clash:
-                fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
-            init_weights = init_agent.state_dict()
-        if args.resume:
-            resume = load_checkpoint(args.resume, CHECKPOINT_FORMAT, POLICY_KEYS)
-            state = read_resume_state(resume, args.resume, RUN_KEYS)
-            check_resumable(resume["args"])
-            args = resumed_args(args, args_from_dict(resume["args"]))
-    except CheckpointError as e:
-        fail(str(e))
-    try:
-        check_run_args(args, world_size, len(CURRICULUM))
-    except ValueError as e:
-        fail(str(e))
-    try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
-        gym.make(args.env_id, **env_kwargs(args, run_map_side(args))).close()
-    except ValueError as e:
-        fail(f"bad environment argument: {e}")
-    return args, resume, state, init_weights
 
 
 if __name__ == "__main__":

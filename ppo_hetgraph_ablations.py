@@ -33,6 +33,7 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
+from explore_env.training.run import exploration_rate
 from explore_env.world.specs import ROBOT, hz_label
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -210,7 +211,7 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     for e in range(args.eval_episodes):
         r = run_episode(env, planner, ph.episode_seed(args.eval_seed, e))
         rows.append(dict(return_=r["return"], travel_distance_m=r["distance_m"], coverage=r["coverage"],
-                         exploration_rate=ph.exploration_rate(r["coverage"] - r["start_coverage"], r["distance_m"]),
+                         exploration_rate=exploration_rate(r["coverage"] - r["start_coverage"], r["distance_m"]),
                          completed=float(r["completed"]), exploration_time_s=r["exploration_time_s"]))
     env.close()
     return {k.rstrip("_"): float(np.mean([r[k] for r in rows])) for k in rows[0]}

@@ -24,8 +24,8 @@ from tqdm import tqdm
 
 import ppo_hetgraph as ph
 from explore_env.planners.classical import make_planner
-from explore_env.training.resume import save_policy
-from explore_env.training.run import default_update_threads, guarded_step
+from explore_env.training.resume import args_from_dict, save_policy
+from explore_env.training.run import default_update_threads, guarded_step, run_name
 from explore_env.world.specs import ROBOT, check_decision_hz
 
 
@@ -70,7 +70,7 @@ def expert_episode(job: tuple) -> tuple[list, float, bool]:
     agent = None
     if driver is not None:
         torch.set_num_threads(1)
-        agent = ph.Agent(ph.args_from_dict(driver[0]))
+        agent = ph.Agent(args_from_dict(ph.Args, driver[0]))
         agent.load_state_dict(driver[1])
         agent.eval()
     env = gym.make(env_id, **kw)
@@ -226,7 +226,7 @@ def main(args: Args) -> str:
         gym.make(args.env_id, **kw).close()
     except ValueError as e:
         sys.exit(f"ppo_hetgraph_imitate: bad environment argument: {e}")
-    run_dir = os.path.join("runs", f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}")
+    run_dir = os.path.join("runs", run_name(args))
     writer = SummaryWriter(run_dir)
     random.seed(args.seed)
     np.random.seed(args.seed)

@@ -41,15 +41,17 @@ import numpy as np
 import tyro
 from report import machine_info, write_json
 
+from explore_env.planners.classical import LABELS, METHODS
+from explore_env.world.scenes import PAPER_SCENES
 from explore_env.world.specs import ROBOT, hz_label, positive
 
 
 @dataclass
 class Args:
-    methods: list[str] = field(default_factory=lambda: ["nearest_frontier", "fael", "tare"])
+    methods: list[str] = field(default_factory=lambda: list(METHODS))
     """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint); also teacher,
     issue 26's teacher that knows the true map (a reference, like the oracle, never a classical row)"""
-    scenes: list[str] = field(default_factory=lambda: ["pillars", "partitions", "maze"])
+    scenes: list[str] = field(default_factory=lambda: list(PAPER_SCENES))
     """generated scenes to run (ignored with --map-dir)"""
     trials: int = 10
     """trials per scene; trial t resets every method with the seed `seed + t`"""
@@ -434,14 +436,14 @@ def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]
     return [e for e in prev["episodes"] if key(e) not in here]
 
 
-def main(args: Args) -> dict:
-    if args.quick:
-        args.trials = 1 if args.trials == Args.trials else args.trials
-        args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
-    prev = load_merge(args.merge, args) if args.merge else None
+TABLE_METHODS = METHODS + ("teacher",)  # the classical planners, and the teacher that knows the map
+
+
+def check_args(args: Args) -> None:
+    """Exit with one line on a bad command line (an unknown method, a checkpoint that does not load, ...)."""
     for m in args.methods:
-        if m not in ("nearest_frontier", "fael", "tare", "teacher"):
-            raise SystemExit(f"table1: unknown method {m!r} (nearest_frontier, fael, tare, teacher; "
+        if m not in TABLE_METHODS:
+            raise SystemExit(f"table1: unknown method {m!r} ({', '.join(TABLE_METHODS)}; "
                              "the policy comes with --checkpoint)")
     if args.checkpoint:
         from ppo_hetgraph import CheckpointError, load_policy
@@ -459,22 +461,22 @@ def main(args: Args) -> dict:
                 positive(getattr(args, name), f"--{name.replace('_', '-')}")
             except ValueError as e:
                 raise SystemExit(f"table1: {e}") from None
-    os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
-    os.environ.setdefault("MKL_NUM_THREADS", "1")
-    # (numba's threads: _init_worker sets them per process; NUMBA_NUM_THREADS set here, after numba was imported,
-    # made numba refuse the next in-process compile with --workers 1)
-    from tqdm import tqdm
 
+
+def map_sources(args: Args) -> list:
+    """(name, map file or None) per scene or map file of the run."""
     if args.map_dir is not None:
-        sources = [(Path(p).stem, p) for p in map_files(args.map_dir)]
-    else:
-        from explore_env.world.scenes import SCENES
+        return [(Path(p).stem, p) for p in map_files(args.map_dir)]
+    from explore_env.world.scenes import SCENES
 
-        bad = [s for s in args.scenes if s not in SCENES]
-        if bad:
-            raise SystemExit(f"table1: unknown scenes {bad}; choose from {', '.join(SCENES)}")
-        sources = [(s, None) for s in args.scenes]
+    bad = [s for s in args.scenes if s not in SCENES]
+    if bad:
+        raise SystemExit(f"table1: unknown scenes {bad}; choose from {', '.join(SCENES)}")
+    return [(s, None) for s in args.scenes]
 
+
+def make_tasks(args: Args, sources: list) -> list:
+    """One task per (trial, map, method), and one "map" task per (trial, map) that records the map and its oracle."""
     runs = [(m, None) for m in args.methods] + [("policy", c) for c in args.checkpoint]
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
                   max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
@@ -486,24 +488,32 @@ def main(args: Args) -> dict:
             base = dict(common, scene=scene, map_path=path, trial=t, seed=args.seed + t)
             tasks.append(dict(base, method="map"))
             tasks += [dict(base, method=m, checkpoint=c) for m, c in runs]
+    return tasks
 
-    t_start = time.perf_counter()
+
+def run_tasks(tasks: list, workers: int) -> list:
+    """Every task's record, in this process or in a pool of `workers` (with a progress bar)."""
+    from tqdm import tqdm
+
     results = []
     bar = tqdm(total=len(tasks), desc="table1", unit="task", dynamic_ncols=True)
-    if args.workers <= 1:
+    if workers <= 1:
         for task in tasks:
             results.append(run_task(task))
             bar.update(1)
     else:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(args.workers, len(tasks)), initializer=_init_worker) as pool:
+        with mp.get_context("spawn").Pool(min(workers, len(tasks)), initializer=_init_worker) as pool:
             for rec in pool.imap_unordered(run_task, tasks):
                 results.append(rec)
                 bar.update(1)
                 bar.set_postfix_str(f"{rec['method']} {rec['scene']} #{rec['trial']}")
     bar.close()
-    wall = time.perf_counter() - t_start
+    return results
 
+
+def collate(results: list, prev, sources: list, methods) -> tuple:
+    """(maps, episodes, the rows' order, the episodes merged from `prev`) from the records of this run and an
+    earlier one's; warns when an episode did not start where its trial's map did."""
     merged = []
     if prev is not None:
         merged = merge_runs(prev, [r for r in results if r["method"] != "map"],
@@ -511,21 +521,59 @@ def main(args: Args) -> dict:
         for e in merged:  # an earlier run's drawn trajectory (its figure trial's) comes back as an array
             if e.get("path") is not None:
                 e["path"] = np.asarray(e["path"], np.float64).reshape(-1, 2)
-        results += merged
+        results = results + merged
     relabel_shared_labels(results)
     rank = {scene: q for q, (scene, _) in enumerate(sources)}
     maps = sorted((r for r in results if r["method"] == "map"), key=lambda r: (rank[r["scene"]], r["trial"]))
     episodes = sorted((r for r in results if r["method"] != "map"),
                       key=lambda r: (rank[r["scene"]], r["trial"], r["label"]))
-    from explore_env.planners.classical import LABELS
-
-    merged_planners = [LABELS[m] for m in ("nearest_frontier", "fael", "tare") if any(e["method"] == m for e in merged)]
-    order = list(dict.fromkeys([LABELS[m] for m in args.methods] + merged_planners + [e["label"] for e in episodes]))
-    # identical starts across methods, per trial
-    start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}
+    merged_planners = [LABELS[m] for m in METHODS if any(e["method"] == m for e in merged)]
+    order = list(dict.fromkeys([LABELS[m] for m in methods] + merged_planners + [e["label"] for e in episodes]))
+    start = {(m["scene"], m["trial"]): m["start_xy"] for m in maps}  # identical starts across methods, per trial
     mism = [e for e in episodes if not np.allclose(e["start_xy"], start[(e["scene"], e["trial"])])]
     if mism:
         print(f"table1: warning: {len(mism)} episodes did not start where their trial's map task did")
+    return maps, episodes, order, merged
+
+
+def table_note(args: Args, meta: dict, wall: float, prev, merged: list) -> str:
+    """The protocol, the command and the definitions that head table1.md."""
+    size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
+    grid = "".join(f", {v:g} {u}" for v, u in ((args.res_m, "m/cell"), (args.sensor_range_m, "m LiDAR")) if v is not None)
+    parts = [f"Table I: {args.trials} trial(s) per scene, {hz_label(args.decision_hz)}, maps {size}{grid}, stop at "
+             f"{args.coverage_goal:.0%} coverage, seeds {args.seed}..{args.seed + args.trials - 1}"]
+    if args.policy_loop_breaker:
+        parts.append(", learned policies with the planners' loop breaker")
+    parts.append(f". Wall time {wall:.0f} s with {args.workers} worker(s) on {meta['machine']['cores']} cores "
+                 f"({meta['machine']['cpu']}).\n\nCommand: `python benchmarks/{meta['command']}`\n\n")
+    if prev is not None and merged:
+        all_drawn = all(e.get("path") is not None for e in merged if e["trial"] == args.fig_trial)
+        parts.append(f"Rows {', '.join(meta['merged_from']['rows'])} come from the earlier run `python benchmarks/"
+                     f"{prev['command']}` (same protocol and maps; their runtimes were measured in that run"
+                     + ("" if all_drawn else ", and the trajectory figure shows only the rows whose trajectories "
+                        "that run kept") + ").\n\n")
+    parts.append("Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "
+                 "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
+                 "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "
+                 "2 m/s (a lower bound). Best (lowest) value among the methods in bold.\n\n")
+    return "".join(parts)
+
+
+def main(args: Args) -> dict:
+    if args.quick:
+        args.trials = 1 if args.trials == Args.trials else args.trials
+        args.map_side_m = 24.0 if args.map_side_m is None else args.map_side_m
+    prev = load_merge(args.merge, args) if args.merge else None
+    check_args(args)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by the workers
+    os.environ.setdefault("MKL_NUM_THREADS", "1")
+    # (numba's threads: _init_worker sets them per process; NUMBA_NUM_THREADS set here, after numba was imported,
+    # made numba refuse the next in-process compile with --workers 1)
+    sources = map_sources(args)
+    t_start = time.perf_counter()
+    results = run_tasks(make_tasks(args, sources), args.workers)
+    wall = time.perf_counter() - t_start
+    maps, episodes, order, merged = collate(results, prev, sources, args.methods)
     summary = summarise(episodes, maps, order)
 
     out = Path(args.out)
@@ -547,31 +595,11 @@ def main(args: Args) -> dict:
               maps=[{k: v for k, v in m.items() if k not in strip} for m in maps],
               summary=summary)
     write_json(out / "results.json", js)
-    hz = hz_label(args.decision_hz)
-    size = "paper size" if args.map_side_m is None else f"{args.map_side_m:g} m side"
-    table = markdown(summary)
-    grid = "".join(f", {v:g} {u}" for v, u in ((args.res_m, "m/cell"), (args.sensor_range_m, "m LiDAR")) if v is not None)
-    note = (f"Table I: {args.trials} trial(s) per scene, {hz}, maps {size}{grid}, stop at {args.coverage_goal:.0%} "
-            "coverage, "
-            f"seeds {args.seed}..{args.seed + args.trials - 1}"
-            + (", learned policies with the planners' loop breaker" if args.policy_loop_breaker else "")
-            + f". Wall time {wall:.0f} s with {args.workers} "
-            "worker(s) on "
-            f"{meta['machine']['cores']} cores ({meta['machine']['cpu']}).\n\n"
-            f"Command: `python benchmarks/{meta['command']}`\n\n"
-            + (f"Rows {', '.join(meta['merged_from']['rows'])} come from the earlier run `python benchmarks/"
-               f"{prev['command']}` (same protocol and maps; their runtimes were measured in that run"
-               + ("" if all(e.get("path") is not None for e in merged if e["trial"] == args.fig_trial) else
-                  ", and the trajectory figure shows only the rows whose trajectories that run kept")
-               + ").\n\n" if prev is not None and merged else "") +
-            "Runtime: mean wall-clock seconds per decision (env sensing and graph update + planning). "
-            "Std: sample (ddof=1). Velocity: avg distance / avg time. Distance / oracle: mean over trials of the "
-            "method's distance over the oracle's tour length on the same map. Oracle time: its tour length at "
-            "2 m/s (a lower bound). Best (lowest) value among the methods in bold.\n\n")
-    progress = markdown_progress(summary)
+    table, progress = markdown(summary), markdown_progress(summary)
     (out / "table1.md").write_text(
-        note + table + "\nWhere the distance goes (median over trials; a change of mind is a decision whose goal is "
-        "more than 1 m from the previous goal while that goal was still more than 1 m away):\n\n" + progress)
+        table_note(args, meta, wall, prev, merged) + table + "\nWhere the distance goes (median over trials; a change "
+        "of mind is a decision whose goal is more than 1 m from the previous goal while that goal was still more "
+        "than 1 m away):\n\n" + progress)
     figure(out / "trajectories.png", episodes, maps, order, args.fig_trial)
     coverage_figure(out / "coverage.png", summary)
     print(table)

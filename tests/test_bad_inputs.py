@@ -195,7 +195,7 @@ CLI_CASES = [
      r"ppo_hetgraph: bad environment argument: max_decisions must be None or a positive integer, got 0", None),
     ("cli-teacher", "--teacher-coef -1", lambda t: ["--teacher-coef", "-1"],
      r"ppo_hetgraph: --teacher-coef must be at least 0 and --teacher-decay in \(0, 1\], got -1.0 and 0.5",
-     "test_learning_signal.py::test_bad_teacher_settings_are_refused_by_name"),
+     "test_teacher.py::test_bad_teacher_settings_are_refused_by_name"),
 ]
 
 
@@ -247,7 +247,7 @@ CKPT_CASES = [
     ("ckpt-removed-arm", "--resume of a run trained with a removed training option (--lr-schedule stage)", "--resume",
      "removed-arm", r"this run was trained with --lr-schedule stage, which this version removed; start a new run "
      r"from its weights with --init-from",
-     "test_learning_signal.py::test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor"),
+     "test_teacher.py::test_a_checkpoint_of_the_removed_map_reading_critic_acts_with_its_own_actor"),
     ("ckpt-contradicted", "--resume with a contradicting command line (--encoder mha)", "--resume --encoder mha",
      "as-is", r"the command line does not match the checkpoint it resumes:\n  --encoder: checkpoint 'hybrid', "
      r"command line 'mha'", "test_ppo_e2e.py::test_resume_with_a_contradicting_command_line_fails_clearly"),

@@ -11,6 +11,7 @@ import torch
 
 import ppo_hetgraph as ph
 from explore_env.training.checkpoint import save_checkpoint
+from explore_env.training.resume import resumed_args
 
 PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt")
 
@@ -46,11 +47,11 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
 def test_resume_rejects_a_command_line_that_contradicts_the_checkpoint():
     saved = ph.Args(encoder="gcn", seed=3, total_timesteps=1000)
     with pytest.raises(ph.CheckpointError, match="--encoder"):
-        ph.resumed_args(ph.Args(encoder="mha", resume="x"), saved)
-    merged = ph.resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
+        resumed_args(ph.Args(encoder="mha", resume="x"), saved)
+    merged = resumed_args(ph.Args(resume="x", total_timesteps=5000, exit_after_iterations=2), saved)
     assert (merged.encoder, merged.seed, merged.total_timesteps, merged.exit_after_iterations) == ("gcn", 3, 5000, 2)
     interrupted = ph.Args(encoder="gcn", seed=3, total_timesteps=1000, exit_after_iterations=1, save_model=True)
-    merged = ph.resumed_args(ph.Args(resume="x"), interrupted)  # defaults on the command line: the run's own
+    merged = resumed_args(ph.Args(resume="x"), interrupted)  # defaults on the command line: the run's own
     assert (merged.total_timesteps, merged.save_model, merged.exit_after_iterations) == (1000, True, None)
 
 

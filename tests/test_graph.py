@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -135,8 +136,6 @@ def test_edges_beyond_the_observation_slots_are_counted_as_dropped():
 
 
 def test_triangle_and_scipy_backends_give_the_same_delaunay_edges():
-    pytest = __import__("pytest")
-    pytest.importorskip("triangle")
     rng = np.random.default_rng(0)
     pts = rng.random((400, 2)) * 50
     a = delaunay_edges(pts, "scipy")

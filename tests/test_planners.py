@@ -196,11 +196,11 @@ def test_oracle_path_stays_in_free_space():
 # --------------------------------------------------------------------------- the learned policy
 
 def test_policy_planner_loads_a_checkpoint_and_plays_valid_actions(tmp_path):
-    ppo = pytest.importorskip("ppo_hetgraph")
     from dataclasses import asdict
 
     import torch
 
+    import ppo_hetgraph as ppo
     from explore_env.planners.policy import PolicyPlanner
 
     for encoder, label in (("hybrid", "Proposed"), ("mha", "DRLE-like")):

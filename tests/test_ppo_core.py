@@ -1,6 +1,6 @@
 """The PPO core of ppo_hetgraph.py as the training loop calls it (compute_gae, ppo_loss, kl_says_stop), checked
 against values worked out by hand; the decoder's robot query; and the learner's pinned weights. (The world's and
-Table I's boundary values: tests/test_references.py.)"""
+Table I's boundary values: tests/test_boundaries_of_units.py.)"""
 
 from pathlib import Path
 
@@ -9,6 +9,7 @@ import pytest
 import torch
 
 import ppo_hetgraph as ph
+from explore_env.training.run import kl_says_stop
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -93,8 +94,8 @@ def test_loss_weighs_the_value_and_entropy_terms():
 
 
 def test_kl_stop_compares_the_approximate_kl_with_the_target():
-    assert ph.kl_says_stop(torch.tensor(0.03), 0.02, 1)
-    assert not ph.kl_says_stop(torch.tensor(0.01), 0.02, 1)
+    assert kl_says_stop(torch.tensor(0.03), 0.02, 1)
+    assert not kl_says_stop(torch.tensor(0.01), 0.02, 1)
 
 
 @pytest.mark.slow  # a training run

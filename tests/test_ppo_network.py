@@ -14,9 +14,16 @@ from hypothesis import strategies as st
 
 import ppo_hetgraph as ph
 from explore_env.spaces import stack_observations, synthetic_observation
-from explore_env.training.run import guarded_step, size_chunks
+from explore_env.training.run import exploration_rate, guarded_step, size_chunks
+from tests.dense import dense_a_hat
 
 torch.set_num_threads(1)
+
+
+def linear_global_attention(q, k, v, node_mask):
+    """Eqs. (2)-(4) without the beta residual, from the network's own terms: D^-1 [V + Q~(K~^T V)/N]."""
+    bracket, diag = ph.linear_attention_terms(q, k, v, node_mask)
+    return bracket / diag
 
 
 def naive_linear_attention(q, k, v):
@@ -33,7 +40,7 @@ def test_linear_attention_equals_naive_eqs_3_4():
     g = torch.Generator().manual_seed(0)
     for n in (1, 2, 7, 60):
         q, k, v = (torch.randn(n, 16, generator=g, dtype=torch.float64) for _ in range(3))
-        out = ph.linear_global_attention(q[None], k[None], v[None], torch.ones(1, n, dtype=torch.bool))[0]
+        out = linear_global_attention(q[None], k[None], v[None], torch.ones(1, n, dtype=torch.bool))[0]
         torch.testing.assert_close(out, naive_linear_attention(q, k, v), rtol=1e-9, atol=1e-9)
 
 
@@ -44,7 +51,7 @@ def test_linear_attention_padded_batch_equals_each_graph_alone():
     mask = torch.zeros(len(sizes), n_max, dtype=torch.bool)
     for b, n in enumerate(sizes):
         mask[b, :n] = True
-    out = ph.linear_global_attention(q, k, v, mask)
+    out = linear_global_attention(q, k, v, mask)
     for b, n in enumerate(sizes):
         torch.testing.assert_close(out[b, :n], naive_linear_attention(q[b, :n], k[b, :n], v[b, :n]))
         assert torch.all(out[b, n:] == 0)
@@ -56,9 +63,9 @@ def test_linear_attention_real_nodes_unchanged_by_padding(n, pad, seed):
     g = torch.Generator().manual_seed(seed)
     q, k, v = (torch.randn(1, n, 8, generator=g, dtype=torch.float64) for _ in range(3))
     junk = [torch.randn(1, pad, 8, generator=g, dtype=torch.float64) * 100 for _ in range(3)]
-    ref = ph.linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
+    ref = linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
     mask = torch.cat([torch.ones(1, n), torch.zeros(1, pad)], 1).bool()
-    out = ph.linear_global_attention(*(torch.cat([a, j], 1) for a, j in zip((q, k, v), junk)), mask)
+    out = linear_global_attention(*(torch.cat([a, j], 1) for a, j in zip((q, k, v), junk)), mask)
     torch.testing.assert_close(out[:, :n], ref)
 
 
@@ -66,7 +73,7 @@ def test_linear_attention_forms_no_n_by_n_matrix():
     # 200,000 nodes: an N x N float32 matrix would need 160 GB, so finishing at all shows it is never formed
     n, d = 200_000, 16
     q, k, v = (torch.randn(1, n, d) for _ in range(3))
-    out = ph.linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
+    out = linear_global_attention(q, k, v, torch.ones(1, n, dtype=torch.bool))
     assert out.shape == (1, n, d) and torch.isfinite(out).all()
 
 
@@ -77,13 +84,8 @@ def test_gcn_propagate_equals_dense_symmetric_normalised_adjacency():
     h = torch.randn(2, 40, 5, dtype=torch.float64)
     out = ph.gcn_propagate(h, ph.gcn_operator(t["edge_index"], t["edge_mask"], 40))
     for b in range(2):
-        a = torch.zeros(40, 40, dtype=torch.float64)
-        e = t["edge_index"][b][:, t["edge_mask"][b].bool()]
-        a[e[0], e[1]] = 1.0
-        a[e[1], e[0]] = 1.0
-        a_hat = a + torch.eye(40, dtype=torch.float64)
-        dinv = torch.diag(a_hat.sum(1).rsqrt())
-        torch.testing.assert_close(out[b], dinv @ a_hat @ dinv @ h[b])
+        a_hat = dense_a_hat(t["edge_index"][b][:, t["edge_mask"][b].bool()], 40)
+        torch.testing.assert_close(out[b], a_hat @ h[b])
 
 
 def test_gcn_propagate_backpropagates_through_the_transposed_operator():
@@ -95,13 +97,8 @@ def test_gcn_propagate_backpropagates_through_the_transposed_operator():
     w = torch.randn(2, 32, 4, dtype=torch.float64)
     (ph.gcn_propagate(h, ph.gcn_operator(t["edge_index"], t["edge_mask"], 32)) * w).sum().backward()
     for b in range(2):
-        a = torch.zeros(32, 32, dtype=torch.float64)
-        e = t["edge_index"][b][:, t["edge_mask"][b].bool()]
-        a[e[0], e[1]] = 1.0
-        a[e[1], e[0]] = 1.0
-        a_hat = a + torch.eye(32, dtype=torch.float64)
-        dinv = torch.diag(a_hat.sum(1).rsqrt())
-        torch.testing.assert_close(h.grad[b], (dinv @ a_hat @ dinv).T @ w[b])
+        a_hat = dense_a_hat(t["edge_index"][b][:, t["edge_mask"][b].bool()], 32)
+        torch.testing.assert_close(h.grad[b], a_hat.T @ w[b])
 
 
 def test_decoder_equals_standard_multi_head_attention_with_the_robot_as_query():
@@ -297,8 +294,8 @@ def test_guarded_step_leaves_weights_untouched_on_nan_loss_or_gradient():
 
 
 def test_exploration_rate_is_percent_of_map_per_metre():
-    assert math.isclose(ph.exploration_rate(0.5, 100.0), 0.5)
-    assert ph.exploration_rate(0.5, 0.0) == 0.0
+    assert math.isclose(exploration_rate(0.5, 100.0), 0.5)
+    assert exploration_rate(0.5, 0.0) == 0.0
 
 
 def test_a_nodes_embedding_and_a_distant_change_through_the_global_branch():

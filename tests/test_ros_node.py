@@ -24,7 +24,14 @@ try:
 except ImportError as e:
     HAVE_ROS, WHY = False, str(e)
 
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(not HAVE_ROS, reason=f"ROS 1 is not installed: {WHY}")]
+# a developer's machine without ROS skips these with the reason; CI (EXPLORE_REQUIRE_ROS=1, set by .ci/run) fails
+REQUIRE_ROS = os.environ.get("EXPLORE_REQUIRE_ROS") == "1"
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not HAVE_ROS and not REQUIRE_ROS, reason=f"ROS 1 is not installed: {WHY}")]
+
+
+def test_ros_is_installed_where_it_is_required():
+    assert HAVE_ROS, f"EXPLORE_REQUIRE_ROS=1 but ROS 1 is not usable: {WHY}"
 
 
 def free_port() -> int:

@@ -13,7 +13,7 @@ import io
 import pickle
 import random
 import sys
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
@@ -23,8 +23,9 @@ from ..graph.boundaries import BoundaryCache
 from ..graph.edges import edge_lengths
 from ..graph.skeleton import ESDFCache
 from ..graph.viewpoints import GainCache
-from .checkpoint import CheckpointError, dataclass_from_dict, merge_resumed, save_checkpoint
-from .run import weights_are_finite
+from .checkpoint import (CheckpointError, dataclass_from_dict, load_checkpoint, merge_resumed, read_resume_state,
+                         save_checkpoint)
+from .run import check_run_args, weights_are_finite
 
 CHECKPOINT_FORMAT = "ppo_hetgraph/1"
 # On --resume: per-invocation fields come from the command line; run-control fields from it when given there;
@@ -53,7 +54,6 @@ REMOVED_CRITIC_WEIGHTS = "critic_map."  # arm 2's extra critic input: the actor 
 POLICY_KEYS = ("model_state_dict", "args", "global_step", "iteration")
 RUN_KEYS = ("optimizer_state_dict", "episodes_started", "episodes_finished", "skipped_updates", "torch_rng_state",
             "resume_state")
-COUNTERS = ("global_step", "iteration", "episodes_started", "episodes_finished", "skipped_updates")
 RANK_SEED_OFFSET = 1_000_003  # rank r's episodes are seeded from seed + r * this (rank 0: the single-process seeds)
 # Module paths before issue 34 put the package's modules in stage folders: envs pickled by older versions name
 # the old ones, and the unpickler below reads them at the new ones
@@ -86,6 +86,22 @@ class _Unpickler(pickle.Unpickler):
 def load_env_pickle(state: bytes):
     """An env (or any object) pickled by this or an older version, older module paths included."""
     return _Unpickler(io.BytesIO(state)).load()
+
+
+@dataclass
+class RunCounters:
+    """A run's counters, saved in its checkpoint by these names and restored by them."""
+
+    global_step: int = 0
+    """env decisions so far, all envs (and ranks) together"""
+    iteration: int = 0
+    """PPO iterations done"""
+    episodes_started: int = 0
+    """episodes this rank has started (each one's index seeds its map)"""
+    episodes_finished: int = 0
+    """episodes this rank has finished"""
+    skipped_updates: int = 0
+    """minibatches skipped for a non-finite loss or gradient"""
 
 
 def args_from_dict(cls, d: dict):
@@ -127,12 +143,13 @@ def save_policy(path: str, agent, args, global_step: int = 0, iteration: int = 0
                                iteration=iteration))
 
 
-def save_run(path: str, agent, optimizer, args, counters: dict, envs, envs_picklable: bool, next_obs, ep: dict) -> None:
-    """Everything a resumed run needs to go on as if it had never stopped: ``counters`` (COUNTERS by name), the
+def save_run(path: str, agent, optimizer, args, counters: RunCounters, envs, envs_picklable: bool, next_obs,
+             ep: dict) -> None:
+    """Everything a resumed run needs to go on as if it had never stopped: the ``counters`` (by name), the
     envs pickled mid-episode (when they pickle), their last observation, the episode bookkeeping ``ep`` and every
     RNG. Non-finite weights are never written: the last good checkpoint stays."""
     if not weights_are_finite(agent):
-        print(f"ppo_hetgraph: iteration {counters['iteration']}: the weights are not finite; {path} is not "
+        print(f"ppo_hetgraph: iteration {counters.iteration}: the weights are not finite; {path} is not "
               "overwritten", file=sys.stderr)
         return
     env_states = [pickle.dumps(e, protocol=pickle.HIGHEST_PROTOCOL) for e in envs.get_attr("unwrapped")] \
@@ -142,7 +159,7 @@ def save_run(path: str, agent, optimizer, args, counters: dict, envs, envs_pickl
     save_checkpoint(path, dict(format=CHECKPOINT_FORMAT, model_state_dict=agent.state_dict(),
                                optimizer_state_dict=optimizer.state_dict(), args=asdict(args),
                                torch_rng_state=torch.get_rng_state(), resume_state=blob,
-                               **{k: counters[k] for k in COUNTERS}))
+                               **asdict(counters)))
 
 
 def restore_env(env, state: bytes):
@@ -177,7 +194,7 @@ def upgrade_env_state(env) -> None:
 
 def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space):
     """Put a --resume checkpoint back: weights, optimiser, RNGs and the episode bookkeeping `ep` (in place).
-    Returns its counters (COUNTERS by name) and the envs' last observation, or None when the checkpoint holds no
+    Returns its ``RunCounters`` and the envs' last observation, or None when the checkpoint holds no
     env states (its envs start fresh episodes)."""
     try:
         agent.load_state_dict(resume["model_state_dict"])
@@ -188,7 +205,7 @@ def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space
     random.setstate(state["python_rng"])
     np.random.set_state(state["numpy_rng"])
     ep.update({k: state["episode"][k] for k in ep if k in state["episode"]})  # (an older one's extra keys: ignored)
-    counters = {k: resume[k] for k in COUNTERS}
+    counters = RunCounters(**{f.name: resume[f.name] for f in fields(RunCounters)})
     if not state["env_states"]:
         return counters, None
     next_obs = state["next_obs"]  # the envs were rebuilt mid-episode from their pickled states
@@ -196,3 +213,42 @@ def restore_run(resume: dict, state: dict, agent, optimizer, ep: dict, obs_space
         if k not in next_obs:
             next_obs[k] = np.zeros((len(ep["ret"]),) + sp.shape, sp.dtype)
     return counters, next_obs
+
+
+def prepare_run(args, world_size: int, args_cls, load_policy, check_env, n_stages: int, name: str = "ppo_hetgraph"):
+    """Check a training script's command line, read its --resume / --init-from, fill the runtime fields; exit with
+    one line naming the problem. ``args_cls``, ``load_policy`` (path -> (agent, args)) and ``check_env`` (args ->
+    None, ValueError on a bad env argument) are the script's, so that nothing here imports it.
+    Returns (args, resume checkpoint or None, its resume state or None, initial weights or None)."""
+    def fail(msg):
+        sys.exit(f"{name}: {msg}")
+
+    if world_size > 1 and args.resume:
+        fail("--resume is single-process only (a checkpoint holds rank 0's envs alone); run it without torchrun")
+    if args.resume and args.init_from:
+        fail("give --resume (continue a run) or --init-from (a new run from its weights), not both")
+    resume = state = init_weights = None
+    try:
+        if args.init_from:
+            init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
+            clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
+                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
+            if clash:
+                fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
+            init_weights = init_agent.state_dict()
+        if args.resume:
+            resume = load_checkpoint(args.resume, CHECKPOINT_FORMAT, POLICY_KEYS)
+            state = read_resume_state(resume, args.resume, RUN_KEYS)
+            check_resumable(resume["args"])
+            args = resumed_args(args, args_from_dict(args_cls, resume["args"]))
+    except CheckpointError as e:
+        fail(str(e))
+    try:
+        check_run_args(args, world_size, n_stages)
+    except ValueError as e:
+        fail(str(e))
+    try:  # the env checks its own arguments: a bad one fails here, with the env's message, not in a worker
+        check_env(args)
+    except ValueError as e:
+        fail(f"bad environment argument: {e}")
+    return args, resume, state, init_weights

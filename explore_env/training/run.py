@@ -1,7 +1,7 @@
 """Run plumbing for the training scripts (``ppo_hetgraph.py``, ``ppo_hetgraph_imitate.py``), kept off the PPO file's
-reading path: the checks of a run's command line and its runtime sizes, the optimiser step that skips a non-finite
-loss or gradient, torchrun's gradient all-reduce and rank-0-only logging, weight checksums, and the minibatch
-chunking by graph size. It knows torch and the Args field names used below, not the network.
+reading path: the checks of a run's command line and its runtime sizes, its name and folder, the optimiser step that
+skips a non-finite loss or gradient, torchrun's all-reduces (gradients, counts, the KL stop) and rank-0-only
+logging with the episode charts, weight checksums, and the minibatch chunking by graph size. It knows torch and the Args field names used below, not the network.
 
 Under torchrun (WORLD_SIZE > 1) each rank steps its own envs, starts from rank 0's weights and averages gradients with
 one all-reduce per minibatch; a non-finite loss on any rank skips the step on all. Only rank 0 logs, tracks and saves.
@@ -9,7 +9,9 @@ one all-reduce per minibatch; a non-finite loss on any rank skips the step on al
 import hashlib
 import math
 import os
+import random
 import sys
+import time
 
 import numpy as np
 import torch
@@ -57,6 +59,17 @@ def init_distributed(backend, rank: int, local_rank: int, use_cuda: bool, world_
     if use_cuda:
         torch.cuda.set_device(local_rank)
     print(f"{name}: rank {rank} of {world_size}, {local_num_envs} envs, {dist.get_backend()}", file=sys.stderr)
+
+
+def start_ranks_together(agent: nn.Module, rank_seed: int) -> None:
+    """Under torchrun: rank 0's initial weights on every rank, then each rank its own sampling and shuffling
+    streams (seeded from ``rank_seed``)."""
+    flat = nn.utils.parameters_to_vector(agent.parameters())
+    dist.broadcast(flat, src=0)
+    nn.utils.vector_to_parameters(flat, agent.parameters())
+    random.seed(rank_seed)
+    np.random.seed(rank_seed % 2**32)
+    torch.manual_seed(rank_seed)
 
 
 def default_update_threads() -> int:
@@ -161,3 +174,71 @@ class NullWriter:
         pass
 
     add_text = close = add_scalar
+
+
+def run_name(args) -> str:
+    """A new run's name, CleanRL's: ``{env}__{exp_name}__{seed}__{unix time}`` (its folder is ``runs/{name}``)."""
+    return f"{args.env_id.split('/')[-1]}__{args.exp_name}__{args.seed}__{int(time.time())}"
+
+
+def run_paths(args):
+    """(run name, run folder, checkpoint path): a resumed run writes back to its own checkpoint."""
+    if args.resume:
+        run_dir = os.path.dirname(os.path.abspath(args.resume))
+        return os.path.basename(run_dir), run_dir, args.resume
+    name = run_name(args)
+    return name, os.path.join("runs", name), os.path.join("runs", name, "checkpoint.pt")
+
+
+def all_ranks_sum(value: int, world_size: int, device) -> int:
+    """``value`` summed over the ranks (itself in one process): the ranks agree on, say, when the run has seen
+    ``--total-episodes``."""
+    if world_size == 1:
+        return value
+    t = torch.tensor([value], dtype=torch.float64, device=device)
+    dist.all_reduce(t, op=dist.ReduceOp.SUM)
+    return int(t.item())
+
+
+def kl_says_stop(approx_kl, target_kl: float, world_size: int) -> bool:
+    """The target_kl early stop; under torchrun on the ranks' mean KL, so all ranks stop together."""
+    if world_size > 1:
+        dist.all_reduce(approx_kl, op=dist.ReduceOp.SUM)
+        approx_kl /= world_size
+    return bool(approx_kl > target_kl)
+
+
+def write_rank_checksum(folder: str, rank: int, agent: nn.Module) -> None:
+    """``{folder}/rank{rank}.sha256``: this rank's final weights (ranks that agree wrote the same line)."""
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, f"rank{rank}.sha256"), "w") as f:
+        f.write(weights_checksum(agent) + "\n")
+
+
+def say_stopped(name: str, iteration: int, skips: int, ckpt_path: str) -> None:
+    """The one line a run stopped by non-finite updates ends with."""
+    last = ckpt_path if os.path.exists(ckpt_path) else "(none was written)"
+    print(f"{name}: stopping at iteration {iteration}: {skips} consecutive updates had a non-finite loss or gradient "
+          f"and were skipped; the last good checkpoint is {last}", file=sys.stderr)
+
+
+# ------------------------------------------------------------------------------------------------ episode logs
+EPISODE_INFO = ("coverage", "distance_m", "exploration_time_s", "completed", "decision_hz")  # what log_episode reads
+
+
+def exploration_rate(coverage_gain: float, distance_m: float) -> float:
+    """charts/exploration_rate: coverage gained per metre driven, x100 (percent of the map per metre)."""
+    return 100.0 * coverage_gain / distance_m if distance_m > 0 else 0.0
+
+
+def log_episode(writer, global_step: int, ret: float, length: int, start_coverage: float, info: dict) -> None:
+    """One finished episode's charts (CleanRL's ``charts/episodic_*`` and ours beside them)."""
+    writer.add_scalar("charts/episodic_return", ret, global_step)
+    writer.add_scalar("charts/episodic_length", length, global_step)
+    writer.add_scalar("charts/coverage", info["coverage"], global_step)
+    writer.add_scalar("charts/travel_distance", info["distance_m"], global_step)
+    writer.add_scalar("charts/exploration_time", info["exploration_time_s"], global_step)
+    writer.add_scalar("charts/exploration_rate", exploration_rate(info["coverage"] - start_coverage,
+                                                                  info["distance_m"]), global_step)
+    writer.add_scalar("charts/completed", float(info["completed"]), global_step)
+    writer.add_scalar("charts/decision_hz", info["decision_hz"], global_step)

@@ -1,8 +1,6 @@
-"""The learning signal of ppo_hetgraph.py: the curriculum (Algorithm 1), the learning-rate schedule and issue 26's
-teacher that knows the map, each checked against values worked out by hand or a plain reference; the env's
-per-decision duration, against the clock; and the checkpoints of the arms that lost their screens and were removed
-(the per-stage learning-rate schedule and stage shares, the time-consistent discount, the critic that knows the map,
-potential-based shaping, the per-stage entropy coefficients; their results stay in docs/training/issue26)."""
+"""Issue 26's teacher that knows the map (the DAgger term of ppo_hetgraph.py) against plain references, and the
+checkpoints of the arms that lost their screens and were removed (they still act; their results stay in
+docs/training/issue26)."""
 
 import math
 
@@ -20,57 +18,6 @@ def args(**kw):
     a = ph.Args(**kw)
     check_run_args(a, 1, len(ph.CURRICULUM))
     return a
-
-
-# --------------------------------------------------------------------------- the curriculum (Algorithm 1)
-
-def test_curriculum_splits_episodes_0625_0125_0125_0125():
-    args = ph.Args(total_episodes=16)
-    stages = [ph.curriculum_stage(args, e, 0) for e in range(16)]
-    assert stages == [1] * 10 + [2] * 2 + [3] * 2 + [4] * 2
-    assert [ph.STAGE_HZ[s - 1] for s in (1, 2, 3, 4)] == [None, 0.125, 0.5, 2.0]
-    by_steps = ph.Args(total_timesteps=1000)
-    assert [ph.curriculum_stage(by_steps, 0, s) for s in (0, 624, 625, 749, 750, 875, 999, 5000)] == \
-        [1, 1, 2, 2, 3, 4, 4, 4]
-    assert ph.curriculum_stage(ph.Args(curriculum=False), 0, 0) == 4
-    assert ph.curriculum_stage(ph.Args(stage=2), 15, 10**9) == 2
-
-
-# --------------------------------------------------------------------------- learning-rate schedules
-
-@pytest.mark.parametrize("progress, frac", [(0.0, 1.0), (0.5, 0.5), (0.875, 0.125), (0.999, 0.001)])
-def test_run_schedule_anneals_linearly_over_the_whole_run(progress, frac):
-    assert ph.lr_fraction(args(), progress) == pytest.approx(frac)
-
-
-def test_the_paper_schedule_gives_the_2hz_stage_a_sixteenth_of_the_first_rate():
-    """The last 12.5 % of the run (2 Hz) gets a mean rate of 1/16 of --learning-rate (issue 26's finding; the
-    per-stage schedule that changed it, arm 0, danced at paper size and was removed)."""
-    grid = np.linspace(0, 1, 80_001)[:-1]
-    run = np.array([ph.lr_fraction(args(), p) for p in grid])
-    assert run[grid >= 0.875].mean() == pytest.approx(0.0625, abs=1e-3)
-    assert ph.lr_fraction(args(anneal_lr=False), 0.9) == 1.0
-
-
-# --------------------------------------------------------------------------- the env's decision durations
-
-@pytest.mark.parametrize("hz", [2.0, 0.5, None])
-def test_duration_s_adds_up_to_the_episodes_clock(hz):
-    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24.0, res_m=0.4,
-                   decision_hz=hz, max_decisions=25)
-    obs, info = env.reset(seed=3)
-    assert info["duration_s"] == 0.0
-    total = 0.0
-    for _ in range(25):
-        obs, _, term, trunc, info = env.step(int(np.flatnonzero(obs["action_mask"])[0]))
-        assert info["duration_s"] >= 0.0
-        if hz is not None:  # a period-bounded decision lasts one period, or less when it arrives early
-            assert info["duration_s"] <= 1.0 / hz + 1e-9
-        total += info["duration_s"]
-        assert math.isclose(total, info["exploration_time_s"], rel_tol=0, abs_tol=1e-9)
-        if term or trunc:
-            break
-    env.close()
 
 
 # --------------------------------------------------------------------------- checkpoints of the removed arms
