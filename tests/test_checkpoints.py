@@ -6,12 +6,15 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 import torch
 
 import ppo_hetgraph as ph
 from explore_env.training.checkpoint import save_checkpoint
 from explore_env.training.resume import resumed_args
+
+ROOT = Path(__file__).resolve().parent.parent
 
 PROPOSED = str(Path(__file__).resolve().parent.parent / "checkpoints" / "proposed.pt")
 
@@ -103,3 +106,30 @@ def test_an_env_pickled_by_an_older_version_resumes_to_the_same_episode():
         assert r == r2
         for k in obs:
             assert np.array_equal(obs[k], obs2[k]), k
+
+
+def test_envs_pickled_under_the_old_flat_module_paths_resume_and_step():
+    """The shipped checkpoints were saved before the package's modules moved into stage folders (issue 34): their
+    pickled envs name ``explore_env.graph``, ``explore_env.skeleton`` and the like. Each loads through
+    resume.MOVED_MODULES as today's classes, and the restored env steps from where it was saved."""
+    import numpy as np
+
+    from explore_env.env import HetGraphExploreEnv
+    from explore_env.graph.hetgraph import HetGraph
+    from explore_env.graph.skeleton import ESDFCache
+    from explore_env.training.checkpoint import load_checkpoint, read_resume_state
+    from explore_env.training.resume import CHECKPOINT_FORMAT, MOVED_MODULES, load_env_pickle, restore_env
+
+    path = ROOT / "checkpoints" / "proposed.pt"
+    ckpt = load_checkpoint(str(path), CHECKPOINT_FORMAT)
+    blob = read_resume_state(ckpt, str(path))["env_states"][0]
+    assert b"explore_env.skeleton" in blob and b"explore_env.world" not in blob  # written under the old paths
+    env = load_env_pickle(blob)
+    assert type(env) is HetGraphExploreEnv and type(env.graph) is HetGraph and type(env._esdf) is ESDFCache
+    assert all(v.startswith("explore_env.") and v.count(".") == 2 for v in MOVED_MODULES.values())
+    kw = {k: ckpt["args"][k] for k in ("res_m", "sensor_range_m", "max_nodes")}
+    restored = restore_env(gym.make("explore_env/HetGraphExplore-v0", scene=tuple(ckpt["args"]["scenes"]), **kw), blob)
+    obs = restored.unwrapped._obs()
+    assert obs["action_mask"].any()
+    _, _, terminated, truncated, info = restored.step(int(np.flatnonzero(obs["action_mask"])[0]))
+    assert info["decisions"] == env.decisions + 1
