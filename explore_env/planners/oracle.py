@@ -27,6 +27,7 @@ from ..world.grid import ROBOT_RADIUS_M, cell_index, cells_at_least, cells_neare
 from ..world.lidar import scan
 from ..world.maps import FREE, UNKNOWN, grid_graph
 from ..world.motion import points_at, polyline_cum
+from ..world.specs import ROBOT
 from .classical import LABELS, TARE
 from .tours import graph_csr, tour_2opt
 
@@ -101,7 +102,7 @@ class _TrueMap:
 
 
 def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,
-                spacing_m: float = 2.0, min_clearance_m: float = 0.4, sense_every_m: float = 0.5,
+                spacing_m: float = 2.0, min_clearance_m: float = 0.4, sense_every_m: float = ROBOT.sense_every_m,
                 cost_offset_m: float = 2.0) -> OracleTour:
     """The oracle reference (see module docstring) on the true map ``truth`` (H, W) bool.
 

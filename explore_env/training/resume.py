@@ -23,8 +23,14 @@ from ..graph.boundaries import BoundaryCache
 from ..graph.edges import edge_lengths
 from ..graph.skeleton import ESDFCache
 from ..graph.viewpoints import GainCache
-from .checkpoint import (CheckpointError, dataclass_from_dict, load_checkpoint, merge_resumed, read_resume_state,
-                         save_checkpoint)
+from .checkpoint import (
+    CheckpointError,
+    dataclass_from_dict,
+    load_checkpoint,
+    merge_resumed,
+    read_resume_state,
+    save_checkpoint,
+)
 from .run import check_run_args, weights_are_finite
 
 CHECKPOINT_FORMAT = "ppo_hetgraph/1"

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .specs import ROBOT
+
 
 def turn_cap(theta: float, v_max: float) -> float:
     return v_max * max(0.1, 0.5 * (1.0 + math.cos(theta)))
@@ -52,10 +54,10 @@ def drive(
     path: np.ndarray,
     speed: float,
     heading: float,
-    v_max: float = 2.0,
-    a_max: float = 2.5,
+    v_max: float = ROBOT.v_max_mps,
+    a_max: float = ROBOT.a_max_mps2,
     duration_s: float | None = None,
-    sense_every_m: float = 0.5,
+    sense_every_m: float = ROBOT.sense_every_m,
     ds_m: float = 0.05,
 ) -> Drive:
     """Drive along ``path`` from its first point (see module docstring)."""
