@@ -72,18 +72,6 @@ def csr(n, ea, eb, w):
     return deg, nbr, wt
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _relax(u, v, nd, dist, pred, track, hk, hv, n, cap):
-    """One edge u -> v reaching v at ``nd``: lower v's distance (and predecessor) and push it when shorter.
-    Returns the heap's new size."""
-    if nd < dist[v] and n < cap:
-        dist[v] = nd
-        if track:
-            pred[v] = u
-        n = _heap_push(hk, hv, n, nd, v)
-    return n
-
-
 @njit(cache=True, nogil=True)
 def relax_from(src, dist, pred, indptr, nbr, wt, ba, bb, bw, nb):
     """Dijkstra relaxation outwards from ``src`` (its ``dist`` just set or lowered), over the CSR edges and the first
@@ -98,13 +86,27 @@ def relax_from(src, dist, pred, indptr, nbr, wt, ba, bb, bw, nb):
         d, u, n = _heap_pop(hk, hv, n)
         if d > dist[u]:
             continue
-        for e in range(indptr[u], indptr[u + 1]):
-            n = _relax(u, nbr[e], d + wt[e], dist, pred, track, hk, hv, n, cap)
-        for e in range(nb):
-            if ba[e] == u:
-                n = _relax(u, bb[e], d + bw[e], dist, pred, track, hk, hv, n, cap)
-            elif bb[e] == u:
-                n = _relax(u, ba[e], d + bw[e], dist, pred, track, hk, hv, n, cap)
+        # the graph's edges, then the extra (bridge) edges, as one list: edge k < k_graph is the CSR's, the rest are
+        # the extras that touch u; one relaxation step serves both (a numba helper called per edge was 40 % slower)
+        k_graph = indptr[u + 1] - indptr[u]
+        for k in range(k_graph + nb):
+            if k < k_graph:
+                v, w = nbr[indptr[u] + k], wt[indptr[u] + k]
+            else:
+                e = k - k_graph
+                if ba[e] == u:
+                    v = bb[e]
+                elif bb[e] == u:
+                    v = ba[e]
+                else:
+                    continue
+                w = bw[e]
+            nd = d + w
+            if nd < dist[v] and n < cap:
+                dist[v] = nd
+                if track:
+                    pred[v] = u
+                n = _heap_push(hk, hv, n, nd, v)
 
 
 @njit(cache=True, nogil=True)
