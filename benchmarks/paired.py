@@ -8,6 +8,10 @@ are left out and counted), and prints per scene: the mean difference in metres w
 per-cent difference of the means, and the wins (episodes shorter than the reference). Writes JSON.
 
     python benchmarks/paired.py results/table1/results.json results/heldout/results.json --reference fael
+
+With ``--between LO HI`` the paired quantity is the distance driven from first reaching coverage LO to first
+reaching HI (each episode's ``distance_at_coverage``, levels of 5 %), e.g. the end game ``--between 0.8 0.95``;
+an episode that never reached HI is left out like one that did not complete.
 """
 
 from __future__ import annotations
@@ -15,10 +19,13 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 import tyro
 from report import write_json
+
+from explore_env.episode import COVERAGE_LEVELS
 
 
 @dataclass
@@ -29,6 +36,8 @@ class Args:
     """the method to compare with: a planner name (fael, tare, nearest_frontier) or a checkpoint's file name"""
     out: str = "results/paired.json"
     """where to write the JSON"""
+    between: Optional[tuple[float, float]] = None
+    """LO HI: pair the distance driven from coverage LO to HI (levels of 5 %, e.g. 0.8 0.95) instead of the whole"""
 
 
 def method_key(e: dict) -> str:
@@ -36,9 +45,29 @@ def method_key(e: dict) -> str:
     return os.path.basename(e["checkpoint"]) if e["method"] == "policy" and e.get("checkpoint") else e["method"]
 
 
-def load(paths: list[str]) -> dict:
-    """{method: {(scene, seed): (distance_m, completed)}} over all files; a (scene, seed) seen twice for a method
-    must agree (the same protocol), else the files are not comparable."""
+def level_index(level: float) -> int:
+    """The index of a coverage level in an episode's ``distance_at_coverage``; SystemExit for one not recorded."""
+    for i, v in enumerate(COVERAGE_LEVELS):
+        if abs(v - level) < 1e-9:
+            return i
+    raise SystemExit(f"error: coverage {level} is not a recorded level ({', '.join(f'{v:g}' for v in COVERAGE_LEVELS)})")
+
+
+def episode_value(e: dict, between) -> tuple[float, bool]:
+    """(the paired quantity, whether it counts): the distance and completion, or with ``between`` = (lo, hi) the
+    distance from first reaching lo to first reaching hi (counting when hi was reached)."""
+    if between is None:
+        return float(e["distance_m"]), bool(e["completed"])
+    d = e.get("distance_at_coverage")
+    if not d:
+        raise SystemExit("error: these results hold no distance_at_coverage (run by an older table1.py)")
+    lo, hi = (d[level_index(x)] for x in between)
+    return (float(hi - lo), True) if lo is not None and hi is not None else (float("nan"), False)
+
+
+def load(paths: list[str], between=None) -> dict:
+    """{method: {(scene, seed): (value, counts)}} over all files (``episode_value``); a (scene, seed) seen twice for
+    a method must agree (the same protocol), else the files are not comparable."""
     rows: dict = {}
     protocol = None
     for p in paths:
@@ -56,9 +85,9 @@ def load(paths: list[str]) -> dict:
             if e.get("method") == "map":
                 continue
             key, cell = method_key(e), (e["scene"], int(e["seed"]))
-            val = (float(e["distance_m"]), bool(e["completed"]))
+            val = episode_value(e, between)
             old = rows.setdefault(key, {}).setdefault(cell, val)
-            if abs(old[0] - val[0]) > 1e-6:
+            if old[1] != val[1] or abs(old[0] - val[0]) > 1e-6:
                 raise SystemExit(f"error: {key} on {cell} has two different results ({old[0]:.1f} and {val[0]:.1f} m)")
     return rows
 
@@ -86,8 +115,11 @@ def compare(rows: dict, reference: str) -> dict:
 
 
 def main(args: Args) -> dict:
-    result = compare(load(args.results), args.reference)
-    print(f"paired against {args.reference} (same scene and seed; episodes either did not complete left out)")
+    if args.between is not None and not args.between[0] < args.between[1]:
+        raise SystemExit(f"error: --between takes LO HI with LO < HI, got {args.between[0]} {args.between[1]}")
+    result = compare(load(args.results, args.between), args.reference)
+    what = "distance" if args.between is None else f"distance from {args.between[0]:.0%} to {args.between[1]:.0%} coverage"
+    print(f"{what}, paired against {args.reference} (same scene and seed; episodes either did not complete left out)")
     print(f"{'method':<26} {'scene':<11} {'pairs':>5} {'mean m':>8} {'ref m':>8} {'diff m':>8} {'+- SE':>7} "
           f"{'diff %':>7} {'wins':>5}")
     for name, scenes in result.items():
@@ -97,7 +129,8 @@ def main(args: Args) -> dict:
                   f"{s['diff_m']:>+8.1f} {se:>7} {s['diff_pct']:>+7.1f} {s['wins']:>5}"
                   + (f"  ({s['left_out']} left out)" if s["left_out"] else ""))
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    write_json(args.out, dict(reference=args.reference, results=args.results, methods=result), indent=2)
+    write_json(args.out, dict(reference=args.reference, results=args.results, between=args.between, methods=result),
+               indent=2)
     print(f"wrote {args.out}")
     return result
 

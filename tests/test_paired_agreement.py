@@ -41,6 +41,31 @@ def test_paired_differences_over_files_leave_out_incomplete_pairs(tmp_path):
     assert json.loads((tmp_path / "paired.json").read_text())["methods"]["p.pt"]["maze"]["pairs"] == 3
 
 
+def test_paired_end_game_is_the_distance_between_two_coverage_levels(tmp_path):
+    """--between 0.8 0.95 pairs the distance from first reaching 80 % to first reaching 95 % (levels 16 and 19 of
+    distance_at_coverage, 5 % apart); an episode that never reached 95 % is left out."""
+    def ramp(at80, at95):  # distance_at_coverage: 5 %, 10 %, ..., 95 %
+        d = [float(5 * k) for k in range(1, 20)]
+        d[15], d[18] = at80, at95
+        return d if at95 is not None else d[:18] + [None]
+    path = tmp_path / "r.json"
+    eps = [("fael", 0, 300.0, 400.0), ("fael", 1, 200.0, 260.0), ("fael", 2, 100.0, 150.0),
+           ("policy", 0, 250.0, 330.0), ("policy", 1, 210.0, 330.0), ("policy", 2, 120.0, None)]
+    recs = [dict(method=m, checkpoint="p.pt" if m == "policy" else None, scene="pillars", seed=s,
+                 distance_m=hi or 999.0, completed=hi is not None, distance_at_coverage=ramp(lo, hi))
+            for m, s, lo, hi in eps]
+    path.write_text(json.dumps(dict(meta=dict(args=PROTOCOL), episodes=recs)))
+    out = paired.main(paired.Args(results=[str(path)], between=(0.8, 0.95), out=str(tmp_path / "p.json")))
+    s = out["p.pt"]["pillars"]
+    d = np.array([80.0 - 100.0, 120.0 - 60.0])  # seeds 0 and 1; seed 2 never reached 95 %
+    assert s["pairs"] == 2 and s["left_out"] == 1 and s["wins"] == 1
+    assert s["diff_m"] == pytest.approx(d.mean()) and s["diff_se_m"] == pytest.approx(d.std(ddof=1) / np.sqrt(2))
+    with pytest.raises(SystemExit, match="not a recorded level"):
+        paired.load([str(path)], between=(0.8, 0.93))
+    with pytest.raises(SystemExit, match="LO < HI"):
+        paired.main(paired.Args(results=[str(path)], between=(0.95, 0.8), out=str(tmp_path / "q.json")))
+
+
 def test_paired_rejects_files_it_cannot_compare(tmp_path):
     a = results(tmp_path / "a.json", [("fael", None, "maze", 0, 100.0, True)])
     full = results(tmp_path / "full.json", [("fael", None, "maze", 1, 100.0, True)], decision_hz=None)
