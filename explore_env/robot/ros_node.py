@@ -47,8 +47,13 @@ def import_rospy():
 
 
 def yaw_of(q) -> float:
-    """The yaw (rad) of a geometry_msgs/Quaternion."""
+    """The yaw (rad, in [-pi, pi]) of a geometry_msgs/Quaternion (any object with x, y, z, w)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def quaternion_zw(yaw: float) -> tuple[float, float]:
+    """(z, w) of the unit quaternion of a rotation by ``yaw`` about the vertical (x = y = 0)."""
+    return math.sin(yaw / 2), math.cos(yaw / 2)
 
 
 class ExplorerNode:
@@ -159,7 +164,7 @@ class ExplorerNode:
         m = self.PoseStamped()
         m.header.frame_id, m.header.stamp = frame, stamp
         m.pose.position.x, m.pose.position.y = float(x), float(y)
-        m.pose.orientation.z, m.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        m.pose.orientation.z, m.pose.orientation.w = quaternion_zw(yaw)
         return m
 
 
