@@ -88,3 +88,48 @@ def test_a_position_is_in_the_cell_that_spans_it(x_m, res_m, cell):
     from explore_env.world.grid import cell_index
 
     assert cell_index(x_m, res_m) == cell  # cell c spans [c, c + 1) * res_m
+
+
+def test_every_derived_column_recomputed_by_hand_from_the_raw_episodes():
+    """Table I's columns other than distance (time mean and sample std, velocity, distance / oracle, completed,
+    coverage, runtime, where the distance goes, goal switches) recomputed with the statistics module from the raw
+    episodes of the committed docs/table1/results.json: summarise() must agree with the hand computation, and so must
+    the summary the file holds."""
+    import json
+    import os
+    import statistics as stat
+
+    from benchmarks import table1
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "table1", "results.json")
+    with open(path) as f:
+        r = json.load(f)
+    episodes, maps = r["episodes"], r["maps"]
+    order = list(dict.fromkeys(e["label"] for e in episodes))
+    fresh = table1.summarise(episodes, maps, order)
+    checked = 0
+    for scene, s in r["summary"].items():
+        oracle = {m["trial"]: m["oracle_length_m"] for m in maps if m["scene"] == scene}
+        for label, row in s["rows"].items():
+            if label == "Oracle":
+                continue
+            eps = [e for e in episodes if e["scene"] == scene and e["label"] == label]
+            t = [e["exploration_time_s"] for e in eps]
+            d = [e["distance_m"] for e in eps]
+            hand = dict(time_avg=stat.mean(t), time_std=stat.stdev(t), dist_avg=stat.mean(d), dist_std=stat.stdev(d),
+                        velocity=stat.mean(d) / stat.mean(t),
+                        ratio=stat.mean(e["distance_m"] / oracle[e["trial"]] for e in eps),
+                        completed=sum(1 for e in eps if e["completed"]), n=len(eps),
+                        coverage=stat.mean(e["coverage"] for e in eps), runtime_s=stat.mean(e["runtime_s"] for e in eps),
+                        switches_per_100=stat.mean(100.0 * e["goal_switches"] / e["decisions"] for e in eps))
+            levels = list(zip(*(e["distance_at_coverage"] for e in eps)))
+            hand["distance_at_coverage"] = [None if None in lv else stat.median(lv) for lv in levels]
+            for got in (row, fresh[scene]["rows"][label]):
+                for k, v in hand.items():
+                    if k == "distance_at_coverage":
+                        assert [x is None for x in got[k]] == [x is None for x in v], (scene, label)
+                        assert np.allclose([x for x in got[k] if x is not None], [x for x in v if x is not None])
+                    else:
+                        assert got[k] == pytest.approx(v, rel=1e-12), (scene, label, k)
+            checked += 1
+    assert checked >= 15  # 3 scenes x at least 5 rows

@@ -217,3 +217,4 @@ def test_merge_refuses_another_protocol_or_a_broken_file(quick, tmp_path):
     p = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--merge", str(bad), "--out", str(tmp_path)],
                        cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode != 0 and "is not a results.json of this program" in p.stderr
+
