@@ -7,9 +7,9 @@
 #   python ppo_hetgraph.py --save-model ; --resume runs/<run>/checkpoint.pt ; --init-from <checkpoint>
 #   torchrun --standalone --nproc_per_node=2 ppo_hetgraph.py --local-num-envs 1   # data-parallel, K ranks
 # Evaluate a checkpoint with benchmarks/table1.py --checkpoint; warm-start from a planner with ppo_hetgraph_imitate.py.
-# Read top to bottom: Args, the curriculum, main (the rollout and the PPO update), then the network (eqs. 2-7), the
-# loss, logging and the network's kernels. The run's argument checks, the NaN-guarded optimiser step, torchrun's
-# all-reduce and rank-0 logging: explore_env/training/run.py; what a checkpoint holds and --resume: explore_env/training/resume.py.
+# Read top to bottom: Args, the curriculum, main (the rollout and the PPO update), the network (eqs. 2-7), the loss,
+# the network's kernels, the policy loader. Run checks, the NaN-guarded step, torchrun and the episode logs live in
+# explore_env/training/run.py; what a checkpoint holds, --resume and --init-from in explore_env/training/resume.py.
 import math
 import os
 import random
@@ -31,9 +31,9 @@ import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
 from explore_env.training.checkpoint import CheckpointError, env_pickles, load_checkpoint
 from explore_env.training.resume import (CHECKPOINT_FORMAT, POLICY_KEYS, RANK_SEED_OFFSET, RunCounters, args_from_dict,
                                          policy_weights, prepare_run, restore_env, restore_run, save_policy, save_run)
-from explore_env.training.run import (EPISODE_INFO, all_ranks_sum, default_update_threads, guarded_step, init_distributed,
-                                      kl_says_stop, log_episode, make_writer, run_paths, say_stopped, size_chunks,
-                                      start_ranks_together, weights_are_finite, write_rank_checksum)
+from explore_env.training.run import (EPISODE_INFO, all_ranks_sum, default_update_threads, guarded_step,
+                                      init_distributed, kl_says_stop, log_episode, make_writer, run_paths, say_stopped,
+                                      size_chunks, start_ranks_together, weights_are_finite, write_rank_checksum)
 from explore_env.world.specs import GRID, ROBOT
 
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")

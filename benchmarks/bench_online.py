@@ -97,7 +97,8 @@ def main(args: Args) -> dict:
     OnlineExplorer(args.planner, args.checkpoint).update(warm, GRID.res_m, (0.0, 0.0), (1.0, 2.0))
     results = {"machine": machine_info(cores_used=len(cores) if cores else os.cpu_count()),
                "settings": {"scene": args.scene, "episodes": args.episodes, "planner": args.planner,
-                            "checkpoint": args.checkpoint, "res_m": GRID.res_m, "sensor_range_m": ROBOT.sensor_range_m, "decision_hz": ROBOT.decision_hz,
+                            "checkpoint": args.checkpoint, "res_m": GRID.res_m, "sensor_range_m": ROBOT.sensor_range_m,
+                            "decision_hz": ROBOT.decision_hz,
                             "busy_procs": args.busy_procs},
                "runs": {}}
     if cores:

@@ -50,7 +50,8 @@ def level_index(level: float) -> int:
     for i, v in enumerate(COVERAGE_LEVELS):
         if abs(v - level) < 1e-9:
             return i
-    raise SystemExit(f"error: coverage {level} is not a recorded level ({', '.join(f'{v:g}' for v in COVERAGE_LEVELS)})")
+    levels = ", ".join(f"{v:g}" for v in COVERAGE_LEVELS)
+    raise SystemExit(f"error: coverage {level} is not a recorded level ({levels})")
 
 
 def episode_value(e: dict, between) -> tuple[float, bool]:
@@ -118,7 +119,8 @@ def main(args: Args) -> dict:
     if args.between is not None and not args.between[0] < args.between[1]:
         raise SystemExit(f"error: --between takes LO HI with LO < HI, got {args.between[0]} {args.between[1]}")
     result = compare(load(args.results, args.between), args.reference)
-    what = "distance" if args.between is None else f"distance from {args.between[0]:.0%} to {args.between[1]:.0%} coverage"
+    what = "distance" if args.between is None else \
+        f"distance from {args.between[0]:.0%} to {args.between[1]:.0%} coverage"
     print(f"{what}, paired against {args.reference} (same scene and seed; episodes either did not complete left out)")
     print(f"{'method':<26} {'scene':<11} {'pairs':>5} {'mean m':>8} {'ref m':>8} {'diff m':>8} {'+- SE':>7} "
           f"{'diff %':>7} {'wins':>5}")

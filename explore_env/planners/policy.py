@@ -1,7 +1,8 @@
 """A trained checkpoint as a planner, and the default policy shipped inside the package.
 
 ``PolicyPlanner`` runs ``ppo_hetgraph``'s network greedily behind the classical planners' interface
-(``explore_env.planners.classical.Planner``): ``explore.py``, Table I, the online explorer (``explore_env.robot.online``) and the
+(``explore_env.planners.classical.Planner``): ``explore.py``, Table I, the online explorer
+(``explore_env.robot.online``) and the
 ROS node all use it. ``DEFAULT_CHECKPOINT`` is the shipped policy (``checkpoints/proposed.pt`` in the checkout
 points at the same file), installed with the package so that ``pip install`` alone finds it.
 

@@ -15,7 +15,8 @@ Out: a :class:`Goal`: the next viewpoint (x, y), the route to it along the graph
 map frame), or ``done`` with the reason when no reachable frontier is left.
 
 The decision is the simulator's: the same graph (``explore_env.graph.hetgraph.build_graph`` with the env's incremental
-caches), the same action mask, network and loop breaker (``explore_env.env`` and ``explore_env.planners.classical``), so on
+caches), the same action mask, network and loop breaker (``explore_env.decision`` and
+``explore_env.planners.classical``), so on
 the same belief, pose and scan positions it picks the same goals as ``HetGraphExploreEnv`` with the same
 planner. Viewpoints are not placed where the LiDAR already scanned from: every pose given is such a place, and
 so is the straight path from the previous pose (every ``sense_every_m``), unless ``scan_points`` names them.
@@ -77,7 +78,8 @@ class OnlineExplorer:
     ("nearest_frontier", "fael", "tare"). robot_radius_m: the robot's radius (where it fits: doors, standing
     cells); sensor_range_m: its LiDAR's range; decision_hz: how often ``update`` is meant to be called (the
     ROS node's rate; None: when the last goal is reached; the choice itself does not read it). loop_breaker: a
-    decision from a state seen before keeps that state's goal (as in ``explore.py``). threads: torch's intra-op threads for the network.
+    decision from a state seen before keeps that state's goal (as in ``explore.py``). threads: torch's intra-op
+    threads for the network.
 
     Attributes a planner reads, in the explorer's own canvas frame (metres from the canvas's corner):
     ``belief``, ``graph``, ``pos``, ``res_m``, ``sensor_range_m``; ``to_world`` / ``to_canvas`` convert."""

@@ -78,7 +78,8 @@ class ExplorerNode:
         checkpoint = p("checkpoint", "") or None
         self.explorer = OnlineExplorer(str(p("planner", "policy")), checkpoint,
                                        robot_radius_m=float(p("robot_radius", ROBOT.robot_radius_m)),
-                                       sensor_range_m=float(p("sensor_range", ROBOT.sensor_range_m)), decision_hz=self.hz,
+                                       sensor_range_m=float(p("sensor_range", ROBOT.sensor_range_m)),
+                                       decision_hz=self.hz,
                                        threads=int(p("threads", 1)))
         self.lock = threading.Lock()
         self.map_msg = None

@@ -1,7 +1,8 @@
 """Run plumbing for the training scripts (``ppo_hetgraph.py``, ``ppo_hetgraph_imitate.py``), kept off the PPO file's
 reading path: the checks of a run's command line and its runtime sizes, its name and folder, the optimiser step that
 skips a non-finite loss or gradient, torchrun's all-reduces (gradients, counts, the KL stop) and rank-0-only
-logging with the episode charts, weight checksums, and the minibatch chunking by graph size. It knows torch and the Args field names used below, not the network.
+logging with the episode charts, weight checksums, and the minibatch chunking by graph size. It knows torch and
+the Args field names used below, not the network.
 
 Under torchrun (WORLD_SIZE > 1) each rank steps its own envs, starts from rank 0's weights and averages gradients with
 one all-reduce per minibatch; a non-finite loss on any rank skips the step on all. Only rank 0 logs, tracks and saves.

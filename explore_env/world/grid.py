@@ -1,8 +1,8 @@
 """The grid primitives every stage shares: the grid walk (Amanatides & Woo) and a segment's freedom on it, the
 belief on a coarser grid, the unique rows of a cell list, the robot's and walls' sizes, and metres to cells.
 
-Grid convention (``explore_env.world.maps``): cell ``(r, c)`` spans ``x in [c, c + 1) * res_m``, ``y in [r, r + 1) * res_m``;
-cells are UNKNOWN, FREE or OCCUPIED (``explore_env.world.maps`` re-exports the codes).
+Grid convention (``explore_env.world.maps``): cell ``(r, c)`` spans ``x in [c, c + 1) * res_m``,
+``y in [r, r + 1) * res_m``; cells are UNKNOWN, FREE or OCCUPIED (``explore_env.world.maps`` re-exports the codes).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from .specs import ROBOT
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # the belief's cell codes (_coarse ranks them by x ^ 1)
 
-ROBOT_RADIUS_M = ROBOT.robot_radius_m  # the robot's radius (its home: specs): where it fits, unless a caller says otherwise
+ROBOT_RADIUS_M = ROBOT.robot_radius_m  # the robot's radius (its home: specs): where it fits, unless a caller says so
 WALL_M = 0.4  # the generated scenes' outer border and partition walls
 
 # Metres to cells: one rule for each kind of conversion, used everywhere. A position's cell is its floor. A length

@@ -94,7 +94,7 @@ def _read_ros(path: Path, res_m: float | None):
     missing = [k for k in ("image", "resolution", "origin") if k not in data]
     if missing:
         raise ValueError(f"{path}: missing YAML key(s): {', '.join(missing)}")
-    resolution = positive(data["resolution"], "resolution", str(path))
+    resolution = positive(data["resolution"], "resolution", str(path), text=True)
     origin = data["origin"]
     if (not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3)
             or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
@@ -188,7 +188,7 @@ def load_map(
     if not path.is_file():
         raise ValueError(f"{path}: not a file")
     if res_m is not None:
-        res_m = positive(res_m, "res_m", str(path))
+        res_m = positive(res_m, "res_m", str(path), text=True)
     ext = path.suffix.lower()
     file_start = None
     if ext in YAML_EXTS:

@@ -139,7 +139,7 @@ def validate_map(gm: GridMap, robot_radius_m: float = ROBOT_RADIUS_M) -> None:
                          f"{getattr(occ, 'dtype', type(occ))} with shape {np.shape(occ)}")
     if min(occ.shape) < 1:
         raise ValueError(f"{name}: the map is empty (shape {occ.shape})")
-    positive(gm.res_m, "resolution res_m", name)
+    positive(gm.res_m, "resolution res_m", name, text=True)
     if robot_radius_m < 0:
         raise ValueError(f"{name}: robot_radius_m must be >= 0, got {robot_radius_m}")
     if not np.all(np.isfinite(np.asarray(gm.origin_m, dtype=float))) or len(gm.origin_m) != 2:
@@ -245,7 +245,7 @@ def complexity(
     coarser grids also narrow passages, so the default keeps 0.2 m). ``octile=False``
     divides by the Euclidean distance instead (the raw ratio, ~1.05 in an empty room).
     """
-    n_pairs = int(positive(n_pairs, "n_pairs"))
+    n_pairs = int(positive(n_pairs, "n_pairs", text=True))
     rng = np.random.default_rng(seed)
     f = max(1, cells_at_most(grid_res_m, gm.res_m))
     free = gm.free

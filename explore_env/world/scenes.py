@@ -347,9 +347,9 @@ def check_scene_args(scene: str, width_m: float | None, height_m: float | None, 
     if scene not in SCENES:
         raise ValueError(f"unknown scene {scene!r}; valid scenes: {', '.join(SCENES)}")
     default_w, default_h = DEFAULT_EXTENT_M[scene]
-    width_m = positive(default_w if width_m is None else width_m, "width_m")
-    height_m = positive(default_h if height_m is None else height_m, "height_m")
-    res_m = positive(res_m, "res_m")
+    width_m = positive(default_w if width_m is None else width_m, "width_m", text=True)
+    height_m = positive(default_h if height_m is None else height_m, "height_m", text=True)
+    res_m = positive(res_m, "res_m", text=True)
     if res_m > MAX_RES_M:
         raise ValueError(f"res_m must be at most {MAX_RES_M} m for a generated scene, got {res_m}")
     if min(width_m, height_m) < MIN_EXTENT_M:
@@ -378,8 +378,8 @@ def make_scene(
         or ``"office"`` (rooms 2-6 m across, with furniture and 0.8-1.2 m doors, off
         1.5-3 m corridors) or ``"warehouse"`` (one to three halls joined by 1-2 m
         openings: shelf rows 0.8-1.2 m deep along 1.5-3 m aisles, pallets, an office
-        block); see ``explore_env.world.office`` and ``explore_env.world.warehouse``; or ``"cave"`` (a cellular-automaton cave,
-        organic walls; ``explore_env.world.caves``).
+        block); see ``explore_env.world.office`` and ``explore_env.world.warehouse``; or
+        ``"cave"`` (a cellular-automaton cave, organic walls; ``explore_env.world.caves``).
     seed: the only source of randomness; equal arguments give an identical map.
     width_m, height_m: extent in metres, outer wall included (``DEFAULT_EXTENT_M`` when
         None; for the paper's scenes the defaults give the paper's free area).

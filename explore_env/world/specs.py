@@ -18,15 +18,20 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def positive(value, what: str, where: str = "") -> float:
+def positive(value, what: str, where: str = "", text: bool = False) -> float:
     """``value`` as a float, or a ValueError naming ``what`` (and ``where``, a file say) unless it is a positive
-    finite number (a bool is not a number here)."""
+    finite number: a Python or numpy int or float, not a bool. ``text``: a number written as text is read too (the
+    fields of a map file, and the map and scene arguments that always took them)."""
     prefix = f"{where}: " if where else ""
-    try:
+    number = math.nan
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
         number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    if isinstance(value, (bool, np.bool_)) or not (math.isfinite(number) and number > 0):
+    elif text and isinstance(value, str):
+        try:
+            number = float(value)
+        except ValueError:
+            pass
+    if not (math.isfinite(number) and number > 0):
         raise ValueError(f"{prefix}{what} must be a positive number, got {value!r}")
     return number
 
