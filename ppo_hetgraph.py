@@ -156,6 +156,8 @@ class Args:
     policy's cross-entropy to the label joins the loss (the policy never reads the map); 0: the paper's PPO alone"""
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
+    teacher: Literal["truth", "fael"] = "truth"
+    """with --teacher-coef: the labels' teacher: truth (knows the true map) or fael (FAEL-like on the learner's belief)"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4
@@ -262,7 +264,7 @@ def main(args: Args) -> None:
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
     kw = env_kwargs(args, run_map_side(args))
     if args.teacher_coef:  # the training envs label each decision (evaluation envs never do)
-        kw["teacher"] = True
+        kw["teacher"] = args.teacher
     run_name, run_dir, ckpt_path = run_paths(args)
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda
@@ -296,8 +298,7 @@ def main(args: Args) -> None:
     if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
         start_ranks_together(agent, env_seed)
 
-    # ALGO Logic: Storage setup (observations include the action masks; ends: the transition ended its episode;
-    # bootstrap: V(s') there, 0 on termination or V(final observation) on truncation)
+    # ALGO Logic: Storage setup (obs include the masks; ends: the episode ended; bootstrap: V(s'), 0 on termination)
     obs_buf, (actions, logprobs, rewards, ends, bootstrap, values) = rollout_storage(args, envs, device)
     teacher_labels = torch.full((args.num_steps, args.local_num_envs), -1, dtype=torch.long, device=device)
     labelling = bool(args.teacher_coef)  # the envs label each decision, until the teacher's weight reaches 0

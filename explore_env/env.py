@@ -27,6 +27,7 @@ from .graph.hetgraph import (
 from .graph.reach import true_reach
 from .graph.skeleton import ESDFCache
 from .graph.viewpoints import GainCache
+from .planners.classical import FAEL
 from .planners.oracle import TruthTeacher
 from .spaces import MaskedDiscrete, observation_space
 from .world import mapio as mapio_mod
@@ -47,6 +48,21 @@ def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cos
     saving in motion, however far away the finish is.
     """
     return lam * step_cost_m < (gamma ** horizon) * r_f
+
+
+TEACHERS = ("truth", "fael")
+
+
+def make_teacher(teacher: bool | str | None):
+    """The env's labelling teacher from its ``teacher`` argument: False / None for none, True or "truth" for the
+    teacher that knows the true map, "fael" for FAEL-like on the belief."""
+    if teacher is None or teacher is False:
+        return None
+    if teacher is True or teacher == "truth":
+        return TruthTeacher()
+    if teacher == "fael":
+        return FAEL()
+    raise ValueError(f"teacher must be one of False, True, {', '.join(map(repr, TEACHERS))}, got {teacher!r}")
 
 
 class HetGraphExploreEnv(gym.Env):
@@ -143,9 +159,10 @@ class HetGraphExploreEnv(gym.Env):
     - ``lam`` (0.01 per metre), ``r_f`` (10), ``gamma`` (0.99, only for the reward check),
       ``max_decisions`` (None: 400 for full traversal, else 1,500 s of decisions).
     - ``graph_params``: a ``GraphParams`` to tune node spacing and viewpoint extraction.
-    - ``teacher``: label every decision with the choice of a teacher that knows the true map
-      (``explore_env.planners.oracle.TruthTeacher``) in ``info["teacher_action"]``, for imitation while
-      the learner drives (DAgger). Training only: the label reads the ground truth.
+    - ``teacher``: label every decision with a teacher's choice in ``info["teacher_action"]``, for imitation
+      while the learner drives (DAgger): ``True`` or "truth", the teacher that knows the true map
+      (``explore_env.planners.oracle.TruthTeacher``; training only: the label reads the ground truth); "fael",
+      FAEL-like on the belief the learner sees (``explore_env.planners.classical.FAEL``, issue 33's clone arm).
     - ``render_mode``: None or "rgb_array".
     """
 
@@ -172,7 +189,7 @@ class HetGraphExploreEnv(gym.Env):
         sense_every_m: float = ROBOT.sense_every_m,
         graph_params: GraphParams | None = None,
         check_reward_scale: bool = False,
-        teacher: bool = False,
+        teacher: bool | str = False,
         render_mode: str | None = None,
     ):
         scenes = (scene,) if isinstance(scene, str) else tuple(scene)
@@ -236,7 +253,7 @@ class HetGraphExploreEnv(gym.Env):
         self.sense_every_m = robot.sense_every_m
         self.graph_params = graph_params or GraphParams()
         self.check_reward_scale = bool(check_reward_scale)
-        self.teacher = TruthTeacher() if teacher else None
+        self.teacher = make_teacher(teacher)
         self.render_mode = render_mode
         self._file_map = mapio_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 

@@ -132,6 +132,23 @@ def test_the_teachers_stops_cover_the_cells_the_episode_still_needs():
     assert len(covered) > 0
 
 
+def test_the_fael_teacher_labels_each_decision_with_fael_likes_own_choice_on_the_learners_belief():
+    from explore_env.planners.classical import FAEL
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24, res_m=0.4, teacher="fael")
+    obs, info = env.reset(seed=5)
+    ref = FAEL()  # a separate instance driven alongside: the label must be its choice, decision by decision
+    ref.reset(env.unwrapped)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        assert info["teacher_action"] == ref(env.unwrapped, obs)
+        valid = np.flatnonzero(obs["action_mask"])
+        obs, _, term, trunc, info = env.step(int(rng.choice(valid)))  # the learner, not the teacher, drives
+        if term or trunc:
+            break
+    with pytest.raises(ValueError, match="teacher must be one of"):
+        gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, teacher="oracle")
+
+
 def test_bad_teacher_settings_are_refused_by_name():
     with pytest.raises(ValueError, match="--teacher-coef"):
         args(teacher_coef=-1.0)
