@@ -157,7 +157,7 @@ class Args:
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
     teacher: Literal["truth", "fael"] = "truth"
-    """with --teacher-coef: the labels' teacher: truth (knows the true map) or fael (FAEL-like on the learner's belief)"""
+    """with --teacher-coef: the labels' teacher: truth (knows the true map) or fael (FAEL-like on the belief)"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4

@@ -8,7 +8,10 @@ route). Runs, each ``--episodes`` episodes on ``--scene`` at the paper's size (0
 
 - ``one_core``: the process pinned to one core, one torch thread (the issue's target: median <= 30 ms);
 - ``threads=T, idle|busy``: on every core, for each T in ``--threads`` (0: torch's default), alone and beside
-  ``--busy-procs`` processes that spin (as SLAM and drivers keep a robot's computer busy).
+  ``--busy-procs`` processes that spin (as SLAM and drivers keep a robot's computer busy);
+- ``one_core, threads=1, blacklist K`` (with ``--blacklist K``): as the first, with what the ROS node adds: the
+  first K goals blacklisted as they are chosen (1 m discs passed to every later ``update``) and the candidates'
+  map-frame positions (its RViz markers) read after each decision.
 
     python benchmarks/bench_online.py --out results/bench_online.json
 """
@@ -46,6 +49,8 @@ class Args:
     """torch thread counts to compare on all cores (0: torch's default, the core count)"""
     busy_procs: int = 1
     """spinning processes beside the explorer in the busy runs"""
+    blacklist: int = 0
+    """K > 0: one more one-core run with the first K goals blacklisted as they are chosen, and the markers' read"""
     max_decisions: int = 1500
     """cap on decisions per episode"""
     out: str = "results/bench_online.json"
@@ -56,7 +61,7 @@ def grid_of(belief):
     return np.where(belief == UNKNOWN, -1, np.where(belief == FREE, 0, 100)).astype(np.int8)
 
 
-def run(args: Args, threads: int) -> dict:
+def run(args: Args, threads: int, blacklist: int = 0) -> dict:
     import torch
 
     torch.set_num_threads(threads if threads > 0 else os.cpu_count())
@@ -68,18 +73,24 @@ def run(args: Args, threads: int) -> dict:
         env._sense = lambda xy: (scans.append(np.array(xy, float)), sense(xy))
         env.reset(seed=ep)
         ex.reset()
+        discs = []
         bar = tqdm(total=args.max_decisions, desc=f"{args.scene} ep{ep} threads={threads}", leave=False)
         while True:
             pts = scans[:]
             scans.clear()
             grid = grid_of(env.belief)
             t0 = time.perf_counter()
-            goal = ex.update(grid, env.res_m, (0.0, 0.0), (*env.pos, env.heading), scan_points=pts)
+            goal = ex.update(grid, env.res_m, (0.0, 0.0), (*env.pos, env.heading), scan_points=pts,
+                             blacklist=discs if blacklist else None)
+            if blacklist:
+                ex.candidates_world()
             ms.append((time.perf_counter() - t0) * 1000.0)
             decisions += 1
             bar.update(1)
-            if goal.done:
+            if goal.done or goal.blocked:
                 break
+            if len(discs) < blacklist:
+                discs.append((goal.x, goal.y, 1.0))
             _, _, term, trunc, info = env.step(goal.node)
             if term or trunc:
                 break
@@ -99,11 +110,13 @@ def main(args: Args) -> dict:
                "settings": {"scene": args.scene, "episodes": args.episodes, "planner": args.planner,
                             "checkpoint": args.checkpoint, "res_m": GRID.res_m, "sensor_range_m": ROBOT.sensor_range_m,
                             "decision_hz": ROBOT.decision_hz,
-                            "busy_procs": args.busy_procs},
+                            "busy_procs": args.busy_procs, "blacklist": args.blacklist},
                "runs": {}}
     if cores:
         os.sched_setaffinity(0, {cores[0]})
     results["runs"]["one_core, threads=1"] = run(args, 1)
+    if args.blacklist:
+        results["runs"][f"one_core, threads=1, blacklist {args.blacklist}"] = run(args, 1, args.blacklist)
     if cores:
         os.sched_setaffinity(0, set(cores))
     for busy in (False, True):

@@ -42,6 +42,22 @@ def action_mask(g: HetGraph, mask_kind: str) -> tuple[np.ndarray, bool]:
     return mask, len(g.reachable_viewpoints) == 0
 
 
+def mask_blacklisted(g: HetGraph, mask: np.ndarray, discs) -> int:
+    """Clear ``mask`` (from ``action_mask``) at the nodes within any disc ``(x, y, radius)`` of ``discs`` (the graph's
+    frame): goals given up on (the ROS node's blacklist). Returns how many valid nodes it cleared; when it clears
+    them all, staying put is the one valid action again (as ``action_mask`` leaves it when nothing is valid)."""
+    discs = np.asarray(discs, np.float64).reshape(-1, 3)
+    valid = np.flatnonzero(mask)
+    if not len(discs) or not len(valid):
+        return 0
+    d = np.hypot(g.pos[valid, None, 0] - discs[None, :, 0], g.pos[valid, None, 1] - discs[None, :, 1])
+    hit = valid[(d <= discs[None, :, 2]).any(1)]
+    mask[hit] = 0
+    if not mask.any():
+        mask[g.robot] = 1
+    return int(len(hit))
+
+
 def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None) -> dict:
     """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None."""
     homo = graph_kind == "homo"

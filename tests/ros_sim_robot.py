@@ -36,7 +36,7 @@ def main():
 
         tf_pub = tf2_ros.TransformBroadcaster()
     lock = threading.Lock()
-    rec = dict(goals=0, paths=0, status="", coverage=robot.coverage(), frames=set())
+    rec = dict(goals=0, paths=0, status="", coverage=robot.coverage(), frames=set(), goal_xy=[])
     pending = []
 
     def publish():
@@ -66,6 +66,7 @@ def main():
         with lock:
             rec["goals"] += 1
             rec["frames"].add(msg.header.frame_id)
+            rec["goal_xy"].append([msg.pose.position.x, msg.pose.position.y])
 
     def on_path(msg):
         with lock:

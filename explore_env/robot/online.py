@@ -12,7 +12,9 @@ row 0 at ``origin``, x along the columns; ``origin`` (x, y) or (x, y, yaw) of ce
 pose (x, y) or (x, y, yaw) in the map frame. No ground truth anywhere: what the explorer knows is the map.
 
 Out: a :class:`Goal`: the next viewpoint (x, y), the route to it along the graph (a polyline from the robot,
-map frame), or ``done`` with the reason when no reachable frontier is left.
+map frame), or ``done`` with the reason when no reachable frontier is left, or ``blocked`` when every reachable
+viewpoint lies in the ``blacklist`` (goals given up on: ``update(..., blacklist=[(x, y, radius), ...])``, map
+frame; the same action mask for the policy and the planners, ``explore_env.decision.mask_blacklisted``).
 
 The decision is the simulator's: the same graph (``explore_env.graph.hetgraph.build_graph`` with the env's incremental
 caches), the same action mask, network and loop breaker (``explore_env.decision`` and
@@ -38,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..decision import action_mask, decision_observation, mark_scanned, route_to
+from ..decision import action_mask, decision_observation, mark_scanned, mask_blacklisted, route_to
 from ..graph.axis import AxisCache
 from ..graph.boundaries import BoundaryCache
 from ..graph.hetgraph import GraphParams, build_graph
@@ -57,7 +59,8 @@ OCCUPIED_THRESH = 65  # and at least this occupied; in between (and -1) unknown
 @dataclass(frozen=True)
 class Goal:
     """One decision. ``done``: no reachable frontier is left (``reason`` says so; x, y are None, the route
-    empty). Else ``x``, ``y``: the goal in the map frame (m); ``route`` (K, 2): the polyline to drive there,
+    empty). ``blocked``: reachable viewpoints are left, but every one lies in the blacklist (x, y None; ``reason``
+    says so). Else ``x``, ``y``: the goal in the map frame (m); ``route`` (K, 2): the polyline to drive there,
     from the robot's position; ``node``: the goal's index in ``explorer.graph``; ``pose_snapped``: the robot's
     position was moved onto the nearest free cell (it stood on an unknown or occupied one)."""
 
@@ -69,6 +72,13 @@ class Goal:
     node: int = -1
     pose_snapped: bool = False
     decision_s: float = 0.0
+    blocked: bool = False
+    blacklisted: int = 0
+
+    @property
+    def state(self) -> str:
+        """"goal", "done" (nothing reachable is left to explore) or "blocked" (only blacklisted viewpoints are)."""
+        return "done" if self.done else "blocked" if self.blocked else "goal"
 
 
 class OnlineExplorer:
@@ -132,6 +142,7 @@ class OnlineExplorer:
         self.scanned_from: np.ndarray | None = None
         self.pos: np.ndarray | None = None
         self.graph = None
+        self.mask: np.ndarray | None = None  # the last decision's valid actions, blacklist applied
         self.decisions = 0
         self.canvas_regrowths = 0
         self._route = None  # (goal xy, the route to it), canvas frame
@@ -155,10 +166,11 @@ class OnlineExplorer:
 
     # ------------------------------------------------------------------ the decision
     def update(self, occupancy, resolution: float, origin, pose, *, width: int | None = None,
-               height: int | None = None, scan_points=None) -> Goal:
+               height: int | None = None, scan_points=None, blacklist=None) -> Goal:
         """The next goal from the current map and pose (see the module docstring). ``occupancy``: (height, width)
         int8 cells, or the message's flat ``data`` with ``width`` and ``height``. ``scan_points`` (K, 2): map-frame
-        positions the LiDAR scanned from since the last call (default: the straight path from the last pose)."""
+        positions the LiDAR scanned from since the last call (default: the straight path from the last pose).
+        ``blacklist``: (x, y, radius) discs, map frame, m: no goal is chosen inside one."""
         t0 = time.perf_counter()
         grid = self._check_grid(occupancy, width, height)
         res = positive(resolution, "resolution")
@@ -170,6 +182,7 @@ class OnlineExplorer:
             raise ValueError(f"the map origin's yaw changed from {self.yaw} to {oyaw} rad mid-run; call reset()")
         px, py = _pose(pose)
         given = None if scan_points is None else _scan_array(scan_points)
+        discs = _blacklist_array(blacklist)
         belief = np.full(grid.shape, UNKNOWN, np.int8)
         belief[(grid >= 0) & (grid <= self.free_thresh)] = FREE
         belief[grid >= self.occupied_thresh] = OCCUPIED
@@ -202,20 +215,30 @@ class OnlineExplorer:
         self.pos = pos
         for p in points:
             mark_scanned(self.scanned_from, p, self.graph_params.visited_m, res)
-        return self._decide(t0, snapped)
+        if len(discs):
+            discs[:, :2] = self.to_canvas(discs[:, :2])
+        return self._decide(t0, snapped, discs)
 
-    def _decide(self, t0: float, snapped: bool) -> Goal:
+    def _decide(self, t0: float, snapped: bool, discs=()) -> Goal:
         if self._esdf is None:
             self._esdf = ESDFCache(self.res_m)
         g = build_graph(self.belief, self.pos, self.res_m, self.sensor_range_m, self.max_nodes, self.graph_params,
                         self.scanned_from, self._esdf, self._gains, self._axis, self._boundaries)
         self.graph = g
         mask, no_viewpoints = action_mask(g, self.mask_kind)
+        self.mask = mask
         self.decisions += 1
         if no_viewpoints:
             self._route = None
             return Goal(done=True, reason="no reachable frontier is left: exploration is complete",
                         pose_snapped=snapped, decision_s=time.perf_counter() - t0)
+        n_valid = int(mask.sum())
+        cleared = mask_blacklisted(g, mask, discs)
+        if cleared == n_valid:
+            self._route = None
+            return Goal(done=False, blocked=True, blacklisted=cleared, pose_snapped=snapped,
+                        reason=f"all {cleared} reachable viewpoints are blacklisted",
+                        decision_s=time.perf_counter() - t0)
         kept = self._kept_route()
         obs = decision_observation(g, self.max_nodes, mask, self.graph_kind, None if kept is None else kept[0])
         a = int(self.planner(self, obs))
@@ -225,7 +248,16 @@ class OnlineExplorer:
         self._route = (g.pos[a].astype(np.float64), np.asarray(route, np.float64))
         x, y = self.to_world(g.pos[a].astype(np.float64))
         return Goal(done=False, x=float(x), y=float(y), route=self.to_world(route), node=a, pose_snapped=snapped,
-                    decision_s=time.perf_counter() - t0)
+                    decision_s=time.perf_counter() - t0, blacklisted=cleared)
+
+    def candidates_world(self) -> np.ndarray:
+        """(K, 2) map-frame positions of the last decision's valid goals (the blacklist applied; empty before the
+        first decision or when nothing is valid)."""
+        if self.graph is None or self.mask is None:
+            return np.zeros((0, 2))
+        idx = np.flatnonzero(self.mask)
+        idx = idx[idx != self.graph.robot]
+        return self.to_world(self.graph.pos[idx].astype(np.float64)).reshape(-1, 2)
 
     # ------------------------------------------------------------------ helpers
     def _check_grid(self, occupancy, width, height) -> np.ndarray:
@@ -357,6 +389,23 @@ def _scan_array(scan_points) -> np.ndarray:
     if not np.isfinite(pts).all():
         raise ValueError("scan_points must be finite (x, y) positions")
     return pts
+
+
+def _blacklist_array(blacklist) -> np.ndarray:
+    """(K, 3) float64 discs (x, y, radius) from ``update``'s blacklist argument, checked."""
+    if blacklist is None:
+        return np.zeros((0, 3))
+    try:
+        a = np.asarray(blacklist, np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"blacklist must be (x, y, radius) triples: {e}") from None
+    if a.size == 0:
+        return np.zeros((0, 3))
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"blacklist must be (x, y, radius) triples, got shape {a.shape}")
+    if not np.isfinite(a).all() or (a[:, 2] <= 0).any():
+        raise ValueError("blacklist entries must be finite with a positive radius")
+    return a.copy()
 
 
 def _numbers(v, name, n_ok) -> tuple:
