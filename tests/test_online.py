@@ -10,6 +10,7 @@ import pytest
 
 import explore_env  # noqa: F401
 from explore_env.episode import run_episode
+from explore_env.graph.hetgraph import GraphParams, lattice_cells
 from explore_env.planners.classical import make_planner
 from explore_env.planners.policy import PolicyPlanner
 from explore_env.robot.online import Goal, OnlineExplorer
@@ -139,9 +140,12 @@ def test_a_map_inside_the_canvas_keeps_the_canvas_and_a_map_beyond_it_grows_it_b
     big = np.full((30, 50), -1, np.int8)
     big[:, 10:] = g
     before = ex.pos.copy()
-    ex.update(big, 0.2, (-2.0, 0.0), pose)  # 10 cells more on the left: grown by them plus the 2 m margin
-    assert ex.belief.shape == (30, 40 + 10 + 10) and ex.canvas_regrowths == 1
-    assert np.allclose(ex.pos - before, [20 * 0.2, 0.0])  # the frame moved; the robot did not
+    ex.update(big, 0.2, (-2.0, 0.0), pose)  # 10 cells more on the left: grown by them plus the 2 m margin, rounded
+    # up to the period of the graph's block grids: lcm of the frontier's 10, the border's 15, the skeleton's 12 and
+    # the coarse grids' 2 cells at 0.2 m/cell
+    assert lattice_cells(GraphParams(), 0.2) == 60
+    assert ex.belief.shape == (30, 40 + 60) and ex.canvas_regrowths == 1
+    assert np.allclose(ex.pos - before, [60 * 0.2, 0.0])  # the frame moved; the robot did not
     assert np.allclose(ex.to_world(ex.pos), pose)
 
 

@@ -36,6 +36,7 @@ graph is built over the kept nodes only.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -148,6 +149,15 @@ class HetGraph:
             else:
                 out.append((leg if a < b else leg[::-1])[1:])
         return np.concatenate(out)
+
+
+def lattice_cells(params: GraphParams, res_m: float) -> int:
+    """The period, in cells, of the block grids the graph is built on (the boundaries' thinning blocks, the skeleton's
+    spacing and the coarse grids of the skeleton and the gains, all aligned to the belief's cell (0, 0)): a belief
+    padded on its low sides by a multiple of it gives the same nodes, moved with it."""
+    return math.lcm(cells_nearest(params.frontier_spacing_m, res_m), cells_nearest(params.border_spacing_m, res_m),
+                    cells_nearest(params.skeleton_spacing_m, res_m), int(params.skeleton_coarsen),
+                    int(params.vp_coarsen))
 
 
 def shortest_paths(pos: np.ndarray, edges: np.ndarray, source: int, weights: np.ndarray | None = None):

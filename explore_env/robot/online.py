@@ -25,9 +25,10 @@ so is the straight path from the previous pose (every ``sense_every_m``), unless
 
 A growing map, or one whose origin moves (SLAM maps do both): the explorer keeps its own canvas, placed in the
 first map's frame, and pastes each map into it at its origin (to the nearest cell). The caches are kept while
-the map fits the canvas; when it outgrows it the canvas grows by ``canvas_margin_m`` on that side (the caches
-start over, the remembered goals move with the frame). The resolution and the origin's yaw must not change
-mid-run: ``reset()`` starts over.
+the map fits the canvas; when it outgrows it the canvas grows by ``canvas_margin_m`` on that side, rounded up on
+the low sides to whole periods of the graph's block grids (``lattice_cells``: so the graph is the one a canvas as
+large from the start would give; the caches start over, the remembered goals move with the frame). The
+resolution and the origin's yaw must not change mid-run: ``reset()`` starts over.
 
 Bad input raises ``ValueError`` naming the problem, and leaves the explorer's state as it was.
 """
@@ -43,7 +44,7 @@ import numpy as np
 from ..decision import action_mask, decision_observation, mark_scanned, mask_blacklisted, route_to
 from ..graph.axis import AxisCache
 from ..graph.boundaries import BoundaryCache
-from ..graph.hetgraph import GraphParams, build_graph
+from ..graph.hetgraph import GraphParams, build_graph, lattice_cells
 from ..graph.skeleton import ESDFCache
 from ..graph.viewpoints import GainCache
 from ..planners.classical import METHODS, make_planner
@@ -298,6 +299,10 @@ class OnlineExplorer:
         if (lo_r, lo_c, hi_r, hi_c) != (0, 0, H, W):
             m = cells_at_least(self.canvas_margin_m, res)
             lo_r, lo_c = lo_r - (m if lo_r < 0 else 0), lo_c - (m if lo_c < 0 else 0)
+            # the low sides grow by whole periods of the graph's block grids, so the blocks stay where they were in
+            # the world and the graph does not jump when the canvas grows
+            P = lattice_cells(self.graph_params, res)
+            lo_r, lo_c = (lo_r // P) * P, (lo_c // P) * P  # floor: at least the margin, to whole periods
             hi_r, hi_c = hi_r + (m if hi_r > H else 0), hi_c + (m if hi_c > W else 0)
             shift = (-lo_r, -lo_c)
             H, W = hi_r - lo_r, hi_c - lo_c
