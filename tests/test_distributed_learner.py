@@ -76,7 +76,8 @@ def _rank(rank, port, out):
     kl_local = kl.clone()
     stop = kl_says_stop(kl, target_kl=0.0, world_size=2)  # kl now holds the ranks' mean
     counts = all_ranks_sum(rank + 3, 2, "cpu")  # 3 + 4
-    out[rank] = dict(weights=weights.numpy(), sgd=sgd_weights.numpy(), kl_local=float(kl_local), kl_mean=float(kl), stop=stop, counts=counts)
+    out[rank] = dict(weights=weights.numpy(), sgd=sgd_weights.numpy(), kl_local=float(kl_local), kl_mean=float(kl),
+                     stop=stop, counts=counts)
     dist.destroy_process_group()
 
 
