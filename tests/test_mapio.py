@@ -251,3 +251,28 @@ if __name__ == "__main__":  # rewrite tests/data/dungeon_rgba.png from its helpe
     DUNGEON_RGBA.parent.mkdir(exist_ok=True)
     Image.fromarray(dungeon_rgba_pixels(), "RGBA").save(DUNGEON_RGBA, optimize=True)
     print(f"wrote {DUNGEON_RGBA}")
+
+
+def test_ros_raw_mode_reads_pixels_as_occupancy_percent_and_above_100_as_unknown(tmp_path):
+    """map_server's raw mode against the rule restated cell by cell: a pixel v <= 100 is occupancy v %, free below
+    free_thresh; above 100 unknown; unknown and occupied are both obstacles; the unknown count is reported."""
+    values = np.array([0, 10, 19, 20, 50, 65, 66, 100, 101, 200, 255], np.uint8)
+    path = write_ros(tmp_path, values, 0, mode="raw", occupied_thresh=0.65, free_thresh=0.196)
+    gm = load_map(path)
+    row = 12 - 1 - 5
+    expected = [not (v <= 100 and v / 100 < 0.196) for v in values.tolist()]
+    assert gm.occupied[row, 6:6 + len(values)].tolist() == expected
+    assert gm.occupied.sum() == sum(expected)  # the pad (0: free) stays free
+    unknown = [v > 100 or 0.196 <= v / 100 <= 0.65 for v in values.tolist()]
+    assert gm.meta["unknown_cells"] == sum(unknown) and gm.meta["mode"] == "raw"
+
+
+def test_ros_scale_mode_marks_the_same_obstacles_as_trinary(tmp_path):
+    """Scale differs from trinary only in the occupancy values of the cells in between, which are obstacles here
+    either way."""
+    values = np.array([0, 60, 100, 150, 205, 230, 254, 255], np.uint8)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = load_map(write_ros(tmp_path / "a", values, 254, mode="scale")).occupied
+    b = load_map(write_ros(tmp_path / "b", values, 254, mode="trinary")).occupied
+    assert np.array_equal(a, b) and a.sum() > 0
