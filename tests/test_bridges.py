@@ -4,11 +4,11 @@ existed brought up to date. The connectivity invariant over whole episodes: test
 
 import numpy as np
 import pytest
-from test_reach import assert_connected, explored, office_corridor, violations
 
 from explore_env.env import HetGraphExploreEnv
 from explore_env.graph.hetgraph import GraphParams, build_graph
 from explore_env.world.maps import FREE
+from tests.test_reach import assert_connected, explored, office_corridor, violations
 
 SCANS = [(4.5, 5.0), (14.5, 5.0), (4.5, 8.0), (14.5, 8.0)]  # from the corridor and through both doors
 

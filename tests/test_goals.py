@@ -222,3 +222,133 @@ def test_the_launch_file_passes_every_parameter_with_its_default():
     assert set(params) == set(PARAMS) and all(params[k] == f"$(arg {k})" for k in PARAMS)
     for k, v in PARAMS.items():
         assert args[k] == (str(v).lower() if isinstance(v, bool) else str(v)), k
+
+
+# --------------------------------------------------------------------------- boundaries (from the mutation run)
+
+class FakeExplorer:
+    """The three things the blacklist reads: a canvas belief, its resolution, and the map -> canvas transform
+    (here a shift by ``corner``)."""
+
+    def __init__(self, belief, res=0.2, corner=(0.0, 0.0)):
+        self.belief, self.res_m, self.corner = belief, res, np.asarray(corner, float)
+
+    def to_canvas(self, xy):
+        return np.asarray(xy, float) - self.corner
+
+
+def classes_by_hand(ex, x, y, r):
+    """The belief at every point of the lattice of spacing res around (x, y) within r; outside the canvas unknown."""
+    k = math.ceil(r / ex.res_m)
+    out = []
+    for j in range(-k, k + 1):
+        for i in range(-k, k + 1):
+            if math.hypot(i * ex.res_m, j * ex.res_m) <= r:
+                cx, cy = x + i * ex.res_m - ex.corner[0], y + j * ex.res_m - ex.corner[1]
+                row, col = math.floor(cy / ex.res_m), math.floor(cx / ex.res_m)
+                inside = 0 <= row < ex.belief.shape[0] and 0 <= col < ex.belief.shape[1]
+                out.append(int(ex.belief[row, col]) if inside else UNKNOWN)
+    return out
+
+
+@pytest.mark.parametrize("x, y", [(0.1, 0.1), (1.15, 0.05), (0.05, 1.15), (1.1, 1.1), (0.6, 0.6)])
+def test_the_blacklist_remembers_the_map_at_every_lattice_point_of_its_check_disc(x, y):
+    belief = (np.arange(36).reshape(6, 6) % 3 - 1).astype(np.int8)  # -1, 0, 1 in a pattern: every cell matters
+    ex = FakeExplorer(belief, corner=(0.0, 0.0))
+    bl = Blacklist(radius_m=0.5, check_factor=2.0)  # a check disc of 1 m: 5 cells around, past every edge here
+    e = bl.add(x, y, "why", ex)
+    assert e.classes.tolist() == classes_by_hand(ex, x, y, 1.0)
+    assert Blacklist(radius_m=0.5, check_factor=3.0).add(x, y, "", ex).classes.tolist() == \
+        classes_by_hand(ex, x, y, 1.5)
+
+
+def test_the_blacklist_forgets_at_exactly_its_fraction_and_keeps_below_it():
+    belief = np.zeros((40, 40), np.int8)
+    ex = FakeExplorer(belief)
+    bl = Blacklist(radius_m=0.2, forget_fraction=0.25, check_factor=1.0)  # r = 0.2 m: 5 lattice points
+    e = bl.add(4.1, 4.1, "aborted", ex)
+    n = len(e.classes)
+    assert n == len(classes_by_hand(ex, 4.1, 4.1, 0.2))
+    changed = belief.copy()
+    changed[20, 20] = 1  # the centre's cell: 1 of n
+    assert n == 5 and bl.refresh(FakeExplorer(changed)) == [] and len(bl) == 1  # 1 of 5 changed: under a quarter
+    b4 = Blacklist(radius_m=0.2, forget_fraction=1 / n, check_factor=1.0)
+    b4.add(4.1, 4.1, "aborted", ex)
+    assert [g.why for g in b4.refresh(FakeExplorer(changed))] == ["aborted"]  # exactly the fraction: forgotten
+    b5 = Blacklist(radius_m=0.2, forget_fraction=min(1.0, 1.5 / n), check_factor=1.0)
+    b5.add(4.1, 4.1, "aborted", ex)
+    assert b5.refresh(FakeExplorer(changed)) == [] and len(b5) == 1
+
+
+def test_a_goal_given_up_before_any_map_is_kept_and_containment_is_a_closed_disc():
+    bl = Blacklist(radius_m=1.0)
+    bl.add(3.0, -2.0, "aborted", None)  # no map yet: nothing to compare later, never forgotten by one
+    assert bl.refresh(None) == [] and len(bl) == 1
+    assert bl.contains(3.0, -1.0) and bl.contains(2.0, -2.0)  # on the circle: inside
+    assert not bl.contains(3.0, -0.99) and not bl.contains(-2.0, 3.0)
+    assert bl.discs() == [(3.0, -2.0, 1.0)]
+    bl.clear()
+    assert len(bl) == 0 and bl.discs() == []
+
+
+def test_defaults_are_the_nodes_parameters_and_the_settings_named_in_errors_are_the_ones_given():
+    k, b = GoalKeeper(), Blacklist()
+    assert (k.tolerance_m, k.progress_timeout_s, k.min_progress_m, k.resend_period_s) == \
+        (PARAMS["goal_tolerance"], PARAMS["progress_timeout"], 0.2, PARAMS["resend_period"])
+    assert (b.radius_m, b.forget_fraction, b.check_factor) == (PARAMS["blacklist_radius"], PARAMS["blacklist_forget"],
+                                                               2.0)
+    for kw, name in [("tolerance_m", "goal tolerance"), ("progress_timeout_s", "progress timeout"),
+                     ("min_progress_m", "minimum progress"), ("resend_period_s", "resend period")]:
+        with pytest.raises(ValueError, match=f"^the {name} must be"):
+            GoalKeeper(**{kw: -1.0})
+    with pytest.raises(ValueError, match="forget fraction"):
+        Blacklist(forget_fraction=0.0)
+    assert Blacklist(forget_fraction=1.0).forget_fraction == 1.0
+
+
+def test_goal_decisions_at_their_boundaries_and_with_unequal_coordinates():
+    k = GoalKeeper(tolerance_m=1.0, resend_period_s=0.0)
+    assert k.sent(0.0, (0.0, 10.0), (0.0, 0.0)) == 1 and k.sent(0.0, (5.0, 10.0), (0.0, 0.0)) == 2  # ids 1, 2, ...
+    k.sent(0.0, (0.0, 10.0), (0.0, 0.0))
+    assert k.decide(1.0, (1.0, 10.0)) is None  # exactly the tolerance: the same goal
+    assert k.decide(1.0, (0.5, 10.0)) is None and k.decide(1.0, (2.0, 10.0)) == "new goal"
+    assert k.decide(1.0, (0.0, 12.0)) == "new goal"
+    assert k.decide(1e6, (0.0, 10.0)) is None  # a resend period of 0: never
+    r = GoalKeeper(resend_period_s=0.5)
+    r.sent(10.0, (0.0, 0.0), (1.0, 1.0))
+    assert r.decide(10.4, (0.0, 0.0)) is None and r.decide(10.5, (0.0, 0.0)) == "resend"
+    r2 = GoalKeeper(resend_period_s=5.0)
+    r2.sent(10.0, (0.0, 0.0), (1.0, 1.0))
+    assert r2.decide(12.0, (0.0, 0.0)) is None
+
+
+def test_progress_is_measured_from_the_distance_at_sending_with_unequal_coordinates_and_exact_boundaries():
+    k = GoalKeeper(progress_timeout_s=10.0, min_progress_m=0.25)
+    k.sent(0.0, (4.0, 6.0), (1.0, 2.0))  # 5 m away (3-4-5)
+    assert not k.stalled(3.0, (4.0 - 3.18, 6.0 - 4.24))  # 5.3 m away: farther, no progress
+    assert k.stalled_for(3.0) == 3.0
+    assert not k.stalled(5.0, (4.0 - 2.82, 6.0 - 3.76))  # 4.7 m: 0.3 m closer, progress at 5 s
+    assert k.stalled_for(6.0) == pytest.approx(1.0)
+    e = GoalKeeper(progress_timeout_s=10.0, min_progress_m=0.25)
+    e.sent(2.0, (0.0, 0.0), (5.0, 0.0))
+    assert not e.stalled(4.0, (4.75, 0.0)) and e.stalled_for(4.0) == 2.0  # exactly min_progress closer: not yet
+    assert not e.stalled(12.0, (4.75, 0.0)) and e.stalled(12.5, (4.75, 0.0))  # exactly the timeout: not yet
+    f = GoalKeeper(progress_timeout_s=0.5)
+    f.sent(0.0, (0.0, 10.0), (0.0, 0.0))
+    assert f.stalled(0.6, (0.0, 0.0))
+    g = GoalKeeper(progress_timeout_s=10.0, min_progress_m=0.2)
+    g.sent(0.0, (0.0, 10.0), (0.0, 0.0))
+    assert not g.stalled(5.0, (3.0, 1.0))  # closer in y, farther in x: 9.49 m, progress
+    assert g.stalled_for(5.0) == 0.0 and GoalKeeper().stalled_for(7.0) == 0.0
+
+
+def test_map_update_bounds_and_values_at_their_edges():
+    grid = np.zeros((4, 4), np.int8)
+    with pytest.raises(ValueError, match="does not fit"):
+        apply_map_update(grid, 0, 0, -1, 1, [])
+    with pytest.raises(ValueError, match="does not fit"):
+        apply_map_update(grid, 0, 0, 1, -1, [])
+    assert apply_map_update(grid, 0, 0, 2, 1, [-1, 100]).tolist()[0] == [-1, 100, 0, 0]  # the extremes are valid
+    for bad in ([-2, 0], [0, 101]):
+        with pytest.raises(ValueError, match="-1 .unknown. or 0-100"):
+            apply_map_update(grid, 0, 0, 2, 1, bad)

@@ -5,11 +5,11 @@ import os
 import numpy as np
 import pytest
 import torch
-from test_ppo_e2e import ROOT, TINY, ok, only_run_dir, run, scalars
 
 import ppo_hetgraph as P
 import ppo_hetgraph_imitate as I
 from explore_env.training.run import NullWriter
+from tests.test_ppo_e2e import ROOT, TINY, ok, only_run_dir, run, scalars
 
 pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 

@@ -102,7 +102,7 @@ def test_kl_stop_compares_the_approximate_kl_with_the_target():
 def test_target_kl_stops_the_update_after_the_first_epoch(tmp_path):
     """With a large learning rate the first epoch moves the policy far past a small target KL, so 1 and 6 update
     epochs train the same weights: the stop fired after the first epoch. Without it six epochs move further."""
-    from test_ppo_e2e import ok, run
+    from tests.test_ppo_e2e import ok, run
 
     base = ["--map-side-m", "16", "16", "--res-m", "0.4", "--num-envs", "2", "--num-steps", "16", "--num-minibatches",
             "2", "--no-progress-bar", "--no-async-envs", "--seed", "3", "--total-timesteps", "32", "--learning-rate",
@@ -165,7 +165,7 @@ def learner_fingerprint(cwd, extra=()) -> dict:
     """What 2 PPO iterations of a fixed-seed run do to the weights: per parameter, the sum and the L2 norm of
     (trained - initial) weights, the initial weights being a learning-rate-0 run's. Any change to the rollout,
     GAE, the loss or the optimiser step moves these by far more than float rounding across machines (~1e-6)."""
-    from test_ppo_e2e import ok, only_run_dir, run
+    from tests.test_ppo_e2e import ok, only_run_dir, run
 
     w = {}
     extra_args = list(extra)

@@ -161,7 +161,7 @@ def test_a_run_with_the_teacher_logs_its_loss_and_its_weight_decays(tmp_path):
     """End to end."""
     import pickle
 
-    from test_ppo_e2e import TINY, only_run_dir, run, scalars
+    from tests.test_ppo_e2e import TINY, only_run_dir, run, scalars
 
     proc = run(TINY + ["--exp-name", "t4", "--total-timesteps", "128", "--teacher-coef", "1.0",
                        "--teacher-decay", "0.5", "--save-model"], tmp_path)
