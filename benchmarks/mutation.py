@@ -92,8 +92,12 @@ def also_copy(d: Path, module: str) -> list[str]:
 
 
 def results(d: Path, module: str) -> dict:
-    from mutmut.__main__ import status_by_exit_code
-
+    here = os.getcwd()
+    os.chdir(d)  # mutmut reads its configuration from the working folder's pyproject.toml
+    try:
+        from mutmut.__main__ import status_by_exit_code
+    finally:
+        os.chdir(here)
     meta = json.loads((d / "mutants" / (module + ".meta")).read_text())
     status = {k: status_by_exit_code[v] for k, v in meta["exit_code_by_key"].items()}
     killed = sum(s in ("killed", "timeout") for s in status.values())

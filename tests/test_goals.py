@@ -285,7 +285,7 @@ def test_a_goal_given_up_before_any_map_is_kept_and_containment_is_a_closed_disc
     bl.add(3.0, -2.0, "aborted", None)  # no map yet: nothing to compare later, never forgotten by one
     assert bl.refresh(None) == [] and len(bl) == 1
     assert bl.contains(3.0, -1.0) and bl.contains(2.0, -2.0)  # on the circle: inside
-    assert not bl.contains(3.0, -0.99) and not bl.contains(-2.0, 3.0)
+    assert not bl.contains(3.0, -0.99) and not bl.contains(-2.0, 3.0) and not bl.contains(10.0, -2.0)
     assert bl.discs() == [(3.0, -2.0, 1.0)]
     bl.clear()
     assert len(bl) == 0 and bl.discs() == []
@@ -340,6 +340,9 @@ def test_progress_is_measured_from_the_distance_at_sending_with_unequal_coordina
     g.sent(0.0, (0.0, 10.0), (0.0, 0.0))
     assert not g.stalled(5.0, (3.0, 1.0))  # closer in y, farther in x: 9.49 m, progress
     assert g.stalled_for(5.0) == 0.0 and GoalKeeper().stalled_for(7.0) == 0.0
+    never = GoalKeeper(progress_timeout_s=0.0)
+    never.sent(0.0, (0.0, 10.0), (0.0, 0.0))
+    assert not never.stalled(1e9, (0.0, 0.0))  # a timeout of 0: never, even for a goal driven to forever
 
 
 def test_map_update_bounds_and_values_at_their_edges():
