@@ -33,11 +33,11 @@ ROOT = Path(__file__).resolve().parent.parent
 #: module -> its targeted tests (fast tests that check it against independent references)
 MODULES = {
     "explore_env/robot/goals.py": ["tests/test_goals.py"],
-    "explore_env/planners/tours.py": ["tests/test_tours_reference.py", "tests/test_planners.py"],
-    "explore_env/decision.py": ["tests/test_goals.py", "tests/test_prev_goal.py", "tests/test_online_frames.py"],
+    "explore_env/planners/tours.py": ["tests/test_tours_reference.py"],
+    "explore_env/decision.py": ["tests/test_decision_reference.py", "tests/test_goals.py", "tests/test_prev_goal.py"],
     "explore_env/world/specs.py": ["tests/test_specs.py"],
 }
-COPY = ["explore_env", "tests", "benchmarks", "ppo_hetgraph.py", "launch"]
+COPY = ["explore_env", "tests", "benchmarks", "checkpoints", "ppo_hetgraph.py", "launch"]
 
 
 @dataclass

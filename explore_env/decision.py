@@ -24,6 +24,8 @@ def mark_scanned(scanned_from: np.ndarray, xy, visited_m: float, res_m: float) -
     H, W = scanned_from.shape
     ra, rb = max(0, int(r0 - rad)), min(H, int(r0 + rad) + 1)
     ca, cb = max(0, int(c0 - rad)), min(W, int(c0 + rad) + 1)
+    if rb <= ra or cb <= ca:  # the disc lies off the grid (a negative end would index from the far side)
+        return
     rr, cc = np.ogrid[ra:rb, ca:cb]
     scanned_from[ra:rb, ca:cb] |= (rr + 0.5 - r0) ** 2 + (cc + 0.5 - c0) ** 2 <= rad * rad
 

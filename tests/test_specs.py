@@ -8,7 +8,7 @@ import pytest
 
 from explore_env.env import HetGraphExploreEnv
 from explore_env.world.scenes import make_scene
-from explore_env.world.specs import GRID, ROBOT, GridSpec, RobotSpec, check_decision_hz, positive
+from explore_env.world.specs import GRID, ROBOT, GridSpec, RobotSpec, check_decision_hz, hz_label, positive
 
 
 @pytest.mark.parametrize("bad", ["0.2", True, np.bool_(True), None, 0, -0.1, math.nan, math.inf, "abc"])
@@ -40,3 +40,23 @@ def test_the_defaults_are_the_papers_robot_and_grid():
             ROBOT.decision_hz, GRID.res_m) == (0.25, 40.0, 2.0, 2.5, 0.5, 2.0, 0.2)
     with pytest.raises(Exception):
         ROBOT.sensor_range_m = 8.0  # frozen: one home, not a global to patch
+
+
+def test_messages_name_the_value_and_only_the_place_given():
+    with pytest.raises(ValueError, match=r"^res_m must be a positive number, got -1$"):
+        positive(-1, "res_m")
+    with pytest.raises(ValueError, match=r"^map\.yaml: resolution must be a positive number, got 0$"):
+        positive(0, "resolution", "map.yaml")
+
+
+def test_the_specs_hold_the_checked_floats_they_were_given():
+    g, r = GridSpec(res_m=1), RobotSpec(decision_hz=2, robot_radius_m=np.float32(0.5))
+    assert type(g.res_m) is float and g.res_m == 1.0
+    assert type(r.decision_hz) is float and r.decision_hz == 2.0
+    assert type(r.robot_radius_m) is float and r.robot_radius_m == 0.5
+    assert RobotSpec(decision_hz=None).decision_hz is None
+
+
+def test_frequencies_are_labelled_as_tables_name_them():
+    assert hz_label(None) == "full traversal"
+    assert hz_label(2.0) == "2 Hz" and hz_label(0.5) == "0.5 Hz" and hz_label(10) == "10 Hz"

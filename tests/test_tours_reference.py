@@ -132,3 +132,51 @@ def test_the_full_greedy_cover_covers_everything_coverable_and_is_within_the_gre
                 if (cover[list(s)].any(0) if s else np.zeros(f, bool)).sum() == coverable.sum())
     harmonic = sum(1.0 / i for i in range(1, f + 1))
     assert len(chosen) <= best * harmonic + 1e-9  # greedy's H(max set size) guarantee, loosened to H(F)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10**6), st.integers(9, 16))
+def test_larger_open_tours_are_two_opt_and_or_opt_local_optima(seed, k):
+    """Beyond exhaustive search: no reversal and no single-stop move shortens the tour (the local search ran to
+    its end, both of its moves)."""
+    D = points(seed, k)
+    order = list(tour_2opt(D))
+    assert order[0] == 0 and sorted(order) == list(range(k))
+    L = open_length(D, order)
+    for i in range(1, k - 1):
+        for j in range(i + 1, k):
+            assert open_length(D, order[:i] + order[i:j + 1][::-1] + order[j + 1:]) >= L - 1e-9
+    for i in range(1, k):
+        rest = order[:i] + order[i + 1:]
+        for at in range(1, k):
+            assert open_length(D, rest[:at] + [order[i]] + rest[at:]) >= L - 1e-9
+
+
+# --------------------------------------------------------------------------- graph path lengths
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10**6), st.integers(2, 9))
+def test_pairwise_path_lengths_are_floyd_warshalls_over_the_graphs_edges(seed, n):
+    from explore_env.planners.tours import graph_csr, pairwise_path_lengths
+
+    rng = np.random.default_rng(seed)
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if rng.random() < 0.4]
+
+    class G:  # the fields a graph's path lengths read: its node count, edges and their lengths
+        pass
+
+    g = G()
+    g.n = n
+    g.edges = np.asarray(pairs, np.int64).reshape(-1, 2)
+    g.weights = rng.uniform(0.0, 5.0, len(pairs))
+    g.weights[: len(pairs) // 4] = 0.0  # zero-length edges count as (almost) zero, never as missing
+    W = np.full((n, n), np.inf)
+    np.fill_diagonal(W, 0.0)
+    for (a, b), w in zip(pairs, g.weights):
+        W[a, b] = W[b, a] = min(W[a, b], max(w, 1e-9))
+    for m in range(n):  # Floyd-Warshall
+        W = np.minimum(W, W[:, m:m + 1] + W[m:m + 1, :])
+    nodes = rng.permutation(n)[: max(1, n // 2)]
+    D = pairwise_path_lengths(g, nodes)
+    np.testing.assert_allclose(D, W[np.ix_(nodes, nodes)], rtol=1e-12, atol=1e-9)
+    assert graph_csr(g).shape == (n, n) and (graph_csr(g) != graph_csr(g).T).nnz == 0  # undirected
