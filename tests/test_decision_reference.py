@@ -31,8 +31,10 @@ def test_mark_scanned_sets_exactly_the_cells_whose_centres_lie_in_the_disc_and_k
     grid = before.copy()
     mark_scanned(grid, (x, y), visited, res)
     rows, cols = np.indices((H, W))
-    inside = ((rows + 0.5) * res - y) ** 2 + ((cols + 0.5) * res - x) ** 2 <= visited ** 2 * (1 + 1e-12)
-    assert np.array_equal(grid, before | inside)
+    d = np.hypot((rows + 0.5) * res - y, (cols + 0.5) * res - x)
+    inside, outside = d <= visited - 1e-9, d > visited + 1e-9  # a centre on the circle may go either way
+    assert (grid[inside | before]).all()
+    assert np.array_equal(grid[outside], before[outside])
 
 
 def test_mark_scanned_at_the_grids_corners_marks_what_lies_on_the_grid():

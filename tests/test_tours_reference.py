@@ -180,3 +180,9 @@ def test_pairwise_path_lengths_are_floyd_warshalls_over_the_graphs_edges(seed, n
     D = pairwise_path_lengths(g, nodes)
     np.testing.assert_allclose(D, W[np.ix_(nodes, nodes)], rtol=1e-12, atol=1e-9)
     assert graph_csr(g).shape == (n, n) and (graph_csr(g) != graph_csr(g).T).nnz == 0  # undirected
+
+
+def test_a_partial_cover_stops_exactly_at_its_goal():
+    cover = np.array([[1, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], bool)  # the first set covers exactly half
+    assert greedy_set_cover(cover, np.ones(4), goal=0.5) == [0]
+    assert greedy_set_cover(cover, np.ones(4), goal=0.51) == [0, 1]
