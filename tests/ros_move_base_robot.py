@@ -227,12 +227,16 @@ def main():
         last["grid"] = grid
 
     def wait_status(prefix, seconds, feed=True):
+        """The first status since this call (or the current one) that starts with ``prefix``, within ``seconds``;
+        else the last. Every status received is looked at, so one that lasted a single decision is not missed."""
+        with lock:
+            start = max(0, len(rec["statuses"]) - 1)
         end = time.time() + seconds
         while time.time() < end:
             with lock:
-                s = last["status"]
-            if s.startswith(prefix):
-                return s
+                hit = next((s for s in rec["statuses"][start:] if s.startswith(prefix)), None)
+            if hit is not None:
+                return hit
             if feed:
                 odom()
             time.sleep(0.05)
