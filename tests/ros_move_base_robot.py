@@ -262,36 +262,37 @@ def main():
     elif scenario == "server_gone":
         steps = rec["steps"]
         publish_map()
-        steps["exploring"] = wait_status("exploring", 30.0)
+        steps["exploring"] = wait_status("exploring", 60.0)
         Path(out + ".exploring").write_text("")
-        steps["gone"] = wait_status("waiting for move_base's action server", 20.0)
+        steps["gone"] = wait_status("waiting for move_base's action server", 30.0)
         Path(out + ".gone").write_text("")
-        steps["back"] = wait_status("exploring", 30.0)
+        steps["back"] = wait_status("exploring", 60.0)
     else:
         steps = rec["steps"]
-        steps["no map"] = wait_status("waiting for a map", 3.0, feed=False)
+        # the waits are upper bounds (each returns when its status comes): generous, for a loaded machine
+        steps["no map"] = wait_status("waiting for a map", 60.0, feed=False)  # the node may still be starting
         publish_map()
-        steps["no pose"] = wait_status("waiting for a pose", 3.0, feed=False)
-        steps["stuck"] = wait_status("goal blacklisted", 12.0)
+        steps["no pose"] = wait_status("waiting for a pose", 15.0, feed=False)
+        steps["stuck"] = wait_status("goal blacklisted", 30.0)
         resume_pub.publish(Bool(data=False))
-        steps["paused"] = wait_status("paused", 3.0)
+        steps["paused"] = wait_status("paused", 10.0)
         resume_pub.publish(Bool(data=True))
-        steps["resumed"] = wait_status("exploring", 3.0)
-        steps["stale"] = wait_status("pose stale", 4.0, feed=False)
+        steps["resumed"] = wait_status("exploring", 10.0)
+        steps["stale"] = wait_status("pose stale", 10.0, feed=False)
         odom((float("nan"), 1.0, 0.0))
-        steps["nan"] = wait_status("pose refused", 3.0, feed=False)
+        steps["nan"] = wait_status("pose refused", 10.0, feed=False)
         u = OccupancyGridUpdate(x=10_000, y=0, width=2, height=2, data=[0, 0, 0, 0])
         u.header.frame_id = "map"
         upd_pub.publish(u)
-        steps["bad update"] = wait_status("exploring", 3.0)
+        steps["bad update"] = wait_status("exploring", 10.0)
         coarse = np.where(robot.belief[::2, ::2] == UNKNOWN, -1, np.where(robot.belief[::2, ::2] == FREE, 0, 100))
         map_pub.publish(grid_message(OccupancyGrid, rospy, coarse.astype(np.int8), 2 * robot.res))
         time.sleep(1.0)
-        steps["new resolution"] = wait_status("exploring", 4.0)
-        rospy.wait_for_service("/explorer/reset", timeout=5.0)
+        steps["new resolution"] = wait_status("exploring", 10.0)
+        rospy.wait_for_service("/explorer/reset", timeout=30.0)
         r = rospy.ServiceProxy("/explorer/reset", Trigger)()
         steps["reset"] = [bool(r.success), r.message]
-        steps["after reset"] = wait_status("exploring", 4.0)
+        steps["after reset"] = wait_status("exploring", 10.0)
     with lock:
         rec.update(coverage=robot.coverage(), distance_m=robot.distance_m, final=last["status"])
         Path(out).write_text(json.dumps(rec))

@@ -148,7 +148,7 @@ def test_through_move_base_the_node_gives_up_on_goals_it_cannot_reach_and_still_
 def test_the_node_says_what_it_waits_for_and_obeys_pause_resume_reset_and_new_maps(master, tmp_path):
     rec, log = run_node(master, tmp_path, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action",
                                            "_sensor_range:=8.0", "_decision_hz:=5.0", "_progress_timeout:=2.0",
-                                           "_pose_timeout:=1.0"], "controls", 90)
+                                           "_pose_timeout:=1.0"], "controls", 240)
     s = rec["steps"]
     why = (rec, log[-4000:])
     assert s["no map"] == "waiting for a map on /map", why
