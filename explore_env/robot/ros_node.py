@@ -288,7 +288,7 @@ class ExplorerNode:
         if not all(math.isfinite(v) for v in pose):
             return None, f"pose refused: not finite ({pose[0]}, {pose[1]}, yaw {pose[2]}) from {src}"
         if self.p["pose_timeout"] > 0 and age > self.p["pose_timeout"]:
-            return None, (f"pose stale: the last pose from {src} is {age:.1f} s old "
+            return None, (f"pose stale: the last pose from {src} is {age:.0f} s old "
                           f"(~pose_timeout {self.p['pose_timeout']})")
         return pose, ""
 
