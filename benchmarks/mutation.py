@@ -36,6 +36,9 @@ MODULES = {
     "explore_env/planners/tours.py": ["tests/test_tours_reference.py"],
     "explore_env/decision.py": ["tests/test_decision_reference.py", "tests/test_goals.py", "tests/test_prev_goal.py"],
     "explore_env/world/specs.py": ["tests/test_specs.py"],
+    # the message conversions and the parameters; the node class's mutants show as "no tests" (its tests run the
+    # node in subprocesses, under a real rosmaster, which mutmut's trampolines do not reach)
+    "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py"],
 }
 COPY = ["explore_env", "tests", "benchmarks", "checkpoints", "ppo_hetgraph.py", "launch"]
 

@@ -355,3 +355,14 @@ def test_map_update_bounds_and_values_at_their_edges():
     for bad in ([-2, 0], [0, 101]):
         with pytest.raises(ValueError, match="-1 .unknown. or 0-100"):
             apply_map_update(grid, 0, 0, 2, 1, bad)
+
+
+def test_parameters_read_text_booleans_as_roslaunch_and_rosparam_give_them_and_keep_their_types():
+    for text, value in [("true", True), ("True", True), ("1", True), ("yes", True), ("false", False),
+                        ("0", False), ("no", False), (True, True), (False, False)]:
+        p = read_params(lambda n, d, t=text: t if n == "return_to_init" else d)
+        assert p["return_to_init"] is value, text
+    p = read_params(lambda n, d: {"pose_source": "odom", "decision_hz": 0.5, "threads": "3"}.get(n, d))
+    assert p["pose_source"] == "odom" and p["decision_hz"] == 0.5 and p["threads"] == 3 and type(p["threads"]) is int
+    with pytest.raises(ValueError, match=r"^~progress_timeout must be a non-negative float, got 'soon'$"):
+        read_params(lambda n, d: "soon" if n == "progress_timeout" else d)
