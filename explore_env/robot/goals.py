@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..world.maps import UNKNOWN
+from ..world.specs import positive
 
 # --------------------------------------------------------------------------- the blacklist
 
@@ -38,8 +39,7 @@ class Blacklist:
     changed between unknown, free and occupied since it was added (a door opened, the place became known)."""
 
     def __init__(self, radius_m: float = 1.0, forget_fraction: float = 0.25, check_factor: float = 2.0):
-        if not (isinstance(radius_m, (int, float)) and math.isfinite(radius_m) and radius_m > 0):
-            raise ValueError(f"the blacklist radius must be a positive number of metres, got {radius_m!r}")
+        radius_m = positive(radius_m, "the blacklist radius")
         if not (isinstance(forget_fraction, (int, float)) and 0 < forget_fraction <= 1):
             raise ValueError(f"the blacklist's forget fraction must be in (0, 1], got {forget_fraction!r}")
         self.radius_m, self.forget_fraction, self.check_factor = float(radius_m), float(forget_fraction), float(

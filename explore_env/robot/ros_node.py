@@ -115,7 +115,7 @@ def read_params(get) -> dict:
 
 class ExplorerNode:
     def __init__(self, rospy):
-        from geometry_msgs.msg import PoseStamped
+        from geometry_msgs.msg import Point, PoseStamped
         from map_msgs.msg import OccupancyGridUpdate
         from nav_msgs.msg import OccupancyGrid, Odometry
         from nav_msgs.msg import Path as PathMsg
@@ -123,12 +123,13 @@ class ExplorerNode:
         from std_srvs.srv import Trigger, TriggerResponse
         from visualization_msgs.msg import Marker, MarkerArray
 
-        from .goals import Blacklist, GoalKeeper
+        from .goals import Blacklist, GoalKeeper, apply_map_update
         from .online import OnlineExplorer
 
         self.rospy = rospy
         self.PoseStamped, self.PathMsg, self.String = PoseStamped, PathMsg, String
-        self.Marker, self.MarkerArray, self.TriggerResponse = Marker, MarkerArray, TriggerResponse
+        self.Marker, self.MarkerArray, self.TriggerResponse, self.Point = Marker, MarkerArray, TriggerResponse, Point
+        self.apply_map_update = apply_map_update
         self.p = p = read_params(lambda name, default: rospy.get_param("~" + name, default))
         self.hz = p["decision_hz"]
         self.explorer = OnlineExplorer(p["planner"], p["checkpoint"] or None, robot_radius_m=p["robot_radius"],
@@ -202,15 +203,13 @@ class ExplorerNode:
             self.grid, self.map_info, self.map_error = data.reshape(h, w), info, ""
 
     def _on_map_update(self, msg) -> None:
-        from .goals import apply_map_update
-
         with self.lock:
             if self.grid is None:
                 self.rospy.logwarn_throttle(5.0, "explorer: a map update before any map: ignored")
                 return
             try:
-                self.grid = apply_map_update(self.grid, msg.x, msg.y, msg.width, msg.height,
-                                             np.asarray(msg.data, np.int8))
+                self.grid = self.apply_map_update(self.grid, msg.x, msg.y, msg.width, msg.height,
+                                                  np.asarray(msg.data, np.int8))
             except ValueError as e:
                 self.rospy.logwarn_throttle(5.0, f"explorer: {e}: ignored")
 
@@ -420,9 +419,7 @@ class ExplorerNode:
 
     def _markers(self, frame, stamp, goal) -> None:
         """~candidates: the valid goals (green), the chosen one (blue), the blacklist (red discs)."""
-        from geometry_msgs.msg import Point
-
-        M = self.Marker
+        M, Point = self.Marker, self.Point
         out = self.MarkerArray()
         clear = M(action=M.DELETEALL)
         clear.header.frame_id = frame
