@@ -78,23 +78,9 @@ def master(tmp_path):
 
 @pytest.mark.parametrize("planner, pose_source, scene", [("policy", "odom", "pillars"), ("fael", "tf", "maze")])
 def test_the_node_explores_a_map_through_ros_messages_alone(master, tmp_path, planner, pose_source, scene):
-    node = subprocess.Popen([sys.executable, "-m", "explore_env.robot.ros_node", f"_planner:={planner}",
-                             f"_pose_source:={pose_source}", "_sensor_range:=8.0", "_decision_hz:=5.0"],
-                            cwd=ROOT, env=master, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    out = tmp_path / "robot.json"
-    try:
-        robot = subprocess.run([sys.executable, "-m", "tests.ros_sim_robot", str(out), pose_source,
-                                scene, "2", "20", "8.0", "150"], cwd=ROOT, env=master, capture_output=True,
-                               text=True, timeout=240)
-    finally:
-        node.terminate()
-        try:
-            log = node.communicate(timeout=15)[0].decode(errors="replace")
-        except subprocess.TimeoutExpired:
-            node.kill()
-            log = node.communicate()[0].decode(errors="replace")
-    assert robot.returncode == 0, robot.stderr[-3000:] + "\nnode:\n" + log[-3000:]
-    rec = json.loads(out.read_text())
+    rec, log = run_node(master, tmp_path, [f"_planner:={planner}", f"_pose_source:={pose_source}",
+                                           "_sensor_range:=8.0", "_decision_hz:=5.0"],
+                        "tests.ros_sim_robot", [pose_source, scene, "2", "20", "8.0", "150"], timeout_s=240)
     assert rec["coverage"] >= 0.95, (rec, log[-3000:])
     assert rec["goals"] >= 5 and rec["paths"] >= 5 and rec["frames"] == ["map"]
     assert rec["distance_m"] > 10.0
@@ -103,29 +89,43 @@ def test_the_node_explores_a_map_through_ros_messages_alone(master, tmp_path, pl
     assert rec["paths"] > rec["goals"]  # the route goes out every decision
 
 
-def run_node(master, tmp_path, params, scenario, timeout_s, scene="pillars", side="20"):
-    """The node with ``params`` beside tests/ros_move_base_robot.py's ``scenario``: (the robot's record, the node's
-    log)."""
-    node = subprocess.Popen([sys.executable, "-m", "explore_env.robot.ros_node", *params], cwd=ROOT, env=master,
+def start_node(master, params):
+    return subprocess.Popen([sys.executable, "-m", "explore_env.robot.ros_node", *params], cwd=ROOT, env=master,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+def stop_node(node) -> str:
+    """Stop the node; its log."""
+    node.terminate()
+    try:
+        return node.communicate(timeout=15)[0].decode(errors="replace")
+    except subprocess.TimeoutExpired:
+        node.kill()
+        return node.communicate()[0].decode(errors="replace")
+
+
+def run_node(master, tmp_path, params, robot_module, robot_args, timeout_s):
+    """The node with ``params`` beside the robot process ``python -m robot_module OUT.json *robot_args``: (the
+    robot's record, the node's log)."""
+    node = start_node(master, params)
     out = tmp_path / "robot.json"
     try:
-        robot = subprocess.run([sys.executable, "-m", "tests.ros_move_base_robot", str(out), scenario, scene, "3",
-                                side, "8.0", str(timeout_s)], cwd=ROOT, env=master, capture_output=True, text=True,
-                               timeout=timeout_s + 60)
+        robot = subprocess.run([sys.executable, "-m", robot_module, str(out), *robot_args], cwd=ROOT, env=master,
+                               capture_output=True, text=True, timeout=timeout_s)
     finally:
-        node.terminate()
-        try:
-            log = node.communicate(timeout=15)[0].decode(errors="replace")
-        except subprocess.TimeoutExpired:
-            node.kill()
-            log = node.communicate()[0].decode(errors="replace")
+        log = stop_node(node)
     assert robot.returncode == 0, robot.stderr[-3000:] + "\nnode:\n" + log[-3000:]
     return json.loads(out.read_text()), log
 
 
+def run_move_base(master, tmp_path, params, scenario, timeout_s):
+    """The node beside tests/ros_move_base_robot.py's ``scenario`` (20 m Pillars, seed 3, an 8 m LiDAR)."""
+    return run_node(master, tmp_path, params, "tests.ros_move_base_robot",
+                    [scenario, "pillars", "3", "20", "8.0", str(timeout_s)], timeout_s + 60)
+
+
 def test_through_move_base_the_node_gives_up_on_goals_it_cannot_reach_and_still_ends_done(master, tmp_path):
-    rec, log = run_node(master, tmp_path, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action",
+    rec, log = run_move_base(master, tmp_path, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action",
                                            "_sensor_range:=8.0", "_decision_hz:=5.0", "_return_to_init:=true",
                                            "_progress_timeout:=15.0"], "explore", 150)
     why = (rec, log[-3000:])
@@ -146,7 +146,7 @@ def test_through_move_base_the_node_gives_up_on_goals_it_cannot_reach_and_still_
 
 
 def test_the_node_says_what_it_waits_for_and_obeys_pause_resume_reset_and_new_maps(master, tmp_path):
-    rec, log = run_node(master, tmp_path, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action",
+    rec, log = run_move_base(master, tmp_path, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action",
                                            "_sensor_range:=8.0", "_decision_hz:=5.0", "_progress_timeout:=2.0",
                                            "_pose_timeout:=1.0"], "controls", 240)
     s = rec["steps"]
@@ -208,9 +208,8 @@ def test_a_move_base_that_goes_away_mid_goal_stops_the_goals_until_it_is_back(ma
 
     first = server()
     out = tmp_path / "robot.json"
-    node = subprocess.Popen([sys.executable, "-m", "explore_env.robot.ros_node", "_planner:=fael",
-                             "_pose_source:=odom", "_goal_mode:=action", "_sensor_range:=8.0", "_decision_hz:=5.0"],
-                            cwd=ROOT, env=master, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    node = start_node(master, ["_planner:=fael", "_pose_source:=odom", "_goal_mode:=action", "_sensor_range:=8.0",
+                               "_decision_hz:=5.0"])
     robot = subprocess.Popen([sys.executable, "-m", "tests.ros_move_base_robot", str(out), "server_gone", "pillars",
                               "3", "20", "8.0", "120"], cwd=ROOT, env=master, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT)
@@ -226,8 +225,7 @@ def test_a_move_base_that_goes_away_mid_goal_stops_the_goals_until_it_is_back(ma
         for p in (first, second, robot):
             if p is not None and p.poll() is None:
                 p.kill()
-        node.terminate()
-        log = node.communicate(timeout=15)[0].decode(errors="replace")
+        log = stop_node(node)
     assert robot.returncode == 0, robot_log[-3000:] + "\nnode:\n" + log[-3000:]
     s = json.loads(out.read_text())["steps"]
     why = (s, log[-3000:])
