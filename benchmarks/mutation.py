@@ -39,7 +39,15 @@ MODULES = {
     # the message conversions and the parameters; the node class's mutants show as "no tests" (its tests run the
     # node in subprocesses, under a real rosmaster, which mutmut's trampolines do not reach)
     "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py"],
+    "explore_env/world/mapio.py": ["tests/test_mapio.py"],
+    "explore_env/training/run.py": ["tests/test_run_plumbing.py", "tests/test_ppo_core.py"],
+    "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py"],
+    "benchmarks/table1.py": ["tests/test_table1_columns.py", "tests/test_boundaries_of_units.py"],
+    "benchmarks/paired.py": ["tests/test_paired_agreement.py"],
 }
+#: modules whose kill rate counts only these functions (the rest runs whole episodes, which no fast test does)
+ONLY = {"benchmarks/table1.py": ("_stats", "relabel_shared_labels", "_progress", "summarise", "markdown",
+                                 "markdown_progress")}
 COPY = ["explore_env", "tests", "benchmarks", "checkpoints", "ppo_hetgraph.py", "launch"]
 
 
@@ -102,7 +110,8 @@ def results(d: Path, module: str) -> dict:
     finally:
         os.chdir(here)
     meta = json.loads((d / "mutants" / (module + ".meta")).read_text())
-    status = {k: status_by_exit_code[v] for k, v in meta["exit_code_by_key"].items()}
+    status = {k: status_by_exit_code[v] for k, v in meta["exit_code_by_key"].items()
+              if module not in ONLY or k.rsplit(".", 1)[-1].split("__mutmut_")[0] in {f"x_{f}" for f in ONLY[module]}}
     killed = sum(s in ("killed", "timeout") for s in status.values())
     survived = sorted(k for k, s in status.items() if s == "survived")
     other = {k: s for k, s in status.items() if s not in ("killed", "timeout", "survived")}
