@@ -1,8 +1,10 @@
 """Every bad input the project rejects, and the error it gets: the table of docs/bad_inputs.md, row by row.
 
 Maps and env arguments are checked in-process (their own tests in test_maps.py, test_mapio.py and test_env.py cover
-them too, and are named in the table); ppo_hetgraph.py's command line and checkpoints through the script, in a subprocess, which
-must exit non-zero with its one-line message and no traceback. `python tests/test_bad_inputs.py` prints the table's
+them too, and are named in the table); ppo_hetgraph.py's command line and checkpoints through the script, which must
+exit non-zero with its one-line message and no traceback: all the cases in one subprocess (tests/script_cases.py
+reports each as a process of its own would end; one test checks that against two cases in processes of their
+own). `python tests/test_bad_inputs.py` prints the table's
 rows with the messages as they are now.
 """
 
@@ -290,26 +292,75 @@ def test_bad_map_or_env_argument_gets_its_error(case, tmp_path):
         call(str(tmp_path))
 
 
-@pytest.mark.slow  # a script process a case
+def run_cases(tmp, cases):
+    """{case id: the finished process}: every case's command line run in one Python process by
+    tests/script_cases.py, each in a folder of its own, as its own process would end (status, stderr)."""
+    import json
+    from types import SimpleNamespace
+
+    env = dict(os.environ)
+    for k in ("WANDB_API_KEY", "WORLD_SIZE", "RANK", "LOCAL_RANK"):
+        env.pop(k, None)
+    todo = []
+    for cid, argv in cases:
+        cwd = os.path.join(tmp, cid)
+        os.makedirs(cwd)
+        a = argv(cwd)
+        script, rest = (a[0], a[1:]) if a and a[0].endswith(".py") else (SCRIPT, a)
+        todo.append(dict(script=os.path.join(ROOT, script) if not os.path.isabs(script) else script, argv=rest,
+                         cwd=cwd))
+    with open(os.path.join(tmp, "cases.json"), "w") as f:
+        json.dump(todo, f)
+    out = os.path.join(tmp, "results.json")
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "script_cases.py"), f.name, out], cwd=tmp, env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    with open(out) as f:
+        return {cid: SimpleNamespace(**r, cwd=c["cwd"]) for (cid, _), r, c in zip(cases, json.load(f), todo)}
+
+
+@pytest.fixture(scope="module")
+def cli_results(tmp_path_factory):
+    return run_cases(str(tmp_path_factory.mktemp("cli")), [(c[0], lambda t, c=c: cli_argv(c[2](t))) for c in CLI_CASES])
+
+
+@pytest.fixture(scope="module")
+def ckpt_results(tmp_path_factory):
+    return run_cases(str(tmp_path_factory.mktemp("ckpt")),
+                     [(c[0], lambda t, c=c: ckpt_argv(t, c[2], c[3])) for c in CKPT_CASES])
+
+
+@pytest.mark.slow  # the script, for every case (one process for all of them: tests/script_cases.py)
 @pytest.mark.parametrize("case", CLI_CASES, ids=[c[0] for c in CLI_CASES])
-def test_bad_command_line_gets_its_error(case, tmp_path):
-    _, _, argv, match, _ = case
-    proc = run_script(cli_argv(argv(str(tmp_path))), tmp_path)
+def test_bad_command_line_gets_its_error(case, cli_results):
+    proc = cli_results[case[0]]
+    match = case[3]
     assert proc.returncode != 0, proc.stdout[-2000:]
     assert re.search(match, re.sub(r"[│╭╮╰╯─\s]+", " ", proc.stderr)) if "invalid choice" in match or "two" in \
         case[1] else re.search(match, proc.stderr), proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
-    assert not os.path.exists(tmp_path / "runs") or not os.listdir(tmp_path / "runs")  # rejected before any run
+    runs = os.path.join(proc.cwd, "runs")
+    assert not os.path.exists(runs) or not os.listdir(runs)  # rejected before any run
 
 
-@pytest.mark.slow  # a script process a case
+@pytest.mark.slow  # the script, for every case (one process for all of them: tests/script_cases.py)
 @pytest.mark.parametrize("case", CKPT_CASES, ids=[c[0] for c in CKPT_CASES])
-def test_bad_checkpoint_gets_its_error(case, tmp_path):
-    _, _, flag, kind, match, _ = case
-    proc = run_script(ckpt_argv(str(tmp_path), flag, kind), tmp_path)
+def test_bad_checkpoint_gets_its_error(case, ckpt_results):
+    proc = ckpt_results[case[0]]
     assert proc.returncode != 0, proc.stdout[-2000:]
-    assert re.search(match, proc.stderr), proc.stderr[-2000:]
+    assert re.search(case[4], proc.stderr), proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow  # one process of its own: what the shared one stands in for
+def test_a_rejected_command_line_in_a_process_of_its_own_ends_as_in_the_shared_one(tmp_path, cli_results):
+    for cid in ("cli-coverage", "cli-teacher"):
+        argv = dict((c[0], c[2]) for c in CLI_CASES)[cid]
+        cwd = tmp_path / cid
+        cwd.mkdir()
+        own = run_script(cli_argv(argv(str(cwd))), cwd)
+        assert own.returncode == cli_results[cid].returncode == 1
+        assert own.stderr.strip().splitlines()[-1] == cli_results[cid].stderr.strip().splitlines()[-1]
 
 
 def test_load_policy_raises_checkpoint_error_for_each_bad_checkpoint(tmp_path):

@@ -25,6 +25,7 @@ def run(args, tmp_path):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow  # explore.py in a subprocess, a whole episode
 @pytest.mark.parametrize("planner", ["tare", "policy"])
 def test_explore_writes_gif_png_and_summary(tmp_path, planner):
     if planner == "policy":
@@ -40,6 +41,7 @@ def test_explore_writes_gif_png_and_summary(tmp_path, planner):
     assert "coverage" in r.stdout and "distance" in r.stdout
 
 
+@pytest.mark.slow  # explore.py in a subprocess a case
 def test_explore_rejects_a_map_it_cannot_use(tmp_path):
     bad = tmp_path / "bad.png"
     bad.write_bytes(b"not a png")

@@ -78,6 +78,7 @@ def test_paired_rejects_files_it_cannot_compare(tmp_path):
         paired.compare(paired.load([a]), "tare")
 
 
+@pytest.mark.slow  # benchmarks/agreement.py end to end
 def test_agreement_labels_the_policys_decisions_and_runs_fael_with_and_without_its_route(tmp_path):
     out = tmp_path / "agreement.json"
     p = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "agreement.py"), "--checkpoint",

@@ -180,6 +180,7 @@ def learner_fingerprint(cwd, extra=()) -> dict:
     return out
 
 
+@pytest.mark.slow  # four training processes
 @pytest.mark.parametrize("pinned", sorted(PINNED))
 def test_a_short_fixed_seed_run_trains_the_pinned_weights(tmp_path, pinned):
     """Regenerate on purpose, when the learner is meant to change: `python tests/test_ppo_core.py --regenerate`."""

@@ -218,6 +218,7 @@ def _map_file(tmp_path, occ, res, name):
     return str(path)
 
 
+@pytest.mark.slow  # 20 whole episodes
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                  HealthCheck.function_scoped_fixture])
 @given(
