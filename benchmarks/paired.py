@@ -41,8 +41,12 @@ class Args:
 
 
 def method_key(e: dict) -> str:
-    """A row's name: the planner, or for a policy its checkpoint's file name."""
-    return os.path.basename(e["checkpoint"]) if e["method"] == "policy" and e.get("checkpoint") else e["method"]
+    """A row's name: the planner, or for a policy its checkpoint's file name (with "+commitK" when run with
+    table1.py's --policy-commit K)."""
+    if e["method"] != "policy" or not e.get("checkpoint"):
+        return e["method"]
+    name = os.path.basename(e["checkpoint"])
+    return name if e.get("commit") is None else f"{name}+commit{e['commit']:g}"
 
 
 def level_index(level: float) -> int:

@@ -87,6 +87,10 @@ class Args:
     (the network is size-agnostic; a smaller cap than the other methods' would handicap it)"""
     policy_loop_breaker: bool = False
     """give the learned policy the classical planners' loop breaker (a state seen before keeps its goal)"""
+    policy_commit: Optional[float] = None
+    """commitment for the learned policy (at least 1; None: off): on its way to a goal it keeps that goal unless
+    the network's favourite is more than this many times as probable (planners.policy.PolicyPlanner); its rows
+    are labelled "(commit K)" and paired.py keeps them apart from the same checkpoint's other rows"""
     quick: bool = False
     """small maps (24 m side) and 1 trial: a couple of minutes"""
     merge: Optional[str] = None
@@ -166,7 +170,10 @@ def run_task(task: dict) -> dict:
         if task["method"] == "policy":
             from explore_env.planners.policy import PolicyPlanner
 
-            planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False))
+            planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False),
+                                    commit=task.get("policy_commit"))
+            if planner.commit is not None:
+                planner.label = f"{planner.label} (commit {planner.commit:g})"
         elif task["method"] == "teacher":  # knows the true map: a reference for imitation, never a classical row
             planner = TruthTeacher()
         else:
@@ -180,7 +187,8 @@ def run_task(task: dict) -> dict:
         if keep:
             rec["path"] = rec.pop("trajectory")
         rec.update(base, method=task["method"], label=getattr(planner, "label", task["method"]),
-                   checkpoint=task.get("checkpoint"), max_nodes=env.unwrapped.max_nodes,
+                   checkpoint=task.get("checkpoint"), commit=task.get("policy_commit") if task["method"] == "policy"
+                   else None, max_nodes=env.unwrapped.max_nodes,
                    res_m=env.unwrapped.res_m, sensor_range_m=env.unwrapped.sensor_range_m)
         env.close()
     rec["wall_s"] = time.perf_counter() - t0
@@ -422,7 +430,9 @@ def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]
     """The earlier run's episodes joined to this run's (a row this run produced again is dropped from the
     earlier run), and the earlier run's oracle numbers given to this run's map records where it computed none.
     The maps must be the same: the same start on every scene and trial."""
-    key = lambda r: r.get("checkpoint") or r["method"]  # noqa: E731  (one row per planner or checkpoint)
+    def key(r):  # one row per planner, or per checkpoint and commitment
+        return (r.get("checkpoint"), r.get("commit")) if r.get("checkpoint") else r["method"]
+
     here = {key(e) for e in episodes}
     old_maps = {(m["scene"], m["trial"]): m for m in prev["maps"]}
     for m in maps:
@@ -455,6 +465,8 @@ def check_args(args: Args) -> None:
                 raise SystemExit(f"table1: {e}") from None
     if args.trials < 1:
         raise SystemExit("table1: --trials must be at least 1")
+    if args.policy_commit is not None and not args.policy_commit >= 1:
+        raise SystemExit(f"table1: --policy-commit must be at least 1, got {args.policy_commit}")
     for name in ("res_m", "sensor_range_m"):
         if getattr(args, name) is not None:
             try:
@@ -481,7 +493,7 @@ def make_tasks(args: Args, sources: list) -> list:
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
                   max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
                   policy_max_nodes=args.policy_max_nodes, policy_loop_breaker=args.policy_loop_breaker,
-                  res_m=args.res_m, sensor_range_m=args.sensor_range_m)
+                  policy_commit=args.policy_commit, res_m=args.res_m, sensor_range_m=args.sensor_range_m)
     tasks = []
     for t in range(args.trials):
         for scene, path in sources:
@@ -544,6 +556,8 @@ def table_note(args: Args, meta: dict, wall: float, prev, merged: list) -> str:
              f"{args.coverage_goal:.0%} coverage, seeds {args.seed}..{args.seed + args.trials - 1}"]
     if args.policy_loop_breaker:
         parts.append(", learned policies with the planners' loop breaker")
+    if args.policy_commit is not None:
+        parts.append(f", learned policies committed to their goal (commit {args.policy_commit:g})")
     parts.append(f". Wall time {wall:.0f} s with {args.workers} worker(s) on {meta['machine']['cores']} cores "
                  f"({meta['machine']['cpu']}).\n\nCommand: `python benchmarks/{meta['command']}`\n\n")
     if prev is not None and merged:

@@ -29,14 +29,22 @@ class PolicyPlanner(Planner):
     Build the env with its `env_kwargs` (the graph kind and action mask it was trained on). With loop_breaker
     (explore.py's default) a decision from a state seen before keeps that state's goal, as every classical
     planner does (explore_env.planners.classical.Planner); without it (Table I's default) the network acts alone.
-    ``threads``: torch's intra-op threads (process-wide); None leaves torch's setting alone."""
+    ``threads``: torch's intra-op threads (process-wide); None leaves torch's setting alone.
+
+    ``commit`` (None: off): commitment to the goal being driven to, a rule over the network's own choice. While the
+    robot is still on its way (the observation's ``prev_goal`` marks that goal's node), it keeps that goal unless
+    the network's favourite is more than ``commit`` times as probable; 1 keeps it only on a tie, and a very large
+    value drives every goal to its end (as the curriculum's first stage does)."""
 
     name = "policy"
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", loop_breaker: bool = False,
-                 threads: int | None = INFERENCE_THREADS):
+                 threads: int | None = INFERENCE_THREADS, commit: float | None = None):
         super().__init__()
         self.loop_breaker = loop_breaker
+        if commit is not None and not (isinstance(commit, (int, float)) and commit >= 1):
+            raise ValueError(f"commit must be None or a number of at least 1, got {commit!r}")
+        self.commit = None if commit is None else float(commit)
         import torch
 
         from ppo_hetgraph import load_policy  # torch and the network: only when a policy is asked for
@@ -56,4 +64,21 @@ class PolicyPlanner(Planner):
         return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
 
     def choose(self, env, obs, cand) -> int:
-        return int(self.agent.act(obs, greedy=True))
+        if self.commit is None:
+            return int(self.agent.act(obs, greedy=True))
+        return committed_choice(self.agent.action_logits(obs), obs, self.commit)
+
+
+def committed_choice(logits, obs, commit: float) -> int:
+    """The argmax of the masked ``logits`` (max_nodes,), unless the valid node marked ``prev_goal`` (the goal being
+    driven to) is within a factor ``commit`` of its probability: then that node."""
+    import math
+
+    import numpy as np
+
+    logits = np.asarray(logits, np.float64)
+    best = int(np.argmax(logits))
+    prev = np.flatnonzero((np.asarray(obs["prev_goal"]) > 0) & (np.asarray(obs["action_mask"]) > 0))
+    if len(prev) and logits[prev[0]] >= logits[best] - math.log(commit):
+        return int(prev[0])
+    return best
