@@ -39,16 +39,16 @@ MODULES = {
     # the message conversions and the parameters; the node class's mutants show as "no tests" (its tests run the
     # node in subprocesses, under a real rosmaster, which mutmut's trampolines do not reach)
     "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py"],
-    "explore_env/world/mapio.py": ["tests/test_mapio.py"],
+    "explore_env/world/mapio.py": ["tests/test_mapio.py", "tests/test_mapio_reference.py"],
     "explore_env/training/run.py": ["tests/test_run_plumbing.py", "tests/test_ppo_core.py"],
     "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py"],
     "benchmarks/table1.py": ["tests/test_table1_columns.py", "tests/test_boundaries_of_units.py"],
-    "benchmarks/paired.py": ["tests/test_paired_agreement.py"],
+    "benchmarks/paired.py": ["tests/test_paired_agreement.py", "tests/test_commit.py"],
 }
 #: modules whose kill rate counts only these functions (the rest runs whole episodes, which no fast test does)
 ONLY = {"benchmarks/table1.py": ("_stats", "relabel_shared_labels", "_progress", "summarise", "markdown",
                                  "markdown_progress")}
-COPY = ["explore_env", "tests", "benchmarks", "checkpoints", "ppo_hetgraph.py", "launch"]
+COPY = ["explore_env", "tests", "benchmarks", "checkpoints", "ppo_hetgraph.py", "launch", "docs/table1"]
 
 
 @dataclass

@@ -78,6 +78,68 @@ def test_paired_rejects_files_it_cannot_compare(tmp_path):
         paired.compare(paired.load([a]), "tare")
 
 
+def test_paired_refuses_each_protocol_field_and_names_both_results(tmp_path):
+    a = results(tmp_path / "a.json", [("fael", None, "maze", 0, 100.0, True)])
+    for field, value in (("coverage_goal", 0.9), ("map_side_m", 50.0), ("map_dir", "maps"), ("max_decisions", 99)):
+        other = results(tmp_path / f"{field}.json", [("fael", None, "maze", 1, 100.0, True)], **{field: value})
+        with pytest.raises(SystemExit, match="another protocol"):
+            paired.load([a, other])
+    clash = results(tmp_path / "clash.json", [("fael", None, "maze", 0, 120.0, True)])
+    with pytest.raises(SystemExit, match=r"fael on \('maze', 0\) has two different results \(100.0 and 120.0 m\)"):
+        paired.load([a, clash])
+    with pytest.raises(SystemExit, match=r"not a recorded level \(0.05, 0.1, 0.15, .*, 0.95\)"):
+        paired.level_index(0.33)
+    assert paired.level_index(0.05) == 0 and paired.level_index(0.95) == 18
+    with pytest.raises(SystemExit, match="hold no distance_at_coverage"):
+        paired.episode_value(dict(distance_m=1.0, completed=True), (0.5, 0.75))
+
+
+def test_paired_keeps_scenes_apart_a_tie_is_no_win_and_one_pair_has_no_error_bar(tmp_path):
+    eps = [("fael", None, "maze", 0, 100.0, True), ("fael", None, "maze", 1, 150.0, True),
+           ("fael", None, "pillars", 0, 300.0, False), ("fael", None, "pillars", 1, 310.0, True),
+           ("fael", None, "warehouse", 0, 50.0, True),
+           ("policy", "p.pt", "maze", 0, 100.0, True), ("policy", "p.pt", "maze", 1, 140.0, True),
+           ("policy", "p.pt", "pillars", 0, 280.0, True), ("policy", "p.pt", "pillars", 1, 330.0, True),
+           ("policy", "p.pt", "warehouse", 0, 55.0, True),
+           ("policy", "q.pt", "pillars", 0, 200.0, True), ("policy", "q.pt", "maze", 1, 150.0, True)]
+    out = paired.compare(paired.load([results(tmp_path / "r.json", eps)]), "fael")
+    p = out["p.pt"]
+    assert sorted(p) == ["maze", "pillars", "warehouse"]
+    assert p["maze"]["pairs"] == 2 and p["maze"]["wins"] == 1 and p["maze"]["seeds"] == [0, 1]  # the tie: no win
+    assert p["pillars"]["pairs"] == 1 and p["pillars"]["left_out"] == 1 and p["pillars"]["diff_m"] == 20.0
+    assert p["pillars"]["diff_se_m"] is None and p["warehouse"]["diff_se_m"] is None
+    # q.pt: its only pillars seed is left out (FAEL-like did not complete); its maze pair still counts
+    assert sorted(out["q.pt"]) == ["maze"] and out["q.pt"]["maze"]["diff_m"] == 0.0
+
+
+def test_paired_prints_one_row_per_method_and_scene_and_writes_what_it_compared(tmp_path, capsys):
+    import json
+
+    a = results(tmp_path / "a.json", [("fael", None, "maze", 0, 100.0, True), ("fael", None, "maze", 1, 200.0, True),
+                                      ("fael", None, "maze", 2, 300.0, False),
+                                      ("policy", "x/p.pt", "maze", 0, 90.0, True),
+                                      ("policy", "x/p.pt", "maze", 1, 230.0, True),
+                                      ("policy", "x/p.pt", "maze", 2, 100.0, True)])
+    out = tmp_path / "o" / "paired.json"
+    paired.main(paired.Args(results=[a], out=str(out)))
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("distance, paired against fael (same scene and seed")
+    assert lines[1].split() == ["method", "scene", "pairs", "mean", "m", "ref", "m", "diff", "m", "+-", "SE", "diff",
+                                "%", "wins"]
+    # differences -10 and +30: mean +10, SE 20; means 160 and 150: +6.7 %
+    assert lines[2].split() == ["p.pt", "maze", "2", "160.0", "150.0", "+10.0", "20.0", "+6.7", "1", "(1", "left",
+                                "out)"]
+    assert lines[3] == f"wrote {out}"
+    saved = json.loads(out.read_text())
+    assert saved["reference"] == "fael" and saved["results"] == [a] and saved["between"] is None
+    assert saved["methods"]["p.pt"]["maze"]["pairs"] == 2
+    paired.main(paired.Args(results=[results(tmp_path / "b.json", [("fael", None, "maze", 0, 100.0, True),
+                                                                    ("policy", "p.pt", "maze", 0, 90.0, True)])],
+                            out=str(tmp_path / "b_out.json")))
+    row = capsys.readouterr().out.splitlines()[2].split()
+    assert row[5:7] == ["-10.0", "-"] and "left" not in row  # one pair: no standard error; none left out
+
+
 @pytest.mark.slow  # benchmarks/agreement.py end to end
 def test_agreement_labels_the_policys_decisions_and_runs_fael_with_and_without_its_route(tmp_path):
     out = tmp_path / "agreement.json"
