@@ -279,3 +279,167 @@ def test_the_episode_log_writes_every_chart_with_its_value():
                     "charts/exploration_time": (30.0, 77),
                     "charts/exploration_rate": (pytest.approx(100 * 0.8 / 40.0), 77),
                     "charts/completed": (1.0, 77), "charts/decision_hz": (2.0, 77)}
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(stage=7), r"--stage must be 1, 2, 3 or 4, got 7"),
+    (dict(map_side_m=(60.0, 40.0)), r"--map-side-m takes LO HI with 0 < LO <= HI, got 60.0 40.0"),
+    (dict(gamma=2.0), r"--gamma must be in \(0, 1\] and --gae-lambda in \[0, 1\], got 2.0 and 0.95"),
+    (dict(teacher_coef=-1.0), r"--teacher-coef must be at least 0 and --teacher-decay in \(0, 1\], got -1.0 and 1.0"),
+    (dict(num_minibatches=17), r"--num-minibatches 17 is more than the 16 transitions of a rank's rollout"),
+])
+def test_each_run_check_says_what_is_wrong(kw, match):
+    with pytest.raises(ValueError, match=match):
+        run.check_run_args(args_ok(**kw), 1, 4)
+
+
+def test_the_smallest_accepted_values_and_a_script_without_the_teacher_flags():
+    a = args_ok(map_side_m=(0.5, 0.5), num_envs=1, num_steps=2, num_minibatches=2)
+    run.check_run_args(a, 1, 4)
+    assert a.local_num_envs == 1 and type(a.local_num_envs) is int
+    b = args_ok(num_envs=6)
+    run.check_run_args(b, 2, 4)
+    assert b.local_num_envs == 3 and type(b.local_num_envs) is int
+    plain = args_ok()
+    del plain.teacher_coef, plain.teacher_decay  # a script whose Args have no teacher (ppo_hetgraph_imitate.py)
+    run.check_run_args(plain, 1, 4)
+
+
+def test_update_threads_without_sched_getaffinity_take_the_cpu_count(monkeypatch):
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    monkeypatch.delenv("LOCAL_WORLD_SIZE", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 6)
+    assert run.default_update_threads() == 6
+    monkeypatch.setattr(os, "cpu_count", lambda: None)  # unknown: one
+    assert run.default_update_threads() == 1
+
+
+def test_guarded_step_on_one_rank_skips_a_non_finite_loss_or_gradient_and_clears_the_gradients():
+    net, x = small_net(4), torch.randn(4, 3)
+    before = [p.detach().clone() for p in net.parameters()]
+    opt = torch.optim.SGD(net.parameters(), lr=0.1)
+    grads_of(net, x)  # stale gradients from an earlier backward
+    assert not run.guarded_step(net, opt, net(x).sum() * float("nan"), 0.5)
+    assert all(p.grad is None for p in net.parameters())
+    w = torch.zeros(3, requires_grad=True)  # sqrt at 0: a finite loss whose gradient is infinite
+    lin = nn.Linear(3, 1)
+    lin.weight = nn.Parameter(w[None].clone())
+    loss = torch.sqrt(lin.weight.abs().sum())
+    opt2 = torch.optim.SGD(lin.parameters(), lr=0.1)
+    w0 = lin.weight.detach().clone()
+    assert not run.guarded_step(lin, opt2, loss, 0.5)
+    assert torch.equal(lin.weight.detach(), w0) and all(p.grad is None for p in lin.parameters())
+    assert all(torch.equal(p, b) for p, b in zip(net.parameters(), before))
+
+
+def test_size_chunks_default_overhead_is_256_node_rows():
+    # sizes 1 and 258: one chunk costs 2 x 258 + o, two cost 1 + 258 + 2 o: apart only while o < 257
+    mask = torch.zeros(2, 258, dtype=torch.bool)
+    mask[0, 0] = True
+    mask[1, :] = True
+    assert len(run.size_chunks(mask)) == 2
+    assert len(run.size_chunks(mask, overhead_nodes=257)) == 1
+
+
+def test_run_name_of_an_env_id_with_and_without_a_namespace():
+    a = run.run_name(SimpleNamespace(env_id="HetGraphExplore-v0", exp_name="e", seed=1))
+    b = run.run_name(SimpleNamespace(env_id="explore_env/HetGraphExplore-v0", exp_name="e", seed=1))
+    assert a.split("__")[:3] == b.split("__")[:3] == ["HetGraphExplore-v0", "e", "1"]
+
+
+def test_ranks_write_their_checksums_into_one_folder(tmp_path):
+    for rank in (0, 1):
+        run.write_rank_checksum(str(tmp_path / "s"), rank, small_net(rank))
+    assert sorted(os.listdir(tmp_path / "s")) == ["rank0.sha256", "rank1.sha256"]
+
+
+def test_exploration_rate_is_percent_of_the_map_per_metre():
+    assert run.exploration_rate(0.5, 100.0) == pytest.approx(0.5)
+    assert run.exploration_rate(0.3, 0.5) == pytest.approx(60.0)  # under a metre driven
+    assert run.exploration_rate(0.5, 0.0) == 0.0
+    assert run.exploration_rate(0.5, -1.0) == 0.0
+
+
+def test_ranks_start_from_rank_0s_weights_and_their_own_streams(monkeypatch):
+    src = small_net(0)
+    want = nn.utils.parameters_to_vector(src.parameters()).detach().clone()
+
+    def broadcast(t, src=None):
+        assert src == 0
+        t.copy_(want)
+
+    monkeypatch.setattr(run.dist, "broadcast", broadcast)
+    net = small_net(9)
+    run.start_ranks_together(net, 1234)
+    torch.testing.assert_close(nn.utils.parameters_to_vector(net.parameters()), want)
+    import random
+    draws = (random.random(), float(np.random.random()), float(torch.rand(())))
+    random.seed(1234)
+    np.random.seed(1234)
+    torch.manual_seed(1234)
+    assert draws == (random.random(), float(np.random.random()), float(torch.rand(())))
+
+
+def test_init_distributed_picks_gloo_on_cpu_and_nccl_on_cuda(monkeypatch, capsys):
+    got = {}
+    monkeypatch.setattr(run.dist, "init_process_group", lambda backend: got.setdefault("backend", backend))
+    monkeypatch.setattr(run.dist, "get_backend", lambda: got["backend"])
+    run.init_distributed(None, 1, 0, False, 2, 3)
+    assert got["backend"] == "gloo"
+    assert capsys.readouterr().err.strip() == "ppo_hetgraph: rank 1 of 2, 3 envs, gloo"
+    got.clear()
+    set_device = []
+    monkeypatch.setattr(run.torch.cuda, "set_device", set_device.append)
+    run.init_distributed(None, 0, 1, True, 2, 1, name="imitate")
+    assert got["backend"] == "nccl" and set_device == [1]
+    assert capsys.readouterr().err.strip() == "imitate: rank 0 of 2, 1 envs, nccl"
+    got.clear()
+    run.init_distributed("gloo", 0, 0, False, 1, 1)
+    assert got["backend"] == "gloo"
+
+
+def test_only_rank_0_writes_the_logs_and_its_hyperparameters(tmp_path):
+    args = SimpleNamespace(track=False, seed=3, exp_name="x")
+    w = run.make_writer(args, "name", str(tmp_path / "r0"), True)
+    w.add_scalar("a", 1.0, 0)
+    w.close()
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(tmp_path / "r0"), size_guidance={"tensors": 0})
+    ea.Reload()
+    assert [e.value for e in ea.Scalars("a")] == [1.0]
+    text = ea.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert text.startswith("|param|value|\n|-|-|\n") and "|seed|3|" in text and "|exp_name|x|" in text
+    other = run.make_writer(args, "name", str(tmp_path / "r1"), False)
+    assert isinstance(other, run.NullWriter) and not (tmp_path / "r1").exists()
+    other.add_scalar("a", 1.0, 0)
+    other.add_text("t", "x")
+    other.close()
+
+
+def test_a_stopped_run_says_where_its_last_good_checkpoint_is(tmp_path, capsys):
+    ck = tmp_path / "checkpoint.pt"
+    run.say_stopped("ppo_hetgraph", 12, 3, str(ck))
+    assert capsys.readouterr().err.strip() == (
+        "ppo_hetgraph: stopping at iteration 12: 3 consecutive updates had a non-finite loss or gradient and were "
+        "skipped; the last good checkpoint is (none was written)")
+    ck.write_bytes(b"x")
+    run.say_stopped("imitate", 1, 5, str(ck))
+    assert capsys.readouterr().err.strip().endswith(f"5 consecutive updates had a non-finite loss or gradient and "
+                                                    f"were skipped; the last good checkpoint is {ck}")
+
+
+def test_track_starts_wandb_on_rank_0_only_mirroring_tensorboard(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    calls = []
+    fake = types.ModuleType("wandb")
+    fake.init = lambda **kw: calls.append(kw)
+    monkeypatch.setitem(sys.modules, "wandb", fake)
+    args = SimpleNamespace(track=True, wandb_project_name="p", wandb_entity="e", wandb_mode="offline", seed=1)
+    run.make_writer(args, "the_run", str(tmp_path / "a"), False).close()
+    assert calls == []
+    run.make_writer(args, "the_run", str(tmp_path / "b"), True).close()
+    assert calls == [dict(project="p", entity="e", sync_tensorboard=True, config=vars(args), name="the_run",
+                          monitor_gym=False, save_code=True, mode="offline")]
