@@ -194,3 +194,58 @@ def test_a_larger_coverage_goal_never_gives_a_shorter_cut_of_the_same_drive():
         scan(truth, belief, path[0], 4.0, RES)
         lengths.append(oracle._drive_until_covered(truth, reach, belief, path, RES, 4.0, goal, 0.5)[1])
     assert lengths == sorted(lengths) and lengths[0] < lengths[-1]
+
+
+def corridor():
+    """30 m x 2.4 m, walls around: free cells x in [0.2, 29.8], y in [0.2, 2.6]."""
+    return room(14, 150)
+
+
+@pytest.mark.parametrize("goal, stop_x", [(0.5, 17.1), (0.95, 25.1)])
+def test_a_corridor_needs_one_stop_and_is_cut_where_the_scans_reach_the_goal(goal, stop_x):
+    """Closed form: the scans along the drive see up to 4 m ahead, so the goal is first met after s metres with
+    1 + s + r = 0.2 + goal x 29.6 (r a little under 4 m: the scan disc's reach at the corridor's edge rows); the
+    greedy cover ends in one stop, the first lattice one whose scan reaches that far, the others pruned."""
+    kw = {} if goal == 0.95 else dict(coverage_goal=goal)  # 0.95: the default
+    o = oracle.oracle_tour(corridor(), (1.0, 1.4), RES, 4.0, **kw)
+    assert len(o.stops_xy) == 2 and o.stops_xy[1] == pytest.approx([stop_x, 1.1])
+    assert o.n_candidates == 15  # x = 1.1, 3.1, ..., 29.1 on row 5 (y = 1.1): rows 15 and up are walls
+    s = 0.2 + goal * 29.6 - 1.0 - 4.0
+    assert s <= o.length_m <= s + 0.5 + 0.25 and o.length_m % 0.5 == pytest.approx(0.0, abs=1e-9)
+    assert o.coverage >= goal
+
+
+def test_a_t_junction_needs_a_stop_in_each_arm():
+    t = np.ones((100, 150), bool)
+    t[1:13, 1:149] = False  # a corridor along x, 2.4 m wide
+    t[13:99, 70:82] = False  # a branch up from its middle, 17 m long
+    o = oracle.oracle_tour(t, (1.0, 1.4), RES, 4.0)
+    assert len(o.stops_xy) == 3
+    arms = sorted("branch" if y > 2.6 else "corridor" for _, y in o.stops_xy[1:])
+    assert arms == ["branch", "corridor"]
+    far = [x for x, y in o.stops_xy[1:] if y <= 2.6][0]
+    assert far > 16.4  # the corridor's stop lies beyond the branch: the start's side is seen on the way
+    assert o.coverage >= 0.95 and drive_coverage(t, (1.0, 1.4), o.path_xy, 0.5) == pytest.approx(o.coverage)
+
+
+def test_the_lattice_at_one_cell_and_at_the_exact_clearance():
+    small = room(12, 12)  # free rows and columns 1..10
+    # every cell with clearance >= 0.4 m: (edt - 0.5) 0.2 >= 0.4, so 3 cells or more from the wall: 3..8, 6 x 6
+    assert oracle.oracle_tour(small, (1.1, 1.1), RES, 1.0, spacing_m=0.2).n_candidates == 36
+    exact = (4 - 0.5) * RES  # row and column 35 of a 40-cell room: exactly this clearance, kept
+    assert oracle.oracle_tour(room(), (1.1, 1.1), RES, 2.0, coverage_goal=0.5, min_clearance_m=exact).n_candidates == 16
+
+
+def test_outside_the_map_counts_as_an_obstacle_for_clearance():
+    open_map = np.zeros((38, 38), bool)  # no walls: the map's edge bounds the robot
+    # lattice rows 5, 15, 25, 35; row 35 is 3 cells from the edge: (3 - 0.5) 0.2 = 0.5 m < 0.8
+    assert oracle.oracle_tour(open_map, (1.1, 1.1), RES, 2.0, coverage_goal=0.3,
+                              min_clearance_m=0.8).n_candidates == 9
+
+
+def test_a_map_with_no_candidate_gives_the_start_alone():
+    t = np.ones((3, 60), bool)
+    t[1, 1:59] = False  # a one-cell corridor: no cell has 0.4 m of clearance
+    o = oracle.oracle_tour(t, (1.1, 0.3), RES, 4.0)
+    assert o.n_candidates == 0 and len(o.stops_xy) == 1 and o.length_m == 0.0
+    np.testing.assert_allclose(o.path_xy, [[1.1, 0.3]])
