@@ -28,8 +28,13 @@ def saved(tmp_path, mode, name="img.png"):
         rgb = np.stack([g, g, g], -1)
         im = Image.fromarray(rgb if mode == "RGB" else np.concatenate([rgb, np.full_like(g, 7)[..., None]], -1),
                             mode)
-    elif mode == "P":
-        im = Image.fromarray(g, "L").convert("P")
+    elif mode in ("P", "PA"):  # a palette that is not the identity: index i is grey 255 - i
+        im = Image.frombytes("P", (g.shape[1], g.shape[0]), (255 - g).tobytes())  # the indices
+        im.putpalette([c for i in range(256) for c in (255 - i,) * 3])
+        if mode == "PA":
+            im = im.convert("PA")
+    elif mode in ("YCbCr", "LAB"):
+        im = Image.fromarray(np.stack([g, g, g], -1), "RGB").convert(mode)
     elif mode == "I;16":  # 16 bits: v * 257 is v on 8 bits
         im = Image.fromarray(g.astype(np.uint16) * 257)  # PIL stores it as I;16
     elif mode == "CMYK":
@@ -39,14 +44,25 @@ def saved(tmp_path, mode, name="img.png"):
 
 
 @pytest.mark.parametrize("mode, name", [("L", "a.png"), ("LA", "a.png"), ("RGB", "a.png"), ("RGBA", "a.png"),
-                                        ("P", "a.png"), ("I;16", "a.png"), ("I;16", "a.pgm"), ("CMYK", "a.tif")])
+                                        ("P", "a.png"), ("PA", "a.tif"), ("I;16", "a.png"), ("I;16", "a.pgm"),
+                                        ("CMYK", "a.tif"), ("YCbCr", "a.tif"), ("LAB", "a.tif")])
 def test_every_image_mode_reads_back_as_its_grey_levels(tmp_path, mode, name):
     p = saved(tmp_path, mode, name)
     with Image.open(p) as im:
         stored = im.mode
     got = mapio._read_grey(p)
     assert got.dtype == np.float64 and got.shape == GREY.shape, stored
-    np.testing.assert_allclose(got, GREY, atol=0.51 if mode == "CMYK" else 1e-9, err_msg=stored)
+    assert stored == mode or (mode, stored) == ("I;16", "I")  # a 16-bit PGM opens as mode I
+    np.testing.assert_allclose(got, GREY, atol={"CMYK": 0.51, "YCbCr": 1.5, "LAB": 1.5}.get(mode, 1e-9),
+                               err_msg=stored)
+
+
+@pytest.mark.parametrize("top", [255, 256, 1000])
+def test_a_32_bit_image_is_scaled_only_when_it_holds_more_than_8_bits(tmp_path, top):
+    p = tmp_path / "i.tif"
+    Image.fromarray(np.array([[0, 100, top]], np.int32), "I").save(p)
+    want = np.array([0, 100, top], np.float64) / (257.0 if top > 255 else 1.0)
+    np.testing.assert_allclose(mapio._read_grey(p)[0], want)
 
 
 def test_a_colour_image_is_averaged_by_default_and_weighted_by_luminance_when_asked(tmp_path):
@@ -254,3 +270,29 @@ def test_save_ros_writes_what_map_server_reads(tmp_path):
     mapio.save_ros(plain, tmp_path / "p.yml")
     data = yaml.safe_load((tmp_path / "p.yml").read_text())
     assert data["origin"] == [0.0, 0.0, 0.0] and "start_xy" not in data
+
+
+@pytest.mark.parametrize("rc, block", [((1, 5), 9), ((5, 1), 9), ((10, 5), 9), ((5, 12), 9), ((11, 5), 1),
+                                       ((5, 13), 1), ((0, 5), 1), ((5, 0), 1)])
+def test_the_start_block_reaches_the_first_and_last_rows_and_columns_inside(tmp_path, rc, block):
+    occ = np.zeros((12, 14), bool)  # rows 0..11, columns 0..13, all free
+    r, c = rc
+    gm = GridMap(occ, 0.2, ((c + 0.5) * 0.2, (r + 0.5) * 0.2))
+    got = mapio._start_block(gm)
+    assert got.sum() == block and got[r, c]
+
+
+@pytest.mark.parametrize("wall", [(-2, 0), (2, 0), (0, -2), (0, 2)])
+def test_an_obstacle_just_outside_the_3x3_leaves_the_block_whole(wall):
+    occ = np.zeros((12, 14), bool)
+    r, c = 6, 7
+    occ[r + wall[0], c + wall[1]] = True
+    gm = GridMap(occ, 0.2, ((c + 0.5) * 0.2, (r + 0.5) * 0.2))
+    assert mapio._start_block(gm).sum() == 9
+
+
+def test_a_start_one_cell_past_the_last_row_or_column_draws_no_block():
+    gm = GridMap(np.zeros((6, 6), bool), 0.2, None)
+    for xy in ((0.5, 6 * 0.2 + 0.01), (6 * 0.2 + 0.01, 0.5)):  # row 6 or column 6 of a 6 x 6 map
+        gm.start_xy = xy
+        assert not mapio._start_block(gm).any()

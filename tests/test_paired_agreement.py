@@ -90,7 +90,7 @@ def test_paired_refuses_each_protocol_field_and_names_both_results(tmp_path):
     with pytest.raises(SystemExit, match=r"not a recorded level \(0.05, 0.1, 0.15, .*, 0.95\)"):
         paired.level_index(0.33)
     assert paired.level_index(0.05) == 0 and paired.level_index(0.95) == 18
-    with pytest.raises(SystemExit, match="hold no distance_at_coverage"):
+    with pytest.raises(SystemExit, match=r"^error: these results hold no distance_at_coverage"):
         paired.episode_value(dict(distance_m=1.0, completed=True), (0.5, 0.75))
 
 
@@ -101,15 +101,19 @@ def test_paired_keeps_scenes_apart_a_tie_is_no_win_and_one_pair_has_no_error_bar
            ("policy", "p.pt", "maze", 0, 100.0, True), ("policy", "p.pt", "maze", 1, 140.0, True),
            ("policy", "p.pt", "pillars", 0, 280.0, True), ("policy", "p.pt", "pillars", 1, 330.0, True),
            ("policy", "p.pt", "warehouse", 0, 55.0, True),
-           ("policy", "q.pt", "pillars", 0, 200.0, True), ("policy", "q.pt", "maze", 1, 150.0, True)]
+           ("policy", "q.pt", "pillars", 0, 200.0, True), ("policy", "q.pt", "maze", 5, 150.0, True),
+           ("policy", "q.pt", "warehouse", 0, 45.0, True)]
     out = paired.compare(paired.load([results(tmp_path / "r.json", eps)]), "fael")
     p = out["p.pt"]
     assert sorted(p) == ["maze", "pillars", "warehouse"]
     assert p["maze"]["pairs"] == 2 and p["maze"]["wins"] == 1 and p["maze"]["seeds"] == [0, 1]  # the tie: no win
     assert p["pillars"]["pairs"] == 1 and p["pillars"]["left_out"] == 1 and p["pillars"]["diff_m"] == 20.0
     assert p["pillars"]["diff_se_m"] is None and p["warehouse"]["diff_se_m"] is None
-    # q.pt: its only pillars seed is left out (FAEL-like did not complete); its maze pair still counts
-    assert sorted(out["q.pt"]) == ["maze"] and out["q.pt"]["maze"]["diff_m"] == 0.0
+    # q.pt: no pair in maze (FAEL-like has no seed 5) nor in pillars (FAEL-like did not complete seed 0): the scenes
+    # after them still count
+    assert sorted(out["q.pt"]) == ["warehouse"] and out["q.pt"]["warehouse"]["diff_m"] == -5.0
+    assert paired.method_key(dict(method="fael", checkpoint="x.pt")) == "fael"  # a planner's row ignores the field
+    assert paired.method_key(dict(method="policy", checkpoint=None)) == "policy"
 
 
 def test_paired_prints_one_row_per_method_and_scene_and_writes_what_it_compared(tmp_path, capsys):
@@ -137,7 +141,27 @@ def test_paired_prints_one_row_per_method_and_scene_and_writes_what_it_compared(
                                                                     ("policy", "p.pt", "maze", 0, 90.0, True)])],
                             out=str(tmp_path / "b_out.json")))
     row = capsys.readouterr().out.splitlines()[2].split()
-    assert row[5:7] == ["-10.0", "-"] and "left" not in row  # one pair: no standard error; none left out
+    assert row[5:7] == ["-10.0", "-"] and row[-1] == "1"  # one pair: no standard error; none left out
+    assert '\n  "reference": "fael"' in out.read_text()  # indented for reading
+
+
+def test_paired_between_is_named_in_the_header_and_the_file_and_an_empty_range_is_refused(tmp_path, capsys,
+                                                                                           monkeypatch):
+    import json
+
+    ramp = [float(5 * k) for k in range(1, 20)]
+    recs = [dict(method=m, checkpoint="p.pt" if m == "policy" else None, scene="maze", seed=0, distance_m=99.0,
+                 completed=True, distance_at_coverage=ramp) for m in ("fael", "policy")]
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(dict(meta=dict(args=PROTOCOL), episodes=recs)))
+    monkeypatch.chdir(tmp_path)
+    paired.main(paired.Args(results=[str(path)], between=(0.5, 0.75), out="here.json"))  # no folder: the cwd
+    assert capsys.readouterr().out.startswith("distance from 50% to 75% coverage, paired against fael")
+    assert json.loads((tmp_path / "here.json").read_text())["between"] == [0.5, 0.75]
+    assert sorted(os.listdir(tmp_path)) == ["here.json", "r.json"]
+    for lo, hi in ((0.8, 0.8), (0.95, 0.8)):
+        with pytest.raises(SystemExit, match=rf"--between takes LO HI with LO < HI, got {lo} {hi}"):
+            paired.main(paired.Args(results=[str(path)], between=(lo, hi), out="x.json"))
 
 
 @pytest.mark.slow  # benchmarks/agreement.py end to end
