@@ -378,6 +378,10 @@ def test_ranks_start_from_rank_0s_weights_and_their_own_streams(monkeypatch):
     np.random.seed(1234)
     torch.manual_seed(1234)
     assert draws == (random.random(), float(np.random.random()), float(torch.rand(())))
+    run.start_ranks_together(net, 2**32 + 5)  # a rank seed past numpy's range: numpy gets it modulo 2^32
+    draw = float(np.random.random())
+    np.random.seed(5)
+    assert draw == float(np.random.random())
 
 
 def test_init_distributed_picks_gloo_on_cpu_and_nccl_on_cuda(monkeypatch, capsys):
@@ -409,7 +413,7 @@ def test_only_rank_0_writes_the_logs_and_its_hyperparameters(tmp_path):
     ea.Reload()
     assert [e.value for e in ea.Scalars("a")] == [1.0]
     text = ea.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
-    assert text.startswith("|param|value|\n|-|-|\n") and "|seed|3|" in text and "|exp_name|x|" in text
+    assert text.split("\n") == ["|param|value|", "|-|-|", "|track|False|", "|seed|3|", "|exp_name|x|"]
     other = run.make_writer(args, "name", str(tmp_path / "r1"), False)
     assert isinstance(other, run.NullWriter) and not (tmp_path / "r1").exists()
     other.add_scalar("a", 1.0, 0)
