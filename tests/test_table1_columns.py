@@ -188,3 +188,44 @@ def test_stats_is_the_mean_and_the_sample_std():
     assert m == pytest.approx(statistics.fmean(xs)) and s == pytest.approx(statistics.stdev(xs))
     assert table1._stats([4.0]) == (4.0, 0.0)
     assert isinstance(table1._stats(np.array([1, 2]))[1], float)
+
+
+def test_both_tables_headers_and_a_whole_row_as_printed(summary):
+    md = table1.markdown(summary).splitlines()
+    assert md[0] == ("| Scene & Expl. Area & Complexity | Method | Runtime (s) | Expl. time avg (s) | Expl. time std | "
+                     "Distance avg (m) | Distance std | Velocity (m/s) | Distance / oracle | Completed |")
+    assert md[1] == "|---|---|" + "---|" * 8
+    h = hand_row("A")
+    cells = [f"{h['runtime_s']:.3f}", f"{h['time_avg']:.1f}", f"{h['time_std']:.1f}", f"{h['dist_avg']:.1f}",
+             f"{h['dist_std']:.1f}", f"{h['velocity']:.3f}", f"{h['ratio']:.2f}", "2/3"]
+    bold = {"runtime_s": 0}  # A is best on runtime only (B on times and distances)
+    cells = [f"**{c}**" if i in bold.values() else c for i, c in enumerate(cells)]
+    assert md[2] == "| Maze 120 m² 0.700 | A | " + " | ".join(cells) + " |"
+    prog = table1.markdown_progress(summary).splitlines()
+    assert prog[0] == ("| Scene | Method | Distance to 25% (m) | Distance to 50% (m) | Distance to 75% (m) | "
+                       "Distance to 90% (m) | Distance to 95% (m) | Goal switches / 100 |")
+    assert prog[1] == "|---|---|" + "---|" * 6
+
+
+def test_two_trials_take_the_sample_std_and_a_bold_std_and_an_empty_label_does_not_end_the_rows():
+    assert table1._stats([1.0, 3.0]) == (2.0, pytest.approx(math.sqrt(2.0)))
+    eps = [EPISODES[1], EPISODES[2], EPISODES[3], EPISODES[4]]  # A and B on trials 0 and 1
+    s = table1.summarise(eps, MAPS[:2], ["absent", "A", "B"])
+    assert list(s["maze"]["rows"]) == ["A", "B", "Oracle"]
+    rows = md_rows(table1.markdown(s))
+    a_std = statistics.stdev([50.0, 120.0])
+    b_std = statistics.stdev([40.0, 70.0])
+    assert rows["B"][4] == f"**{b_std:.1f}**" and rows["A"][4] == f"{a_std:.1f}"  # two trials: a std can be best
+
+
+def test_velocity_under_a_second_and_ratios_of_short_or_missing_tours():
+    short = [dict(EPISODES[1], exploration_time_s=0.5, distance_m=0.4)]
+    maps = [dict(MAPS[0], oracle_length_m=0.5, oracle_lower_time_s=0.25)]
+    row = table1.summarise(short, maps, ["A"])["maze"]["rows"]
+    assert row["A"]["velocity"] == pytest.approx(0.8) and row["A"]["ratio"] == pytest.approx(0.8)
+    assert row["Oracle"]["velocity"] == pytest.approx(2.0)
+    zero = [dict(MAPS[0], oracle_lower_time_s=0.0)]
+    assert math.isnan(table1.summarise(short, zero, ["A"])["maze"]["rows"]["Oracle"]["velocity"])
+    orphan = [dict(EPISODES[1]), dict(EPISODES[0], trial=7)]  # trial 7 has no map record: no ratio from it
+    row = table1.summarise(orphan, MAPS, ["A"])["maze"]["rows"]["A"]
+    assert row["ratio"] == pytest.approx(100 / 50)
