@@ -229,3 +229,15 @@ def test_velocity_under_a_second_and_ratios_of_short_or_missing_tours():
     orphan = [dict(EPISODES[1]), dict(EPISODES[0], trial=7)]  # trial 7 has no map record: no ratio from it
     row = table1.summarise(orphan, MAPS, ["A"])["maze"]["rows"]["A"]
     assert row["ratio"] == pytest.approx(100 / 50)
+
+
+def test_the_oracle_row_is_never_bold_and_a_column_without_any_finite_value_prints_dashes():
+    # the oracle's tours have B's distances (mean 101.7 m): the same printed value, and only B's cell is bold
+    maps = [dict(m, oracle_length_m=v) for m, v in zip(MAPS, (70.0, 160.0, 75.0))]
+    s = table1.summarise(EPISODES, maps, ["A", "B"])
+    rows = md_rows(table1.markdown(s))
+    assert rows["Oracle"][5] == rows["B"][5].strip("*") and rows["B"][5].startswith("**")
+    assert "**" not in "".join(rows["Oracle"])
+    no_oracle = [{k: v for k, v in m.items() if not k.startswith("oracle")} for m in MAPS]
+    rows = md_rows(table1.markdown(table1.summarise(EPISODES, no_oracle, ["A", "B"])))
+    assert rows["A"][8] == rows["B"][8] == "–"  # no tour: no ratio, and no best among none
