@@ -688,12 +688,6 @@ class Agent(nn.Module):
         return action, logp.gather(1, action.long().view(-1, 1)).squeeze(1), entropy, value
 
     @torch.no_grad()
-    def action_logits(self, obs: dict) -> np.ndarray:
-        """The masked logits of one env's numpy observation, (max_nodes,) (invalid nodes: a large negative)."""
-        with torch.no_grad():
-            logits, _, _, _ = self.policy(obs_to_tensors(obs, next(self.parameters()).device))
-        return logits[0].cpu().numpy()
-
     def act(self, obs: dict, greedy: bool = True) -> np.ndarray:
         """Actions for a numpy observation (one env's: returns shape (), or batched: (B,))."""
         device = next(self.parameters()).device

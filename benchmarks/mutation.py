@@ -111,8 +111,9 @@ def results(d: Path, module: str) -> dict:
     finally:
         os.chdir(here)
     meta = json.loads((d / "mutants" / (module + ".meta")).read_text())
+    counted = {f"x_{f}" for f in ONLY.get(module, ())}  # mutant keys end in x_<function>__mutmut_<n>
     status = {k: status_by_exit_code[v] for k, v in meta["exit_code_by_key"].items()
-              if module not in ONLY or k.rsplit(".", 1)[-1].split("__mutmut_")[0] in {f"x_{f}" for f in ONLY[module]}}
+              if not counted or k.rsplit(".", 1)[-1].split("__mutmut_")[0] in counted}
     killed = sum(s in ("killed", "timeout") for s in status.values())
     survived = sorted(k for k, s in status.items() if s == "survived")
     other = {k: s for k, s in status.items() if s not in ("killed", "timeout", "survived")}

@@ -187,8 +187,8 @@ def run_task(task: dict) -> dict:
         if keep:
             rec["path"] = rec.pop("trajectory")
         rec.update(base, method=task["method"], label=getattr(planner, "label", task["method"]),
-                   checkpoint=task.get("checkpoint"), commit=task.get("policy_commit") if task["method"] == "policy"
-                   else None, max_nodes=env.unwrapped.max_nodes,
+                   checkpoint=task.get("checkpoint"), commit=getattr(planner, "commit", None),
+                   max_nodes=env.unwrapped.max_nodes,
                    res_m=env.unwrapped.res_m, sensor_range_m=env.unwrapped.sensor_range_m)
         env.close()
     rec["wall_s"] = time.perf_counter() - t0

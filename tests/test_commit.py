@@ -48,7 +48,7 @@ def drive(planner, seed=3, steps=60):
     obs, _ = env.reset(seed=seed)
     out = []
     for _ in range(steps):
-        logits = planner.agent.action_logits(obs)
+        logits = planner.logits(obs)
         a = planner(env.unwrapped, obs)
         prev = np.flatnonzero(obs["prev_goal"] & obs["action_mask"])
         out.append((a, int(np.argmax(logits)), int(prev[0]) if len(prev) else None))

@@ -66,7 +66,17 @@ class PolicyPlanner(Planner):
     def choose(self, env, obs, cand) -> int:
         if self.commit is None:
             return int(self.agent.act(obs, greedy=True))
-        return committed_choice(self.agent.action_logits(obs), obs, self.commit)
+        return committed_choice(self.logits(obs), obs, self.commit)
+
+    def logits(self, obs) -> "np.ndarray":
+        """The network's masked logits for one env's observation, (max_nodes,) (invalid nodes: a large negative)."""
+        import torch
+
+        from ppo_hetgraph import obs_to_tensors
+
+        with torch.no_grad():
+            logits, _, _, _ = self.agent.policy(obs_to_tensors(obs, next(self.agent.parameters()).device))
+        return logits[0].cpu().numpy()
 
 
 def committed_choice(logits, obs, commit: float) -> int:
