@@ -264,13 +264,18 @@ CKPT_CASES = [
 ]
 
 
-def run_script(argv, cwd):
-    """ppo_hetgraph.py with argv, or the script argv names first (ppo_hetgraph_imitate.py) with the rest."""
+def script_env() -> dict:
+    """This process's environment without wandb's key and torchrun's rank variables."""
     env = dict(os.environ)
     for k in ("WANDB_API_KEY", "WORLD_SIZE", "RANK", "LOCAL_RANK"):
         env.pop(k, None)
+    return env
+
+
+def run_script(argv, cwd):
+    """ppo_hetgraph.py with argv, or the script argv names first (ppo_hetgraph_imitate.py) with the rest."""
     script, argv = (argv[0], argv[1:]) if argv and argv[0].endswith(".py") else (SCRIPT, argv)
-    return subprocess.run([sys.executable, script, *argv], cwd=cwd, env=env, capture_output=True, text=True,
+    return subprocess.run([sys.executable, script, *argv], cwd=cwd, env=script_env(), capture_output=True, text=True,
                           timeout=120)
 
 
@@ -298,9 +303,6 @@ def run_cases(tmp, cases):
     import json
     from types import SimpleNamespace
 
-    env = dict(os.environ)
-    for k in ("WANDB_API_KEY", "WORLD_SIZE", "RANK", "LOCAL_RANK"):
-        env.pop(k, None)
     todo = []
     for cid, argv in cases:
         cwd = os.path.join(tmp, cid)
@@ -312,7 +314,8 @@ def run_cases(tmp, cases):
     with open(os.path.join(tmp, "cases.json"), "w") as f:
         json.dump(todo, f)
     out = os.path.join(tmp, "results.json")
-    p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "script_cases.py"), f.name, out], cwd=tmp, env=env,
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "script_cases.py"), f.name, out], cwd=tmp,
+                       env=script_env(),
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     with open(out) as f:
