@@ -156,8 +156,9 @@ class Args:
     policy's cross-entropy to the label joins the loss (the policy never reads the map); 0: the paper's PPO alone"""
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
-    teacher: Literal["truth", "fael"] = "truth"
-    """with --teacher-coef: the labels' teacher: truth (knows the true map) or fael (FAEL-like on the belief)"""
+    teacher: Literal["truth", "fael", "oracle"] = "truth"
+    """with --teacher-coef: the labels' teacher: truth (knows the true map), fael (FAEL-like on the belief) or oracle
+    (the first stop of the oracle's tour over what is still unseen, on the true map)"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4

@@ -50,7 +50,8 @@ from explore_env.world.specs import ROBOT, hz_label, positive
 class Args:
     methods: list[str] = field(default_factory=lambda: list(METHODS))
     """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint); also teacher,
-    issue 26's teacher that knows the true map (a reference, like the oracle, never a classical row)"""
+    issue 26's teacher that knows the true map, and oracle_replan, the first stop of the oracle's tour from where
+    the robot is (references, like the oracle, never classical rows)"""
     scenes: list[str] = field(default_factory=lambda: list(PAPER_SCENES))
     """generated scenes to run (ignored with --map-dir)"""
     trials: int = 10
@@ -143,7 +144,7 @@ def run_task(task: dict) -> dict:
     _init_worker()
     from explore_env.episode import run_episode
     from explore_env.planners.classical import make_planner
-    from explore_env.planners.oracle import TruthTeacher, oracle_tour
+    from explore_env.planners.oracle import ReplannedOracle, TruthTeacher, oracle_tour
 
     keep = task["trial"] == task["fig_trial"]
     base = {k: task[k] for k in ("scene", "trial", "seed")}
@@ -176,6 +177,8 @@ def run_task(task: dict) -> dict:
                 planner.label = f"{planner.label} (commit {planner.commit:g})"
         elif task["method"] == "teacher":  # knows the true map: a reference for imitation, never a classical row
             planner = TruthTeacher()
+        elif task["method"] == "oracle_replan":  # the oracle's first stop from where the robot is (issue 33)
+            planner = ReplannedOracle()
         else:
             planner = make_planner(task["method"])
         _init_worker()  # again: the policy has just imported torch
@@ -446,7 +449,7 @@ def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]
     return [e for e in prev["episodes"] if key(e) not in here]
 
 
-TABLE_METHODS = METHODS + ("teacher",)  # the classical planners, and the teacher that knows the map
+TABLE_METHODS = METHODS + ("teacher", "oracle_replan")  # the classical planners, and two that know the map
 
 
 def check_args(args: Args) -> None:

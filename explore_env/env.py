@@ -28,7 +28,7 @@ from .graph.reach import true_reach
 from .graph.skeleton import ESDFCache
 from .graph.viewpoints import GainCache
 from .planners.classical import FAEL
-from .planners.oracle import TruthTeacher
+from .planners.oracle import ReplannedOracle, TruthTeacher
 from .spaces import MaskedDiscrete, observation_space
 from .world import mapio as mapio_mod
 from .world import maps as maps_mod
@@ -50,18 +50,21 @@ def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cos
     return lam * step_cost_m < (gamma ** horizon) * r_f
 
 
-TEACHERS = ("truth", "fael")
+TEACHERS = ("truth", "fael", "oracle")
 
 
 def make_teacher(teacher: bool | str | None):
     """The env's labelling teacher from its ``teacher`` argument: False / None for none, True or "truth" for the
-    teacher that knows the true map, "fael" for FAEL-like on the belief."""
+    teacher that knows the true map, "fael" for FAEL-like on the belief, "oracle" for the first stop of the oracle's
+    tour over what is still unseen (``ReplannedOracle``, which also knows the true map)."""
     if teacher is None or teacher is False:
         return None
     if teacher is True or teacher == "truth":
         return TruthTeacher()
     if teacher == "fael":
         return FAEL()
+    if teacher == "oracle":
+        return ReplannedOracle()
     raise ValueError(f"teacher must be one of False, True, {', '.join(map(repr, TEACHERS))}, got {teacher!r}")
 
 
@@ -162,7 +165,9 @@ class HetGraphExploreEnv(gym.Env):
     - ``teacher``: label every decision with a teacher's choice in ``info["teacher_action"]``, for imitation
       while the learner drives (DAgger): ``True`` or "truth", the teacher that knows the true map
       (``explore_env.planners.oracle.TruthTeacher``; training only: the label reads the ground truth); "fael",
-      FAEL-like on the belief the learner sees (``explore_env.planners.classical.FAEL``, issue 33's clone arm).
+      FAEL-like on the belief the learner sees (``explore_env.planners.classical.FAEL``, issue 33's clone arm);
+      "oracle", the first stop of the oracle's tour over what is still unseen (``ReplannedOracle``; it reads the
+      ground truth too).
     - ``render_mode``: None or "rgb_array".
     """
 

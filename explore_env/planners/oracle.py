@@ -9,13 +9,16 @@ cut where the goal is reached: the reference row (a short tour, not a proven opt
 ``TruthTeacher``: a planner that knows the true map, for imitation while the learner drives
 (issue 26's arm 4): each decision, a cost-aware cover of the cells still to see by the
 candidate viewpoints' true scans, and TARE-like's tour over it.
+
+``ReplannedOracle``: the first stop of the oracle's tour over what is still unseen, planned from
+where the robot is and kept until it is reached or seen (issue 33's teacher candidate).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage as ndi
@@ -28,14 +31,15 @@ from ..world.lidar import scan
 from ..world.maps import FREE, UNKNOWN, grid_graph
 from ..world.motion import points_at, polyline_cum
 from ..world.specs import ROBOT
-from .classical import LABELS, TARE
+from .classical import LABELS, TARE, Planner
 from .tours import graph_csr, tour_2opt
 
 
 @dataclass
 class OracleTour:
     """The oracle's reference: chosen viewpoints (in tour order, start first), the tour
-    polyline (M, 2) and its length (m), the coverage reached, its compute time (s)."""
+    polyline (M, 2) and its length (m), the coverage reached, its compute time (s), and the
+    stops' indices into ``OracleCover.cand`` (tour order, the start left out)."""
 
     stops_xy: np.ndarray
     path_xy: np.ndarray
@@ -43,6 +47,7 @@ class OracleTour:
     coverage: float
     n_candidates: int
     time_s: float
+    stop_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 def _along(path_xy: np.ndarray, every_m: float) -> np.ndarray:
@@ -101,16 +106,162 @@ class _TrueMap:
         return string_pull(self.known, pts) * self.res_m
 
 
+class OracleCover:
+    """The oracle's cover of one true map, built once: the candidate lattice and each candidate's true scan as
+    bits over the reachable cells (the costly part: a scan per candidate), Dijkstra runs and leg scans kept
+    between calls. ``tour(start_xy, known)`` plans the oracle's tour from any reachable point over what the cells
+    already ``known`` leave unseen (``oracle_tour`` is its first call, from the episode's start with nothing
+    known; ``ReplannedOracle`` calls it again from where the robot is).
+
+    Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least ``min_clearance_m``;
+    each one's set is what a full scan from it sees on the true map. Coverage is counted, as in the env, over
+    the free cells a robot of radius 0.25 m covers from ``start_xy`` (``reach.true_reach``); tours run over the
+    free cells connected to it, as the env's robot may (its edges need FREE cells only).
+    """
+
+    def __init__(self, truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float,
+                 coverage_goal: float = 0.95, spacing_m: float = 2.0, min_clearance_m: float = 0.4,
+                 sense_every_m: float = ROBOT.sense_every_m, cost_offset_m: float = 2.0):
+        self.tm = tm = _TrueMap(truth, start_xy, res_m, sensor_range_m)
+        self.res_m, self.sensor_range_m = float(res_m), float(sensor_range_m)
+        self.coverage_goal, self.sense_every_m = float(coverage_goal), float(sense_every_m)
+        self.cost_offset_m = float(cost_offset_m)
+        self.need = int(math.ceil(coverage_goal * tm.n_reach))
+        edt = ndi.distance_transform_edt(np.pad(~tm.truth, 1, constant_values=False))[1:-1, 1:-1]
+        clear = np.where(edt > 0, (edt - 0.5) * res_m, 0.0)
+        step = max(1, cells_nearest(spacing_m, res_m))
+        lattice = np.zeros_like(tm.reach)
+        lattice[step // 2::step, step // 2::step] = True
+        self.cand = cand = np.argwhere(lattice & tm.move & (clear >= min_clearance_m))
+        n_bytes = len(np.packbits(np.zeros(tm.n_reach, bool)))
+        self.vis = (np.stack([tm.seen(tm.xy(rc)[None]) for rc in cand]) if len(cand)
+                    else np.zeros((0, n_bytes), np.uint8))
+        self.cand_nodes = np.array([int(tm.index[r, c]) for r, c in cand], np.int64)
+        self._dijkstra: dict = {}  # grid node -> (metres to every grid node, predecessors)
+        self._legs: dict = {}  # (grid node, grid node) -> bits its leg's scans see
+
+    def bits(self, known: np.ndarray) -> np.ndarray:
+        """The packed bits of the reachable cells that ``known`` (H, W) bool marks."""
+        return np.packbits(np.asarray(known, bool).ravel()[self.tm.flat])
+
+    def node_of(self, xy) -> int:
+        """The grid node of the cell under ``xy`` (m); -1 where that cell is not one the robot may drive on."""
+        r, c = cell_index(xy[1], self.res_m), cell_index(xy[0], self.res_m)
+        h, w = self.tm.index.shape
+        return int(self.tm.index[r, c]) if 0 <= r < h and 0 <= c < w else -1
+
+    def metres_from(self, grid_node: int) -> tuple[np.ndarray, np.ndarray]:
+        """Dijkstra from a grid node over the true map: (metres to every grid node, predecessors), kept."""
+        if grid_node not in self._dijkstra:
+            self._dijkstra[grid_node] = dijkstra(self.tm.grid, directed=False, indices=grid_node,
+                                                 return_predecessors=True)
+        return self._dijkstra[grid_node]
+
+    def tour(self, start_xy, known: np.ndarray | None = None, banned=()) -> OracleTour:
+        """The oracle's tour from ``start_xy`` over what ``known`` (H, W bool, the cells already seen; None:
+        nothing) leaves unseen, as ``oracle_tour`` describes; candidates in ``banned`` (indices into ``cand``)
+        are never stops. Raises ``ValueError`` if ``start_xy`` is not on a cell the robot may drive on."""
+        t0 = time.perf_counter()
+        tm, cand, vis = self.tm, self.cand, self.vis
+        start_xy = np.asarray(start_xy, np.float64)
+        sensor_range_m, res_m, sense_every_m = self.sensor_range_m, self.res_m, self.sense_every_m
+        need, coverage_goal = self.need, self.coverage_goal
+        start_node = self.node_of(start_xy)
+        if start_node < 0:
+            raise ValueError(f"the tour's start {start_xy.tolist()} is not on a cell the robot may drive on")
+        start_bits = tm.seen([start_xy])
+        if known is not None:
+            start_bits |= self.bits(known)
+        node = {-1: start_node}  # tour stop -> grid node; -1 is the start
+        node.update({k: int(n) for k, n in enumerate(self.cand_nodes)})
+        cand_nodes = self.cand_nodes
+        allowed = np.ones(len(cand), bool)
+        allowed[np.asarray(list(banned), np.int64)] = False
+        dist, pred = {}, {}
+
+        def settle(k: int) -> None:  # Dijkstra from stop k: metres to every candidate, predecessors
+            d, p = self.metres_from(node[k])
+            dist[k], pred[k] = d[cand_nodes], p
+            dist[k] = np.append(dist[k], d[node[-1]])  # index -1 is the start
+
+        def leg_bits(a: int, b: int) -> np.ndarray:
+            key = (node[a], node[b])
+            if key not in self._legs:
+                self._legs[key] = tm.seen(_along(tm.leg(pred[a], node[a], node[b]), sense_every_m))
+            return self._legs[key]
+
+        def seen_by(tour: list) -> np.ndarray:
+            bits = start_bits.copy()
+            for k in tour[1:]:
+                bits |= vis[k]
+            for a, b in zip(tour[:-1], tour[1:]):
+                bits |= leg_bits(a, b)
+            return bits
+
+        settle(-1)
+        tour = [-1]
+        cov = start_bits.copy()
+        while tm.count(cov) < need and len(cand):
+            gain = np.where(allowed, np.bitwise_count(vis & ~cov).sum(1), 0).astype(np.float64)
+            if gain.max() <= 0:
+                break
+            ins = dist[tour[-1]][:-1].copy()  # appended at the end
+            at = np.full(len(cand), len(tour))
+            for q in range(len(tour) - 1):
+                a, b = tour[q], tour[q + 1]
+                c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
+                better = c < ins
+                ins[better], at[better] = c[better], q + 1
+            score = np.where(gain > 0, gain / (ins + self.cost_offset_m), -np.inf)
+            k = int(np.argmax(score))
+            tour.insert(int(at[k]), k)
+            settle(k)
+            cov = seen_by(tour)
+        # prune: drop a stop (largest detour first) while the tour still sees the goal
+        changed = True
+        while changed and len(tour) > 1:
+            changed = False
+            def detour(q):
+                a, s_ = tour[q - 1], tour[q]
+                return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
+            for q in sorted(range(1, len(tour)), key=detour, reverse=True):
+                trial = tour[:q] + tour[q + 1:]
+                if tm.count(seen_by(trial)) >= need:
+                    tour = trial
+                    changed = True
+                    break
+        # polish the order (2-opt, Or-opt) and keep whichever drive reaches the goal sooner
+        ids = tour
+        D = np.array([[dist[a][b] for b in ids] for a in ids])
+        D = np.minimum(D, D.T)
+        order = tour_2opt(D)
+        best = None
+        for o in (np.arange(len(ids)), order):
+            stops = [ids[q] for q in o]
+            path = [start_xy[None]] + [tm.leg(pred[a], node[a], node[b])[1:] for a, b in zip(stops[:-1], stops[1:])]
+            path_xy = np.concatenate(path)
+            tm.scratch[:] = UNKNOWN
+            if known is not None:
+                tm.scratch[np.asarray(known, bool)] = FREE
+            scan(tm.truth, tm.scratch, start_xy, sensor_range_m, res_m)
+            cut, length, c = _drive_until_covered(tm.truth, tm.reach, tm.scratch.copy(), path_xy, res_m,
+                                                  sensor_range_m, coverage_goal, sense_every_m)
+            key = (c < coverage_goal, length)
+            if best is None or key < best[0]:
+                stops_xy = (np.concatenate([start_xy[None], tm.xy(cand[stops[1:]])]) if len(stops) > 1
+                            else start_xy[None])
+                best = (key, stops_xy, cut, length, c, stops[1:])
+        _, stops_xy, path_xy, length, c, stop_ids = best
+        return OracleTour(stops_xy, path_xy, length, c, len(cand), time.perf_counter() - t0,
+                          np.asarray(stop_ids, np.int64))
+
+
 def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,
                 spacing_m: float = 2.0, min_clearance_m: float = 0.4, sense_every_m: float = ROBOT.sense_every_m,
                 cost_offset_m: float = 2.0) -> OracleTour:
     """The oracle reference (see module docstring) on the true map ``truth`` (H, W) bool.
 
-    Candidates: a ``spacing_m`` lattice of reachable free cells with clearance at least
-    ``min_clearance_m``; each one's set is what a full scan from it sees on the true map.
-    Coverage is counted, as in the env, over the free cells a robot of radius 0.25 m covers
-    (``reach.true_reach``); the tour runs over the free cells connected to the start, as the
-    env's robot may (its edges need FREE cells only).
+    Candidates and coverage as ``OracleCover`` builds them.
     The cover is greedy by cost: each round inserts, at its cheapest place in the tour so
     far, the candidate with the most newly seen cells per metre of that insertion (plus
     ``cost_offset_m``, so a near stop must also see something); what is seen counts the
@@ -120,94 +271,11 @@ def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float
     every ``sense_every_m``) and cut where the coverage goal is reached.
     """
     t0 = time.perf_counter()
-    tm = _TrueMap(truth, start_xy, res_m, sensor_range_m)
-    start_xy = np.asarray(start_xy, np.float64)
-    need = int(math.ceil(coverage_goal * tm.n_reach))
-    edt = ndi.distance_transform_edt(np.pad(~tm.truth, 1, constant_values=False))[1:-1, 1:-1]
-    clear = np.where(edt > 0, (edt - 0.5) * res_m, 0.0)
-    step = max(1, cells_nearest(spacing_m, res_m))
-    lattice = np.zeros_like(tm.reach)
-    lattice[step // 2::step, step // 2::step] = True
-    cand = np.argwhere(lattice & tm.move & (clear >= min_clearance_m))
-    start_bits = tm.seen([start_xy])
-    vis = np.stack([tm.seen(tm.xy(rc)[None]) for rc in cand]) if len(cand) else np.zeros((0, len(start_bits)), np.uint8)
-    node = {-1: int(tm.index[tm.start_rc])}  # tour stop -> grid node; -1 is the start
-    node.update({k: int(tm.index[r, c]) for k, (r, c) in enumerate(cand)})
-    cand_nodes = np.array([node[k] for k in range(len(cand))], np.int64)
-    dist, pred = {}, {}
-
-    def settle(k: int) -> None:  # Dijkstra from stop k: metres to every candidate, predecessors
-        d, p = dijkstra(tm.grid, directed=False, indices=node[k], return_predecessors=True)
-        dist[k], pred[k] = d[cand_nodes], p
-        dist[k] = np.append(dist[k], d[node[-1]])  # index -1 is the start
-
-    legs: dict = {}
-
-    def leg_bits(a: int, b: int) -> np.ndarray:
-        if (a, b) not in legs:
-            legs[(a, b)] = tm.seen(_along(tm.leg(pred[a], node[a], node[b]), sense_every_m))
-        return legs[(a, b)]
-
-    def seen_by(tour: list) -> np.ndarray:
-        bits = start_bits.copy()
-        for k in tour[1:]:
-            bits |= vis[k]
-        for a, b in zip(tour[:-1], tour[1:]):
-            bits |= leg_bits(a, b)
-        return bits
-
-    settle(-1)
-    tour = [-1]
-    cov = start_bits.copy()
-    while tm.count(cov) < need and len(cand):
-        gain = np.bitwise_count(vis & ~cov).sum(1).astype(np.float64)
-        if gain.max() <= 0:
-            break
-        ins = dist[tour[-1]][:-1].copy()  # appended at the end
-        at = np.full(len(cand), len(tour))
-        for q in range(len(tour) - 1):
-            a, b = tour[q], tour[q + 1]
-            c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
-            better = c < ins
-            ins[better], at[better] = c[better], q + 1
-        score = np.where(gain > 0, gain / (ins + cost_offset_m), -np.inf)
-        k = int(np.argmax(score))
-        tour.insert(int(at[k]), k)
-        settle(k)
-        cov = seen_by(tour)
-    # prune: drop a stop (largest detour first) while the tour still sees the goal
-    changed = True
-    while changed and len(tour) > 1:
-        changed = False
-        def detour(q):
-            a, s_ = tour[q - 1], tour[q]
-            return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
-        for q in sorted(range(1, len(tour)), key=detour, reverse=True):
-            trial = tour[:q] + tour[q + 1:]
-            if tm.count(seen_by(trial)) >= need:
-                tour = trial
-                changed = True
-                break
-    # polish the order (2-opt, Or-opt) and keep whichever drive reaches the goal sooner
-    ids = tour
-    D = np.array([[dist[a][b] for b in ids] for a in ids])
-    D = np.minimum(D, D.T)
-    order = tour_2opt(D)
-    best = None
-    for o in (np.arange(len(ids)), order):
-        stops = [ids[q] for q in o]
-        path = [start_xy[None]] + [tm.leg(pred[a], node[a], node[b])[1:] for a, b in zip(stops[:-1], stops[1:])]
-        path_xy = np.concatenate(path)
-        tm.scratch[:] = UNKNOWN
-        scan(tm.truth, tm.scratch, start_xy, sensor_range_m, res_m)
-        cut, length, c = _drive_until_covered(tm.truth, tm.reach, tm.scratch.copy(), path_xy, res_m,
-                                              sensor_range_m, coverage_goal, sense_every_m)
-        key = (c < coverage_goal, length)
-        if best is None or key < best[0]:
-            stops_xy = np.concatenate([start_xy[None], tm.xy(cand[stops[1:]])]) if len(stops) > 1 else start_xy[None]
-            best = (key, stops_xy, cut, length, c)
-    _, stops_xy, path_xy, length, c = best
-    return OracleTour(stops_xy, path_xy, length, c, len(cand), time.perf_counter() - t0)
+    cover = OracleCover(truth, start_xy, res_m, sensor_range_m, coverage_goal, spacing_m, min_clearance_m,
+                        sense_every_m, cost_offset_m)
+    out = cover.tour(start_xy)
+    out.time_s = time.perf_counter() - t0
+    return out
 
 
 def _drive_until_covered(truth, reach, belief, path_xy, res_m, range_m, goal, every_m):
@@ -314,3 +382,88 @@ class TruthTeacher(TARE):
             seen += int(gain[k])
             left &= ~cover[k]
         return scored[np.asarray(tour[1:], np.int64)]
+
+
+# --------------------------------------------------------------------------- issue 33's teacher candidate
+
+class ReplannedOracle(Planner):
+    """The first stop of the oracle's tour over what is still unseen, kept until it is reached or seen (issue 33:
+    a teacher that must beat FAEL-like by itself before anything imitates it).
+
+    At the episode's start the oracle's cover of the true map is built once (``OracleCover``). At a decision with
+    no stop held, the oracle's tour from the robot over what the belief leaves unseen is planned, and its first
+    stop held. The goal is then the candidate viewpoint nearest the held stop by true geodesic distance (ties:
+    the shorter graph path from the robot, then the lower index): in unknown space the stop itself is no graph
+    node, and the viewpoint nearest it moves toward it as the map grows. The stop is let go, and a new tour
+    planned, when it is
+
+    - reached: the robot is within ``reach_m`` of it on the true map, or no candidate is nearer to it than the
+      robot (as close as the graph lets it get); a reached stop is never a stop again in the episode;
+    - seen: what a scan from it would add (reachable cells not yet known) has fallen below ``keep_frac`` of what
+      it would add when it was chosen (a stop chosen for what its legs see, adding nothing itself, is kept until
+      reached).
+
+    When no tour is left (nothing the cover can add), the goal is the candidate with the shortest graph path.
+    ``replans`` counts the tours planned in the episode. Like ``TruthTeacher`` it reads the env's true map: a
+    reference and a teacher (``HetGraphExploreEnv(teacher="oracle")``), never a classical row.
+    """
+
+    name = "oracle_replan"
+    label = LABELS[name]
+
+    def __init__(self, reach_m: float = 1.5, keep_frac: float = 0.25, follow: bool = False, **kw):
+        super().__init__(**kw)
+        self.follow = bool(follow)
+        if not reach_m > 0 or not 0 <= keep_frac <= 1:
+            raise ValueError(f"ReplannedOracle needs reach_m > 0 and 0 <= keep_frac <= 1, got {reach_m}, {keep_frac}")
+        self.reach_m, self.keep_frac = float(reach_m), float(keep_frac)
+        self.cover: OracleCover | None = None
+        self.stop: int | None = None
+        self.banned: set = set()
+        self.replans = 0
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self.cover = OracleCover(env.truth, env.pos, env.res_m, env.sensor_range_m, env.coverage_goal)
+        self.stop, self.banned, self.replans = None, set(), 0
+        self.queue: list = []
+        self._gain0, self._stop_d = 0, None
+
+    def _left(self, known_bits: np.ndarray) -> int:
+        return int(np.bitwise_count(self.cover.vis[self.stop] & ~known_bits).sum())
+
+    def choose(self, env, obs, cand):
+        if self.cover is None:
+            raise RuntimeError("ReplannedOracle.choose before reset(env)")
+        cover, g = self.cover, env.graph
+        known = env.belief != UNKNOWN
+        known_bits = cover.bits(known)
+        robot = cover.node_of(env.pos)
+        nodes = np.array([cover.node_of(p) for p in g.pos[cand]], np.int64)
+        d_cand = None
+        for _ in range(len(cover.cand) + 1):  # each round bans a reached stop or ends
+            fresh = self.stop is None
+            if fresh:
+                while self.follow and self.queue and self.stop is None:  # the held tour's next stop, if it adds
+                    k = int(self.queue.pop(0))
+                    if k not in self.banned and np.bitwise_count(cover.vis[k] & ~known_bits).sum() > 0:
+                        self.stop = k
+                if self.stop is None:
+                    t = cover.tour(env.pos, known, self.banned)
+                    self.replans += 1
+                    if len(t.stop_ids) == 0:
+                        return cand[np.lexsort((cand, g.dist[cand]))[0]]
+                    self.stop, self.queue = int(t.stop_ids[0]), [int(k) for k in t.stop_ids[1:]]
+                self._gain0 = self._left(known_bits)
+                self._stop_d = cover.metres_from(int(cover.cand_nodes[self.stop]))[0]
+            d = self._stop_d
+            d_cand = np.where(nodes >= 0, d[np.maximum(nodes, 0)], np.inf)
+            d_robot = d[robot] if robot >= 0 else np.inf
+            if d_robot <= self.reach_m or d_cand.min() >= d_robot:  # reached
+                self.banned.add(self.stop)
+                self.stop = None
+            elif not fresh and self._gain0 > 0 and self._left(known_bits) < self.keep_frac * self._gain0:  # seen
+                self.stop = None
+            else:
+                break
+        return cand[np.lexsort((cand, g.dist[cand], d_cand))[0]]
