@@ -96,3 +96,41 @@ def test_a_map_that_grows_and_moves_its_origin_every_decision_gives_the_same_goa
         assert np.allclose([g.x, g.y], goal_xy, atol=1e-6), (k, [g.x, g.y], goal_xy)
         assert len(g.route) == len(route) and np.allclose(g.route, route, atol=1e-6)
     assert ex.canvas_regrowths >= 1
+
+
+def fresh_route(ex, g):
+    return ex.to_world(ex.graph.path_xy(g.node))
+
+
+def test_a_route_kept_across_a_regrowth_is_the_one_a_canvas_that_never_grew_keeps():
+    """Decision 2 of this episode keeps the rest of decision 1's route (shorter than the graph's fresh path from
+    where the robot stands). Replayed with the grid padded on its low sides at exactly that decision, the canvas
+    grows there and its frame moves: the route kept across the move must be the one a canvas that never grew
+    keeps, to a fraction of a cell, and still the kept one, not a fresh path."""
+    steps = record("fael", 6, seed=1)
+    ref = OnlineExplorer("fael", sensor_range_m=8.0)
+    ex = OnlineExplorer("fael", sensor_range_m=8.0, canvas_margin_m=1.0)
+    kept_at_regrowth = 0
+    for k, (grid, pose, scans, goal_xy, route) in enumerate(steps):
+        r = ref.update(grid, RES, (-PAD * RES, -PAD * RES), pose, scan_points=scans)
+        left, down = (30, 0) if k >= 2 else (0, 0)  # from decision 2 on the map arrives 6 m wider on its low x side
+        before = ex.canvas_regrowths
+        g = ex.update(padded(grid, left, 0, down, 0), RES, (-(PAD + left) * RES, -(PAD + down) * RES), pose,
+                      scan_points=scans)
+        assert ex.canvas_regrowths == before + (k == 2)
+        assert np.allclose([g.x, g.y], [r.x, r.y], atol=1e-6), (k, [g.x, g.y], [r.x, r.y])
+        assert len(g.route) == len(r.route) and np.allclose(g.route, r.route, atol=1e-6), k
+        fresh = fresh_route(ref, r)
+        kept = not (len(fresh) == len(r.route) and np.allclose(fresh, r.route))
+        if k == 2:
+            assert kept  # the case this test is about: a kept route, across the regrowth
+            # by hand: where the robot stands, then decision 1's route beyond the segment it stands on
+            prev = steps[1][4]
+            a, b = prev[:-1], prev[1:]
+            t = np.clip(np.einsum("ij,ij->i", pose[:2] - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+            on = np.flatnonzero(np.hypot(*(a + t[:, None] * (b - a) - pose[:2]).T) < 1e-6)
+            assert len(on) >= 1
+            expect = np.concatenate([np.asarray(pose[:2])[None], prev[on[-1] + 1:]])
+            assert len(g.route) == len(expect) and np.allclose(g.route, expect, atol=1e-6)
+            kept_at_regrowth += 1
+    assert kept_at_regrowth == 1
