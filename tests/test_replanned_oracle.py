@@ -81,10 +81,12 @@ def test_a_tour_from_a_wall_is_refused_by_name():
     cover = oracle.OracleCover(t_junction(), (1.0, 1.4), RES, 4.0)
     with pytest.raises(ValueError, match=r"start \[5.0, 10.0\] is not on a cell the robot may drive on"):
         cover.tour((5.0, 10.0))
-    with pytest.raises(ValueError, match="reach_m > 0 and 0 <= keep_frac <= 1"):
+    with pytest.raises(ValueError, match="reach_m > 0, 0 <= keep_frac <= 1 and slack_m >= 0"):
         oracle.ReplannedOracle(keep_frac=1.5)
     with pytest.raises(ValueError, match="reach_m > 0"):
         oracle.ReplannedOracle(reach_m=0.0)
+    with pytest.raises(ValueError, match="slack_m >= 0"):
+        oracle.ReplannedOracle(slack_m=-1.0)
 
 
 def test_geodesics_in_an_empty_room_are_the_octile_distance():
@@ -115,11 +117,11 @@ def pillars_png(tmp_path):
 def test_each_decision_keeps_its_stop_unless_reached_or_seen_and_drives_to_the_nearest_candidate(tmp_path):
     """A whole episode, each decision checked against the rule recomputed from the env itself: a held stop is let
     go only when the robot is within reach_m of it (or no candidate is nearer it than the robot), or a fresh scan
-    of the true map from it would add less than keep_frac of what it added when chosen; the goal is the candidate
-    nearest the stop on the true map."""
+    of the true map from it would add less than keep_frac of what it added when chosen; the goal is, of the
+    candidates within slack_m of the shortest graph-then-true-map path to the stop, the one nearest the stop."""
     env = gym.make("explore_env/HetGraphExplore-v0", map_path=pillars_png(tmp_path), res_m=RES, sensor_range_m=6.0,
                    decision_hz=2.0).unwrapped
-    planner = oracle.ReplannedOracle(reach_m=1.5, keep_frac=0.25)
+    planner = oracle.ReplannedOracle(reach_m=1.5, keep_frac=0.25, slack_m=3.0)
     log = []
 
     def fresh_gain(stop):  # reachable cells not yet known that one scan from the stop sees on the true map
@@ -148,7 +150,10 @@ def test_each_decision_keeps_its_stop_unless_reached_or_seen_and_drives_to_the_n
             d, _ = planner.cover.metres_from(int(planner.cover.cand_nodes[planner.stop]))
             nodes = np.array([planner.cover.node_of(p) for p in u.graph.pos[cand]])
             dc = np.where(nodes >= 0, d[np.maximum(nodes, 0)], np.inf)
-            assert dc[list(cand).index(a)] == dc.min()  # the candidate nearest the stop
+            via = u.graph.dist[cand] + dc  # graph path to the candidate, then the true map's on to the stop
+            on_way = np.flatnonzero(via <= via.min() + 3.0)
+            assert dc[list(cand).index(a)] == dc[on_way].min()  # of those on the way, the nearest the stop
+            assert a in cand[on_way]
         log.append(rec)
 
     rec = run_episode(env, planner, seed=0, on_step=on_step)

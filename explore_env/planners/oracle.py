@@ -392,10 +392,10 @@ class ReplannedOracle(Planner):
 
     At the episode's start the oracle's cover of the true map is built once (``OracleCover``). At a decision with
     no stop held, the oracle's tour from the robot over what the belief leaves unseen is planned, and its first
-    stop held. The goal is then the candidate viewpoint nearest the held stop by true geodesic distance (ties:
-    the shorter graph path from the robot, then the lower index): in unknown space the stop itself is no graph
-    node, and the viewpoint nearest it moves toward it as the map grows. The stop is let go, and a new tour
-    planned, when it is
+    stop held. The goal is then a candidate viewpoint on the way there: of the candidates whose graph path from
+    the robot plus true geodesic on to the stop is within ``slack_m`` of the shortest such sum, the one nearest
+    the stop (ties: the shorter graph path, then the lower index). In unknown space the stop itself is no graph
+    node; the goal moves toward it as the map grows. The stop is let go, and a new tour planned, when it is
 
     - reached: the robot is within ``reach_m`` of it on the true map, or no candidate is nearer to it than the
       robot (as close as the graph lets it get); a reached stop is never a stop again in the episode;
@@ -411,12 +411,12 @@ class ReplannedOracle(Planner):
     name = "oracle_replan"
     label = LABELS[name]
 
-    def __init__(self, reach_m: float = 1.5, keep_frac: float = 0.25, follow: bool = False, **kw):
+    def __init__(self, reach_m: float = 1.5, keep_frac: float = 0.25, slack_m: float = 3.0, **kw):
         super().__init__(**kw)
-        self.follow = bool(follow)
-        if not reach_m > 0 or not 0 <= keep_frac <= 1:
-            raise ValueError(f"ReplannedOracle needs reach_m > 0 and 0 <= keep_frac <= 1, got {reach_m}, {keep_frac}")
-        self.reach_m, self.keep_frac = float(reach_m), float(keep_frac)
+        if not reach_m > 0 or not 0 <= keep_frac <= 1 or not slack_m >= 0:
+            raise ValueError(f"ReplannedOracle needs reach_m > 0, 0 <= keep_frac <= 1 and slack_m >= 0, got "
+                             f"{reach_m}, {keep_frac}, {slack_m}")
+        self.reach_m, self.keep_frac, self.slack_m = float(reach_m), float(keep_frac), float(slack_m)
         self.cover: OracleCover | None = None
         self.stop: int | None = None
         self.banned: set = set()
@@ -426,7 +426,6 @@ class ReplannedOracle(Planner):
         super().reset(env)
         self.cover = OracleCover(env.truth, env.pos, env.res_m, env.sensor_range_m, env.coverage_goal)
         self.stop, self.banned, self.replans = None, set(), 0
-        self.queue: list = []
         self._gain0, self._stop_d = 0, None
 
     def _left(self, known_bits: np.ndarray) -> int:
@@ -444,16 +443,11 @@ class ReplannedOracle(Planner):
         for _ in range(len(cover.cand) + 1):  # each round bans a reached stop or ends
             fresh = self.stop is None
             if fresh:
-                while self.follow and self.queue and self.stop is None:  # the held tour's next stop, if it adds
-                    k = int(self.queue.pop(0))
-                    if k not in self.banned and np.bitwise_count(cover.vis[k] & ~known_bits).sum() > 0:
-                        self.stop = k
-                if self.stop is None:
-                    t = cover.tour(env.pos, known, self.banned)
-                    self.replans += 1
-                    if len(t.stop_ids) == 0:
-                        return cand[np.lexsort((cand, g.dist[cand]))[0]]
-                    self.stop, self.queue = int(t.stop_ids[0]), [int(k) for k in t.stop_ids[1:]]
+                t = cover.tour(env.pos, known, self.banned)
+                self.replans += 1
+                if len(t.stop_ids) == 0:
+                    return cand[np.lexsort((cand, g.dist[cand]))[0]]
+                self.stop = int(t.stop_ids[0])
                 self._gain0 = self._left(known_bits)
                 self._stop_d = cover.metres_from(int(cover.cand_nodes[self.stop]))[0]
             d = self._stop_d
@@ -466,4 +460,6 @@ class ReplannedOracle(Planner):
                 self.stop = None
             else:
                 break
-        return cand[np.lexsort((cand, g.dist[cand], d_cand))[0]]
+        via = g.dist[cand] + d_cand  # the robot's graph path to a candidate, then the true map's to the stop
+        on_way = via <= via.min() + self.slack_m
+        return cand[np.lexsort((cand, g.dist[cand], np.where(on_way, d_cand, np.inf)))[0]]
