@@ -12,9 +12,12 @@ from explore_env.graph.viewpoints import GainCache, gain_m2
 from explore_env.planners.classical import make_planner
 from explore_env.world.scenes import SCENES
 
+# the floor-plan families are the heaviest cases (about 25 s of the fast suite's worker time): full suite only
+FAMILIES = [pytest.param(s, marks=pytest.mark.slow) if s in ("office", "warehouse") else s for s in SCENES]
+
 
 @pytest.mark.parametrize("decision_hz", [2.0, None])
-@pytest.mark.parametrize("scene", SCENES)
+@pytest.mark.parametrize("scene", FAMILIES)
 def test_the_kept_esdf_equals_a_fresh_one_at_every_decision(scene, decision_hz):
     env = HetGraphExploreEnv(scene=scene, map_side_m=32.0, sensor_range_m=8.0, decision_hz=decision_hz)
     shares = []
@@ -30,7 +33,7 @@ def test_the_kept_esdf_equals_a_fresh_one_at_every_decision(scene, decision_hz):
     assert min(shares) < 0.5  # the window path ran, not only full rebuilds
 
 
-@pytest.mark.parametrize("scene", SCENES)
+@pytest.mark.parametrize("scene", FAMILIES)
 def test_the_graph_built_with_the_kept_parts_equals_a_fresh_build_at_every_decision(scene):
     env = HetGraphExploreEnv(scene=scene, map_side_m=32.0, sensor_range_m=10.0, decision_hz=2.0)
     reuse, axis_share = [], []

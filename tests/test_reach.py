@@ -255,7 +255,9 @@ def test_make_scene_names_the_new_families():
         assert gm.free.any() and gm.start_xy is not None
 
 
-@pytest.mark.parametrize("scene", ["office", "warehouse", "cave", "pillars", "partitions", "maze"])
+@pytest.mark.parametrize("scene", [pytest.param("office", marks=pytest.mark.slow),  # the heaviest: full suite only
+                                   pytest.param("warehouse", marks=pytest.mark.slow),
+                                   "cave", "pillars", "partitions", "maze"])
 def test_every_planner_completes_maps_of_every_family(scene):
     """No episode ends under the goal: every classical planner reaches 95 % on two 24 m maps
     of each family (full traversal and 2 Hz), which the graph of straight edges alone did not

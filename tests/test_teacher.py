@@ -146,7 +146,7 @@ def test_the_fael_teacher_labels_each_decision_with_fael_likes_own_choice_on_the
         if term or trunc:
             break
     with pytest.raises(ValueError, match="teacher must be one of"):
-        gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, teacher="oracle")
+        gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, teacher="oracles")
 
 
 def test_bad_teacher_settings_are_refused_by_name():
