@@ -36,13 +36,15 @@ MODULES = {
     "explore_env/planners/tours.py": ["tests/test_tours_reference.py"],
     "explore_env/decision.py": ["tests/test_decision_reference.py", "tests/test_goals.py", "tests/test_prev_goal.py"],
     "explore_env/world/specs.py": ["tests/test_specs.py"],
-    # the message conversions and the parameters; the node class's mutants show as "no tests" (its tests run the
-    # node in subprocesses, under a real rosmaster, which mutmut's trampolines do not reach)
-    "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py"],
+    # the message conversions, the parameters, and the node class in the test's own process (a stand-in rospy;
+    # tests/test_ros_node.py's runs under a real rosmaster are subprocesses, which mutmut's trampolines do not reach)
+    "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py",
+                                      "tests/test_ros_node_inprocess.py"],
     "explore_env/robot/online.py": ["tests/test_online_frames.py", "tests/test_online.py", "tests/test_goals.py"],
     "explore_env/world/mapio.py": ["tests/test_mapio.py", "tests/test_mapio_reference.py"],
     "explore_env/training/run.py": ["tests/test_run_plumbing.py", "tests/test_ppo_core.py"],
-    "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py"],
+    "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py",
+                                       "tests/test_replanned_oracle.py"],
     "benchmarks/table1.py": ["tests/test_table1_columns.py", "tests/test_boundaries_of_units.py"],
     "benchmarks/paired.py": ["tests/test_paired_agreement.py", "tests/test_commit.py"],
 }

@@ -1,0 +1,302 @@
+"""The ROS node's message conversions in one process: ``ExplorerNode`` takes its ``rospy`` as an argument, so it
+runs here against a recording stand-in for rospy (and for actionlib's client) with ROS's real message classes, no
+master. Every message it publishes is checked against references that do not share its code: the online explorer
+called directly with the arrays and the frame the message encodes, quaternions written out by hand, a map update
+patched in with numpy slicing, and statuses that must name the problem. (``tests/test_ros_node.py`` runs the
+node on a real master; this file is what mutation testing can reach, as it runs in the test's process.)"""
+
+import math
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from explore_env.robot.online import OnlineExplorer
+from explore_env.world.scenes import make_scene
+from tests.sim_robot import SimRobot
+from tests.test_ros_node import REQUIRE_ROS, WHY
+
+if WHY:
+    if REQUIRE_ROS:
+        pytest.fail(f"EXPLORE_REQUIRE_ROS=1 but ROS 1 is missing: {WHY}", pytrace=False)
+    pytest.skip(f"ROS 1's message packages are needed: {WHY}", allow_module_level=True)
+
+import genpy  # noqa: E402
+from actionlib_msgs.msg import GoalStatus  # noqa: E402
+from map_msgs.msg import OccupancyGridUpdate  # noqa: E402
+from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+
+from explore_env.robot import ros_node  # noqa: E402
+
+RES = 0.2
+
+
+class Pub:
+    def __init__(self, topic, latch):
+        self.topic, self.latch, self.msgs = topic, latch, []
+
+    def publish(self, m):
+        self.msgs.append(m)
+
+
+class FakeRospy:
+    """What ExplorerNode calls of rospy, recording: publishers keep what they published, subscribers and services
+    are callables by name, the clock is ``t`` (set by the test), the timer is never started (the test ticks)."""
+
+    def __init__(self, params):
+        self.params, self.t = dict(params), 100.0
+        self.pubs, self.subs, self.services, self.logs = {}, {}, {}, []
+        rospy = self
+
+        class Time:
+            @staticmethod
+            def now():
+                return genpy.Time.from_sec(rospy.t)
+
+            def __new__(cls, secs=0):
+                return genpy.Time(secs)
+
+        self.Time = Time
+
+    def get_param(self, name, default):
+        return self.params.get(name.lstrip("~"), default)
+
+    def Publisher(self, topic, _cls, queue_size=1, latch=False):
+        self.pubs[topic] = Pub(topic, latch)
+        return self.pubs[topic]
+
+    def Subscriber(self, topic, _cls, cb, queue_size=1):
+        self.subs[topic] = cb
+
+    def Service(self, name, _cls, handler):
+        self.services[name] = handler
+
+    def Timer(self, period, cb):
+        self.timer = (period, cb)
+
+    def Duration(self, s):
+        return float(s)
+
+    def get_time(self):
+        return self.t
+
+    def resolve_name(self, name):
+        return "/explorer/" + name[1:] if name.startswith("~") else name if name.startswith("/") else "/" + name
+
+    def loginfo(self, m):
+        self.logs.append(("info", m))
+
+    def logwarn(self, m):
+        self.logs.append(("warn", m))
+
+    def logwarn_throttle(self, _period, m):
+        self.logs.append(("warn", m))
+
+    def status(self):
+        return self.pubs["~status"].msgs[-1].data
+
+
+def quat_of(yaw):
+    """(x, y, z, w) of a rotation by yaw about z, written out: cos and sin of the half angle."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def yaw_of_quat(q):
+    """The rotation about z of a quaternion with x = y = 0, by hand."""
+    assert q.x == 0.0 and q.y == 0.0
+    return 2.0 * math.atan2(q.z, q.w)
+
+
+def same_angle(a, b, tol=1e-9):
+    return abs(math.remainder(a - b, 2 * math.pi)) < tol
+
+
+def map_msg(grid, origin, frame="map"):
+    ox, oy, oyaw = origin
+    m = OccupancyGrid()
+    m.header.frame_id = frame
+    m.info.resolution = RES
+    m.info.height, m.info.width = grid.shape
+    m.info.origin.position.x, m.info.origin.position.y = ox, oy
+    o = m.info.origin.orientation
+    o.x, o.y, o.z, o.w = quat_of(oyaw)
+    m.data = [int(v) for v in grid.ravel()]  # row-major, row 0 at the origin (nav_msgs/OccupancyGrid)
+    return m
+
+
+def odom_msg(x, y, yaw):
+    m = Odometry()
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    o = m.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quat_of(yaw)
+    return m
+
+
+def to_map(origin, p):
+    """A point of the grid's own frame (x along its columns from its corner) in the map frame."""
+    ox, oy, oyaw = origin
+    c, s = math.cos(oyaw), math.sin(oyaw)
+    return np.array([ox + c * p[0] - s * p[1], oy + s * p[0] + c * p[1]])
+
+
+def node(**params):
+    rospy = FakeRospy(dict(dict(planner="fael", pose_source="odom", goal_mode="topic", sensor_range=8.0), **params))
+    return ros_node.ExplorerNode(rospy), rospy
+
+
+@pytest.fixture(scope="module")
+def world():
+    """A 20 m Pillars map half explored by a simulated robot: its map (identity frame) and pose."""
+    gm = make_scene("pillars", 2, width_m=20, height_m=20, res_m=RES)
+    robot = SimRobot(gm, sensor_range_m=8.0, seed=2)
+    ex = OnlineExplorer("fael", sensor_range_m=8.0)
+    for _ in range(3):
+        grid, res, origin = robot.map_message()
+        g = ex.update(grid, res, origin, robot.pose(), scan_points=robot.take_scans())
+        robot.follow(g.route)
+    grid, _, _ = robot.map_message()
+    return grid, np.asarray(robot.pose(), np.float64)
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 0.0), (3.2, -1.7, 0.6), (-10.0, 5.0, -2.5), (0.4, 0.2, math.pi)])
+def test_a_decision_through_messages_is_the_explorers_own_in_the_frame_the_map_encodes(world, origin):
+    grid, pose = world
+    p = to_map(origin, pose[:2])
+    yaw = pose[2] + origin[2]
+    ref = OnlineExplorer("fael", sensor_range_m=8.0).update(grid, RES, origin, (p[0], p[1], yaw))
+    assert not ref.done and len(ref.route) >= 2
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(grid, origin, frame="world"))
+    rospy.subs["/odom"](odom_msg(p[0], p[1], yaw))
+    n._tick(None)
+    goal = rospy.pubs["/move_base_simple/goal"].msgs[-1]
+    assert goal.header.frame_id == "world"  # the map's own frame (no ~map_frame given)
+    assert goal.header.stamp == genpy.Time.from_sec(100.0)
+    assert (goal.pose.position.x, goal.pose.position.y) == pytest.approx((ref.x, ref.y), abs=1e-9)
+    last = ref.route[-1] - ref.route[-2]  # the goal faces along the route's last leg
+    assert same_angle(yaw_of_quat(goal.pose.orientation), math.atan2(last[1], last[0]))
+    path = rospy.pubs["~path"].msgs[-1]
+    assert path.header.frame_id == "world"
+    pts = np.array([(q.pose.position.x, q.pose.position.y) for q in path.poses])
+    np.testing.assert_allclose(pts, ref.route, atol=1e-9)
+    for k, q in enumerate(path.poses[:-1]):  # each pose of the path faces the next point
+        d = ref.route[k + 1] - ref.route[k]
+        assert same_angle(yaw_of_quat(q.pose.orientation), math.atan2(d[1], d[0]))
+    assert rospy.status() == f"exploring: goal ({ref.x:.2f}, {ref.y:.2f})"
+    markers = {m.ns: m for m in rospy.pubs["~candidates"].msgs[-1].markers}
+    cand = np.array([(q.x, q.y) for q in markers["candidates"].points])
+    ref_ex = OnlineExplorer("fael", sensor_range_m=8.0)
+    ref_ex.update(grid, RES, origin, (p[0], p[1], yaw))
+    np.testing.assert_allclose(cand, ref_ex.candidates_world(), atol=1e-9)
+    assert [(q.x, q.y) for q in markers["goal"].points] == [pytest.approx((ref.x, ref.y), abs=1e-9)]
+    assert markers[""].action == markers[""].DELETEALL  # the first marker clears the last decision's
+
+
+def test_a_map_update_is_patched_in_where_numpy_slicing_puts_it(world):
+    grid, pose = world
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rng = np.random.default_rng(0)
+    block = rng.choice(np.array([-1, 0, 100], np.int8), size=(7, 11))
+    u = OccupancyGridUpdate(x=13, y=5, width=11, height=7, data=[int(v) for v in block.ravel()])
+    rospy.subs["/map_updates"](u)
+    want = grid.copy()
+    want[5:12, 13:24] = block  # rows y .. y+height, columns x .. x+width
+    np.testing.assert_array_equal(n.grid, want)
+    bad = OccupancyGridUpdate(x=grid.shape[1] - 2, y=0, width=5, height=1, data=[0] * 5)  # past the right edge
+    rospy.subs["/map_updates"](bad)
+    np.testing.assert_array_equal(n.grid, want)  # ignored
+    assert rospy.logs[-1][0] == "warn" and "does not fit" in rospy.logs[-1][1]
+
+
+def test_each_wait_and_refusal_is_said_in_the_status_with_what_is_wrong(world):
+    grid, pose = world
+    n, rospy = node(pose_timeout=2.0)
+    n._tick(None)
+    assert rospy.status() == "waiting for a map on /map"
+    short = map_msg(grid, (0.0, 0.0, 0.0))
+    short.data = short.data[:-3]
+    rospy.subs["/map"](short)
+    n._tick(None)
+    h, w = grid.shape
+    assert rospy.status() == (f"map refused: the map message's size does not match its data: width {w} x height {h}"
+                              f" = {w * h} cells, data has {w * h - 3}")
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    n._tick(None)
+    assert rospy.status() == "waiting for a pose on /odom"
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    rospy.t += 2.5  # the pose is older than ~pose_timeout
+    n._tick(None)
+    assert rospy.status() == "pose stale: the last pose from odometry is 2 s old (~pose_timeout 2.0)"
+    rospy.subs["/odom"](odom_msg(float("nan"), pose[1], pose[2]))
+    n._tick(None)
+    assert rospy.status().startswith("pose refused: not finite (nan, ")
+    rospy.subs["/odom"](odom_msg(-50.0, -50.0, 0.0))  # outside the map
+    n._tick(None)
+    assert rospy.status().startswith("pose refused: pose (-50.000, -50.000) is outside the map")
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (")
+    rospy.subs["~resume"](Bool(data=False))
+    n._tick(None)
+    assert rospy.status() == "paused (resume: rostopic pub -1 /explorer/resume std_msgs/Bool true)"
+    rospy.subs["~resume"](Bool(data=True))
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (")
+
+
+class FakeClient:
+    """actionlib's SimpleActionClient as the node uses it: the server answers; goals and cancels are recorded."""
+
+    def __init__(self, name, _action):
+        self.name, self.goals, self.cancels = name, [], 0
+
+    def wait_for_server(self, _timeout):
+        return True
+
+    def send_goal(self, goal, done_cb):
+        self.goals.append((goal, done_cb))
+
+    def cancel_goal(self):
+        self.cancels += 1
+
+
+def test_through_move_base_an_aborted_goal_is_blacklisted_and_a_late_result_is_ignored(world, monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    grid, pose = world
+    n, rospy = node(goal_mode="auto", blacklist_radius=1.0)
+    assert n.mode == "action" and n.client.name == "move_base"
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    (first, done_first), = n.client.goals
+    gx, gy = first.target_pose.pose.position.x, first.target_pose.pose.position.y
+    assert first.target_pose.header.frame_id == "map"
+    assert "/move_base_simple/goal" not in rospy.pubs or not rospy.pubs["/move_base_simple/goal"].msgs
+    done_first(GoalStatus.ABORTED, None)  # move_base gives up on it
+    n._tick(None)
+    assert rospy.pubs["~status"].msgs[-2].data == f"goal blacklisted: ({gx:.2f}, {gy:.2f}): move_base aborted it"
+    assert len(n.blacklist) == 1 and (n.blacklist.entries[0].x, n.blacklist.entries[0].y) == (gx, gy)
+    second, done_second = n.client.goals[-1]
+    sx, sy = second.target_pose.pose.position.x, second.target_pose.pose.position.y
+    assert math.hypot(sx - gx, sy - gy) > 1.0  # no goal inside the blacklisted disc
+    assert rospy.status() == f"exploring: goal ({sx:.2f}, {sy:.2f}); 1 goal blacklisted"
+    markers = {m.ns: m for m in rospy.pubs["~candidates"].msgs[-1].markers}
+    black = markers["blacklist"]  # a flat red disc of the blacklist's diameter at the given-up goal
+    assert [(q.x, q.y) for q in black.points] == [(gx, gy)]
+    assert (black.scale.x, black.scale.y, black.scale.z) == (2.0, 2.0, 0.05) and black.color.r == 1.0
+    for ns, size in (("candidates", 0.3), ("goal", 0.6)):
+        m = markers[ns]
+        assert (m.scale.x, m.scale.y, m.scale.z) == (size, size, size) and m.pose.orientation.w == 1.0
+        assert m.header.frame_id == "map" and m.type == m.SPHERE_LIST and m.action == m.ADD
+    done_first(GoalStatus.ABORTED, None)  # a late result for the replaced goal: nothing happens
+    n._tick(None)
+    assert len(n.blacklist) == 1
+    done_second(GoalStatus.REJECTED, None)
+    n._tick(None)
+    assert len(n.blacklist) == 2 and "move_base rejected it" in rospy.pubs["~status"].msgs[-2].data
+    reply = rospy.services["~reset"](None)
+    assert reply.success and reply.message == "started over: the map, the goal and 2 blacklisted goals forgotten"
+    assert len(n.blacklist) == 0 and n.explorer.res_m is None
