@@ -146,9 +146,17 @@ class OracleCover:
 
     def node_of(self, xy) -> int:
         """The grid node of the cell under ``xy`` (m); -1 where that cell is not one the robot may drive on."""
-        r, c = cell_index(xy[1], self.res_m), cell_index(xy[0], self.res_m)
+        return int(self.nodes_of(np.asarray(xy, np.float64)[None])[0])
+
+    def nodes_of(self, xy: np.ndarray) -> np.ndarray:
+        """``node_of`` for each point of ``xy`` (N, 2)."""
+        xy = np.asarray(xy, np.float64).reshape(-1, 2)
+        r, c = np.floor(xy[:, 1] / self.res_m).astype(np.int64), np.floor(xy[:, 0] / self.res_m).astype(np.int64)
         h, w = self.tm.index.shape
-        return int(self.tm.index[r, c]) if 0 <= r < h and 0 <= c < w else -1
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        out = np.full(len(xy), -1, np.int64)
+        out[inside] = self.tm.index[r[inside], c[inside]]
+        return out
 
     def metres_from(self, grid_node: int) -> tuple[np.ndarray, np.ndarray]:
         """Dijkstra from a grid node over the true map: (metres to every grid node, predecessors), kept."""
@@ -438,7 +446,7 @@ class ReplannedOracle(Planner):
         known = env.belief != UNKNOWN
         known_bits = cover.bits(known)
         robot = cover.node_of(env.pos)
-        nodes = np.array([cover.node_of(p) for p in g.pos[cand]], np.int64)
+        nodes = cover.nodes_of(g.pos[cand])
         d_cand = None
         for _ in range(len(cover.cand) + 1):  # each round bans a reached stop or ends
             fresh = self.stop is None
