@@ -159,6 +159,8 @@ class Args:
     teacher: Literal["truth", "fael", "oracle"] = "truth"
     """with --teacher-coef: the labels' teacher: truth (knows the true map), fael (FAEL-like on the belief) or oracle
     (the first stop of the oracle's tour over what is still unseen, on the true map)"""
+    teacher_topk: int = 0
+    """with --teacher-coef: imitate only the labels among the policy's own K likeliest choices (0: every label)"""
     num_minibatches: int = 4
     """the number of mini-batches"""
     update_epochs: int = 4
@@ -438,7 +440,8 @@ def main(args: Args) -> None:
                 loss, stats = ppo_loss(args, newlogprob, b_logprobs[mb_inds], b_advantages[mb_inds],
                                        newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], entropy)
                 if teacher_coef > 0:  # DAgger: the teacher's label for the learner's own state
-                    stats["teacher_ce"], stats["teacher_agree"] = teacher_loss(logp_all, b_teacher[mb_inds])
+                    stats["teacher_ce"], stats["teacher_agree"] = teacher_loss(logp_all, b_teacher[mb_inds],
+                                                                               args.teacher_topk)
                     loss = loss + teacher_coef * stats["teacher_ce"]
                 clipfracs += [stats["clipfrac"]]
 
@@ -751,15 +754,22 @@ def ppo_loss(args: Args, newlogprob, oldlogprob, advantages, newvalue, oldvalue,
                       approx_kl=approx_kl, clipfrac=clipfrac)
 
 
-def teacher_loss(logp_all, labels):
+def teacher_loss(logp_all, labels, topk: int = 0):
     """The policy's mean cross-entropy to the teacher's labels and how often its greedy choice is the label, over
-    the decisions that have one (label >= 0); zeros when none has."""
+    the decisions that have one (label >= 0); zeros when none has. ``topk`` > 0: the cross-entropy counts only the
+    labels the policy already ranks among its ``topk`` likeliest choices (ties ranked in the label's favour), the
+    agreement still every label."""
     has = labels >= 0
     if not bool(has.any()):
         zero = logp_all.new_zeros(())
         return zero, zero
     lp, lab = logp_all[has], labels[has]
-    return -lp.gather(1, lab.view(-1, 1)).mean(), (lp.argmax(1) == lab).float().mean()
+    lp_lab = lp.gather(1, lab.view(-1, 1)).squeeze(1)
+    agree = (lp.argmax(1) == lab).float().mean()
+    if topk > 0:
+        keep = (lp.detach() > lp_lab.detach().unsqueeze(1)).sum(1) < topk
+        return (-lp_lab[keep].mean() if bool(keep.any()) else logp_all.new_zeros(())), agree
+    return -lp_lab.mean(), agree
 
 
 # ------------------------------------------------------------------------------------------------ network ops

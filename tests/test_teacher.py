@@ -72,6 +72,24 @@ def test_teacher_loss_is_the_cross_entropy_to_the_labels_that_exist():
     assert ce.item() == 0.0 and agree.item() == 0.0
 
 
+def test_the_top_k_teacher_loss_counts_only_labels_the_policy_already_ranks_among_its_k_likeliest():
+    logp = torch.log(torch.tensor([[0.5, 0.25, 0.25], [0.1, 0.6, 0.3], [0.2, 0.2, 0.6], [0.7, 0.2, 0.1]]))
+    labels = torch.tensor([2, 0, 1, 0])  # ranks by hand: 1 (a tie with node 1, in the label's favour), 2, 1, 0
+    ce, agree = ph.teacher_loss(logp, labels, topk=2)
+    assert ce.item() == pytest.approx(-(math.log(0.25) + math.log(0.2) + math.log(0.7)) / 3)  # row 1's rank is 2
+    assert agree.item() == pytest.approx(0.25)  # over every label: only row 3's greedy choice is its label
+    ce, _ = ph.teacher_loss(logp, labels, topk=1)
+    assert ce.item() == pytest.approx(-math.log(0.7))
+    ce, _ = ph.teacher_loss(logp, labels, topk=3)  # every label: the plain loss
+    assert ce.item() == pytest.approx(ph.teacher_loss(logp, labels)[0].item())
+    ce, _ = ph.teacher_loss(logp, torch.tensor([1, 0, 0, 2]), topk=1)  # no label is a top choice
+    assert ce.item() == 0.0
+    logp.requires_grad_(True)
+    ce, _ = ph.teacher_loss(logp, labels, topk=2)
+    ce.backward()
+    assert logp.grad[1].abs().sum() == 0 and logp.grad[0, 2] < 0  # a dropped label pushes nothing
+
+
 def test_true_gain_sets_equal_a_scan_over_the_whole_map():
     """The windowed scans against the plain reference: one scan into a map-sized unknown grid, then the target cells
     it saw; points near the map's edges and corners, where the window is cut."""
@@ -152,6 +170,8 @@ def test_the_fael_teacher_labels_each_decision_with_fael_likes_own_choice_on_the
 def test_bad_teacher_settings_are_refused_by_name():
     with pytest.raises(ValueError, match="--teacher-coef"):
         args(teacher_coef=-1.0)
+    with pytest.raises(ValueError, match="--teacher-topk must be at least 0, got -1"):
+        args(teacher_topk=-1)
     with pytest.raises(ValueError, match="--teacher-decay"):
         args(teacher_coef=1.0, teacher_decay=0.0)
 

@@ -41,6 +41,8 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
     if getattr(args, "teacher_coef", 0.0) < 0 or not 0 < getattr(args, "teacher_decay", 1.0) <= 1:
         raise ValueError(f"--teacher-coef must be at least 0 and --teacher-decay in (0, 1], got {args.teacher_coef} "
                          f"and {args.teacher_decay}")
+    if getattr(args, "teacher_topk", 0) < 0:
+        raise ValueError(f"--teacher-topk must be at least 0, got {args.teacher_topk}")
     args.world_size = world_size
     if args.local_num_envs is not None:
         args.num_envs = args.local_num_envs * world_size
