@@ -300,3 +300,44 @@ def test_through_move_base_an_aborted_goal_is_blacklisted_and_a_late_result_is_i
     reply = rospy.services["~reset"](None)
     assert reply.success and reply.message == "started over: the map, the goal and 2 blacklisted goals forgotten"
     assert len(n.blacklist) == 0 and n.explorer.res_m is None
+
+
+def test_an_unchanged_status_goes_out_again_only_after_the_status_period_and_a_new_one_at_once():
+    n, rospy = node(status_period=1.0)
+    pub = rospy.pubs["~status"]
+    assert [m.data for m in pub.msgs] == ["waiting for a map on /map"] and pub.latch  # said once at the start
+    n._tick(None)  # the same text, at the same time: not again
+    rospy.t += 0.99
+    n._tick(None)
+    assert len(pub.msgs) == 1
+    rospy.t += 0.01  # a full period since it last went out
+    n._tick(None)
+    assert len(pub.msgs) == 2
+    n._say("something else")  # a new text goes out at once
+    assert [m.data for m in pub.msgs][-1] == "something else" and len(pub.msgs) == 3
+    n._say("something else", force=True)
+    assert len(pub.msgs) == 4
+
+
+def test_map_messages_at_the_size_checks_boundaries(world):
+    grid, _ = world
+    n, rospy = node()
+    rospy.subs["/map_updates"](OccupancyGridUpdate(x=0, y=0, width=1, height=1, data=[0]))
+    assert n.grid is None and rospy.logs[-1] == ("warn", "explorer: a map update before any map: ignored")
+    empty = map_msg(np.zeros((5, 0), np.int8), (0.0, 0.0, 0.0))
+    rospy.subs["/map"](empty)
+    assert n.grid is None and n.map_error == ("the map message's size does not match its data: width 0 x height 5 "
+                                              "= 0 cells, data has 0")
+    flat = map_msg(np.zeros((0, 4), np.int8), (0.0, 0.0, 0.0))
+    rospy.subs["/map"](flat)
+    assert n.grid is None and "width 4 x height 0" in n.map_error
+    column = map_msg(np.zeros((6, 1), np.int8), (1.0, 2.0, 0.0))  # one cell wide: a map, however small
+    rospy.subs["/map"](column)
+    assert n.map_error == "" and n.grid.shape == (6, 1) and n.grid.dtype == np.int8
+    assert n.map_info == ("map", RES, (1.0, 2.0, 0.0))
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    u = OccupancyGridUpdate(x=0, y=0, width=2, height=1, data=[-1, 100])
+    rospy.subs["/map_updates"](u)
+    assert n.grid.dtype == np.int8 and n.grid[0, 0] == -1 and n.grid[0, 1] == 100
+    rospy.subs["/map_updates"](OccupancyGridUpdate(x=0, y=0, width=1, height=1, data=[101]))
+    assert n.grid[0, 0] == -1 and "must be -1 (unknown) or 0-100" in rospy.logs[-1][1]
