@@ -34,8 +34,8 @@ RES = 0.2
 
 
 class Pub:
-    def __init__(self, topic, latch):
-        self.topic, self.latch, self.msgs = topic, latch, []
+    def __init__(self, topic, cls, queue_size, latch):
+        self.topic, self.cls, self.queue_size, self.latch, self.msgs = topic, cls, queue_size, latch, []
 
     def publish(self, m):
         self.msgs.append(m)
@@ -48,6 +48,7 @@ class FakeRospy:
     def __init__(self, params):
         self.params, self.t = dict(params), 100.0
         self.pubs, self.subs, self.services, self.logs = {}, {}, {}, []
+        self.wiring = []  # (kind, name, message class, queue size, latch) in the order the node made them
         rospy = self
 
         class Time:
@@ -63,15 +64,18 @@ class FakeRospy:
     def get_param(self, name, default):
         return self.params.get(name.lstrip("~"), default)
 
-    def Publisher(self, topic, _cls, queue_size=1, latch=False):
-        self.pubs[topic] = Pub(topic, latch)
+    def Publisher(self, topic, cls, queue_size=None, latch=False):
+        self.pubs[topic] = Pub(topic, cls, queue_size, latch)
+        self.wiring.append(("pub", topic, cls, queue_size, latch))
         return self.pubs[topic]
 
-    def Subscriber(self, topic, _cls, cb, queue_size=1):
+    def Subscriber(self, topic, cls, cb, queue_size=None):
         self.subs[topic] = cb
+        self.wiring.append(("sub", topic, cls, queue_size, None))
 
-    def Service(self, name, _cls, handler):
+    def Service(self, name, cls, handler):
         self.services[name] = handler
+        self.wiring.append(("srv", name, cls, None, None))
 
     def Timer(self, period, cb):
         self.timer = (period, cb)
@@ -341,3 +345,38 @@ def test_map_messages_at_the_size_checks_boundaries(world):
     assert n.grid.dtype == np.int8 and n.grid[0, 0] == -1 and n.grid[0, 1] == 100
     rospy.subs["/map_updates"](OccupancyGridUpdate(x=0, y=0, width=1, height=1, data=[101]))
     assert n.grid[0, 0] == -1 and "must be -1 (unknown) or 0-100" in rospy.logs[-1][1]
+
+
+def test_the_nodes_topics_types_queues_and_latches_and_the_settings_it_hands_on():
+    """The interface the module docstring promises a robot team, as a table written out here: latched status, path
+    and markers, a 50-deep queue for the map's updates, the goal topic unlatched; and every parameter reaching the
+    part that uses it."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+    from visualization_msgs.msg import MarkerArray
+
+    n, rospy = node(map_topic="/slam/map", odom_topic="/robot/odom", goal_topic="/nav/goal", decision_hz=4.0,
+                    robot_radius=0.3, sensor_range=9.5, threads=2, blacklist_radius=1.7, blacklist_forget=0.4,
+                    goal_tolerance=0.8, progress_timeout=12.0, min_progress=0.3, resend_period=5.0)
+    assert rospy.wiring == [
+        ("pub", "~status", String, 10, True),
+        ("pub", "/nav/goal", PoseStamped, 1, False),
+        ("pub", "~path", Path, 1, True),
+        ("pub", "~candidates", MarkerArray, 1, True),
+        ("sub", "/slam/map", OccupancyGrid, 1, None),
+        ("sub", "/slam/map_updates", OccupancyGridUpdate, 50, None),
+        ("sub", "~resume", Bool, 1, None),
+        ("srv", "~reset", Trigger, None, None),
+        ("sub", "/robot/odom", Odometry, 1, None),
+    ]
+    assert rospy.timer[0] == pytest.approx(0.25)
+    assert [m.data for m in rospy.pubs["~status"].msgs] == ["waiting for a map on /slam/map"]
+    ex = n.explorer
+    assert (ex.planner_name, ex.robot_radius_m, ex.sensor_range_m, ex.decision_hz) == ("fael", 0.3, 9.5, 4.0)
+    assert (n.blacklist.radius_m, n.blacklist.forget_fraction) == (1.7, 0.4)
+    k = n.keeper
+    assert (k.tolerance_m, k.progress_timeout_s, k.min_progress_m, k.resend_period_s) == (0.8, 12.0, 0.3, 5.0)
+    assert (n.paused, n.map_error, n.done_reason, n.init_pose, n.returning, n.sent) == (False, "", "", None, None, 0)
+    assert n.mode == "topic" and n.client is None
