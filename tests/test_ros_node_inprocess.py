@@ -380,3 +380,49 @@ def test_the_nodes_topics_types_queues_and_latches_and_the_settings_it_hands_on(
     assert (k.tolerance_m, k.progress_timeout_s, k.min_progress_m, k.resend_period_s) == (0.8, 12.0, 0.3, 5.0)
     assert (n.paused, n.map_error, n.done_reason, n.init_pose, n.returning, n.sent) == (False, "", "", None, None, 0)
     assert n.mode == "topic" and n.client is None
+
+
+def room_grid(known_all: bool):
+    """A walled 8 x 6 m room (0.2 m cells): every cell known when ``known_all``, else only its left half."""
+    g = np.full((30, 40), 0, np.int8)
+    g[0, :] = g[-1, :] = 100
+    g[:, 0] = g[:, -1] = 100
+    if not known_all:
+        g[1:-1, 20:-1] = -1
+    return g
+
+
+def test_when_done_it_says_why_and_with_return_to_init_drives_back_to_its_first_pose():
+    n, rospy = node(return_to_init=True, goal_tolerance=0.5)
+    goals = rospy.pubs["/move_base_simple/goal"]
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.7))  # the first pose: where it must come back to
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (") and len(goals.msgs) == 1
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))  # the room is all known: nothing left
+    rospy.subs["/odom"](odom_msg(6.0, 4.0, 0.0))
+    n._tick(None)
+    done = ("done: no reachable frontier is left: exploration is complete; returning to the start "
+            "(1.50, 3.00)")
+    assert rospy.status() == done
+    back = goals.msgs[-1]
+    assert len(goals.msgs) == 2 and (back.pose.position.x, back.pose.position.y) == (1.5, 3.0)
+    assert same_angle(yaw_of_quat(back.pose.orientation), 0.7)  # facing as it started
+    assert ("info", "explorer: done: no reachable frontier is left: exploration is complete") in rospy.logs
+    n._tick(None)  # still on its way: the goal is not sent again
+    assert len(goals.msgs) == 2 and rospy.status() == done
+    rospy.subs["/odom"](odom_msg(1.8, 3.3, 0.0))  # within ~goal_tolerance of the start
+    n._tick(None)
+    assert rospy.status() == "done: no reachable frontier is left: exploration is complete; back at the start"
+    assert len(goals.msgs) == 2
+    markers = {m.ns for m in rospy.pubs["~candidates"].msgs[-1].markers}
+    assert "goal" not in markers  # done: no goal marker
+
+
+def test_when_done_without_return_to_init_it_stays_and_says_so():
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(2.0, 2.0, 0.0))
+    n._tick(None)
+    assert rospy.status() == "done: no reachable frontier is left: exploration is complete"
+    assert not rospy.pubs["/move_base_simple/goal"].msgs and n.returning is None
