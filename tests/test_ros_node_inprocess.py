@@ -426,3 +426,55 @@ def test_when_done_without_return_to_init_it_stays_and_says_so():
     n._tick(None)
     assert rospy.status() == "done: no reachable frontier is left: exploration is complete"
     assert not rospy.pubs["/move_base_simple/goal"].msgs and n.returning is None
+
+
+class FakeTfBuffer:
+    """tf2_ros.Buffer as the node uses it: one transform to hand out, or an error to raise."""
+
+    def __init__(self):
+        self.transform, self.error, self.asked = None, None, []
+
+    def lookup_transform(self, target, source, time, timeout):
+        self.asked.append((target, source, time, timeout))
+        if self.error is not None:
+            raise self.error
+        return self.transform
+
+
+def test_the_pose_from_tf_is_the_transform_map_to_base_and_its_age_is_the_stamps(world, monkeypatch):
+    from geometry_msgs.msg import TransformStamped
+
+    buf = FakeTfBuffer()
+    monkeypatch.setitem(sys.modules, "tf2_ros", types.SimpleNamespace(Buffer=lambda: buf,
+                                                                       TransformListener=lambda b: ("listening", b)))
+    grid, pose = world
+    n, rospy = node(pose_source="tf", base_frame="base_footprint", pose_timeout=2.0)
+    assert n.tf_listener == ("listening", buf)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0), frame="odom_map"))
+    buf.error = RuntimeError("frame base_footprint does not exist")
+    n._tick(None)
+    assert rospy.status() == ("waiting for a pose: no tf odom_map -> base_footprint: frame base_footprint does not "
+                              "exist")
+    target, source, _, timeout = buf.asked[-1]
+    assert (target, source, timeout) == ("odom_map", "base_footprint", 0.05)  # the map's frame to the robot's
+    t = TransformStamped()
+    t.transform.translation.x, t.transform.translation.y = float(pose[0]), float(pose[1])
+    q = t.transform.rotation
+    q.x, q.y, q.z, q.w = quat_of(pose[2])
+    t.header.stamp = genpy.Time.from_sec(rospy.t - 3.0)  # three seconds old
+    buf.error, buf.transform = None, t
+    n._tick(None)
+    assert rospy.status() == "pose stale: the last pose from tf odom_map -> base_footprint is 3 s old (~pose_timeout 2.0)"
+    t.header.stamp = genpy.Time(0)  # a static transform: no age
+    n._tick(None)
+    ref = OnlineExplorer("fael", sensor_range_m=8.0).update(grid, RES, (0.0, 0.0, 0.0), tuple(pose))
+    goal = rospy.pubs["/move_base_simple/goal"].msgs[-1]
+    assert goal.header.frame_id == "odom_map"
+    assert (goal.pose.position.x, goal.pose.position.y) == pytest.approx((ref.x, ref.y), abs=1e-9)
+    t.header.stamp = genpy.Time.from_sec(rospy.t - 1.5)  # younger than the timeout
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (")
+    t.transform.translation.x = float("nan")
+    n._tick(None)
+    assert rospy.status().startswith("pose refused: not finite (") and "from tf odom_map -> base_footprint" in \
+        rospy.status()
