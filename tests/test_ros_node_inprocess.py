@@ -22,13 +22,13 @@ if WHY:
         pytest.fail(f"EXPLORE_REQUIRE_ROS=1 but ROS 1 is missing: {WHY}", pytrace=False)
     pytest.skip(f"ROS 1's message packages are needed: {WHY}", allow_module_level=True)
 
-import genpy  # noqa: E402
-from actionlib_msgs.msg import GoalStatus  # noqa: E402
-from map_msgs.msg import OccupancyGridUpdate  # noqa: E402
-from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
+import genpy
+from actionlib_msgs.msg import GoalStatus
+from map_msgs.msg import OccupancyGridUpdate
+from nav_msgs.msg import OccupancyGrid, Odometry
+from std_msgs.msg import Bool
 
-from explore_env.robot import ros_node  # noqa: E402
+from explore_env.robot import ros_node
 
 RES = 0.2
 
@@ -146,7 +146,7 @@ def to_map(origin, p):
 
 
 def node(**params):
-    rospy = FakeRospy(dict(dict(planner="fael", pose_source="odom", goal_mode="topic", sensor_range=8.0), **params))
+    rospy = FakeRospy({"planner": "fael", "pose_source": "odom", "goal_mode": "topic", "sensor_range": 8.0, **params})
     return ros_node.ExplorerNode(rospy), rospy
 
 
@@ -199,7 +199,7 @@ def test_a_decision_through_messages_is_the_explorers_own_in_the_frame_the_map_e
 
 
 def test_a_map_update_is_patched_in_where_numpy_slicing_puts_it(world):
-    grid, pose = world
+    grid, _ = world
     n, rospy = node()
     rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
     rng = np.random.default_rng(0)
