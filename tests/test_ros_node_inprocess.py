@@ -478,3 +478,33 @@ def test_the_pose_from_tf_is_the_transform_map_to_base_and_its_age_is_the_stamps
     n._tick(None)
     assert rospy.status().startswith("pose refused: not finite (") and "from tf odom_map -> base_footprint" in \
         rospy.status()
+
+
+def test_pausing_cancels_move_bases_goal_once_and_results_other_than_failures_blacklist_nothing(world, monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    grid, pose = world
+    n, rospy = node(goal_mode="action")
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert len(n.client.goals) == 1 and n.keeper.active is not None
+    rospy.subs["~resume"](Bool(data=False))
+    assert n.client.cancels == 1 and n.keeper.active is None and n.paused
+    assert ("info", "explorer: paused") in rospy.logs
+    assert rospy.status() == "paused (resume: rostopic pub -1 /explorer/resume std_msgs/Bool true)"
+    rospy.subs["~resume"](Bool(data=False))  # paused again: nothing more to cancel or say
+    assert n.client.cancels == 1 and rospy.logs.count(("info", "explorer: paused")) == 1
+    n._tick(None)
+    assert len(n.client.goals) == 1  # no goal while paused
+    rospy.subs["~resume"](Bool(data=True))
+    assert not n.paused and ("info", "explorer: resumed") in rospy.logs
+    n._tick(None)
+    (_, done), = n.client.goals[1:]
+    done(GoalStatus.SUCCEEDED, None)
+    n._tick(None)
+    assert len(n.blacklist) == 0 and len(n.client.goals) == 3  # reached: the next goal goes out at once
+    _, done = n.client.goals[-1]
+    done(GoalStatus.LOST, None)
+    n._tick(None)
+    assert len(n.blacklist) == 0
+    assert ("warn", "explorer: move_base lost the goal (its action server went away?)") in rospy.logs
