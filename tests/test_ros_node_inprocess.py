@@ -169,7 +169,8 @@ def test_a_decision_through_messages_is_the_explorers_own_in_the_frame_the_map_e
     grid, pose = world
     p = to_map(origin, pose[:2])
     yaw = pose[2] + origin[2]
-    ref = OnlineExplorer("fael", sensor_range_m=8.0).update(grid, RES, origin, (p[0], p[1], yaw))
+    ref_ex = OnlineExplorer("fael", sensor_range_m=8.0)
+    ref = ref_ex.update(grid, RES, origin, (p[0], p[1], yaw))
     assert not ref.done and len(ref.route) >= 2
     n, rospy = node()
     rospy.subs["/map"](map_msg(grid, origin, frame="world"))
@@ -191,8 +192,6 @@ def test_a_decision_through_messages_is_the_explorers_own_in_the_frame_the_map_e
     assert rospy.status() == f"exploring: goal ({ref.x:.2f}, {ref.y:.2f})"
     markers = {m.ns: m for m in rospy.pubs["~candidates"].msgs[-1].markers}
     cand = np.array([(q.x, q.y) for q in markers["candidates"].points])
-    ref_ex = OnlineExplorer("fael", sensor_range_m=8.0)
-    ref_ex.update(grid, RES, origin, (p[0], p[1], yaw))
     np.testing.assert_allclose(cand, ref_ex.candidates_world(), atol=1e-9)
     assert [(q.x, q.y) for q in markers["goal"].points] == [pytest.approx((ref.x, ref.y), abs=1e-9)]
     assert markers[""].action == markers[""].DELETEALL  # the first marker clears the last decision's
