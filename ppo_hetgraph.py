@@ -30,7 +30,8 @@ import tyro
 import explore_env  # noqa: F401  (registers explore_env/HetGraphExplore-v0)
 from explore_env.training.checkpoint import CheckpointError, env_pickles, load_checkpoint
 from explore_env.training.resume import (CHECKPOINT_FORMAT, POLICY_KEYS, RANK_SEED_OFFSET, RunCounters, args_from_dict,
-                                         policy_weights, prepare_run, restore_env, restore_run, save_policy, save_run)
+                                         policy_weights, prepare_run, restore_env, restore_run, save_policy, save_run,
+                                         widen_inputs)
 from explore_env.training.run import (EPISODE_INFO, all_ranks_sum, default_update_threads, guarded_step,
                                       init_distributed, kl_says_stop, log_episode, make_writer, run_paths, say_stopped,
                                       size_chunks, start_ranks_together, weights_are_finite, write_rank_checksum)
@@ -133,6 +134,9 @@ class Args:
     """layers of the GCN in eq. (5)"""
     n_heads: int = 4
     """attention heads of the decoder (eq. 6) and of the mha encoder"""
+    fael_hint: bool = False
+    """(issue 33's arm, not the paper's) every node also reads FAEL-like's view: its utility and its choice
+    (the env's fael_hint); --init-from a network without it starts with those inputs' weights at zero"""
     mha_layers: int = 2
     """transformer layers of the mha encoder"""
     mha_mask: Literal["edges", "nodes"] = "edges"
@@ -232,6 +236,8 @@ def env_kwargs(args: Args, map_side_m=None) -> dict:
     kw = dict(scene=tuple(args.scenes), map_side_m=map_side_m, res_m=args.res_m, sensor_range_m=args.sensor_range_m,
               max_nodes=args.max_nodes, graph=args.graph, action_mask=args.action_mask,
               coverage_goal=args.coverage_goal, gamma=args.gamma)
+    if args.fael_hint:
+        kw["fael_hint"] = True
     kw.update({k: getattr(args, k) for k in ("lam", "r_f", "max_decisions") if getattr(args, k) is not None})
     return kw
 
@@ -296,7 +302,8 @@ def main(args: Args) -> None:
 
     agent = Agent(args).to(device)
     if init_weights is not None:
-        agent.load_state_dict(init_weights)  # the same network: NETWORK_FIELDS agree with the checkpoint's
+        # the same network (NETWORK_FIELDS agree with the checkpoint's), or one with the hint's inputs added
+        agent.load_state_dict(widen_inputs(init_weights, agent.state_dict()))
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     if world_size > 1:  # the same weights on every rank, then each rank its own sampling and shuffling streams
         start_ranks_together(agent, env_seed)
@@ -625,7 +632,8 @@ class Agent(nn.Module):
         super().__init__()
         d = args.embed_dim
         self.encoder, self.alpha = args.encoder, args.alpha
-        self.embed = TypeEncoder(6, d)  # f_t
+        self.fael_hint = bool(args.fael_hint)
+        self.embed = TypeEncoder(6 + 2 * self.fael_hint, d)  # f_t
         if args.encoder == "hybrid":
             self.global_attn = GlobalAttention(d, args.beta)
         if args.encoder in ("hybrid", "gcn"):
@@ -646,6 +654,8 @@ class Agent(nn.Module):
         robot = obs["robot_index"].long().view(-1)
         x = node_input_features(obs["node_features"][:, :n].float(), obs["node_type"][:, :n], node_mask,
                                 obs["node_dist"][:, :n].float(), robot)
+        if self.fael_hint:
+            x = torch.cat([x, obs["fael_hint"][:, :n].float()], -1)
         h0 = self.embed(x, obs["node_type"][:, :n], node_mask)
         if self.encoder == "hybrid":
             h_g = self.global_attn(h0, node_mask)  # eqs. (2)-(4)

@@ -2,8 +2,8 @@
 (``explore_env.robot.online``), so that both build the same observation and drive the same route.
 
 In:  a ``HetGraph`` (``explore_env.graph.hetgraph``), the kind of action mask and graph, the goal being driven to.
-Out: the valid actions, the padded observation dict (with ``prev_goal``), the route to a chosen node, and the
-     cells the LiDAR has scanned from.
+Out: the valid actions, the padded observation dict (with ``prev_goal``, and ``fael_hint`` when asked for), the
+     route to a chosen node, and the cells the LiDAR has scanned from.
 """
 
 from __future__ import annotations
@@ -60,10 +60,37 @@ def mask_blacklisted(g: HetGraph, mask: np.ndarray, discs) -> int:
     return int(len(hit))
 
 
-def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None) -> dict:
-    """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None."""
+def fael_hint(g: HetGraph, mask: np.ndarray, max_nodes: int) -> np.ndarray:
+    """FAEL-like's own view of this decision, (max_nodes, 2) float32, 0 off its candidates: column 0 each candidate
+    viewpoint's utility ``gain * exp(-lam * path)`` over the largest candidate's (FAEL-like's defaults), column 1 a 1
+    at FAEL-like's choice (its route's first viewpoint; ``Planner.candidates``' rule, no loop breaking: the same graph
+    gives the same hint). All zeros when only staying put is valid."""
+    from types import SimpleNamespace
+
+    from .planners.classical import FAEL  # the planners import the graph, not this module
+
+    hint = np.zeros((max_nodes, 2), np.float32)
+    fael = FAEL()
+    view = SimpleNamespace(graph=g)
+    cand = fael.candidates(view, {"action_mask": mask})
+    if not len(cand):
+        return hint
+    util = g.attr[cand, 1] * np.exp(-fael.lam * g.dist[cand])
+    top = float(util.max())
+    if top > 0:
+        hint[cand, 0] = util / top
+    hint[int(fael.choose(view, None, cand)), 1] = 1.0
+    return hint
+
+
+def decision_observation(g: HetGraph, max_nodes: int, mask: np.ndarray, graph_kind: str, goal_xy=None,
+                         hint: bool = False) -> dict:
+    """The observation dict of one decision; ``goal_xy``: the goal the robot is still driving to, or None;
+    ``hint``: add ``fael_hint`` (``fael_hint``)."""
     homo = graph_kind == "homo"
     obs = observation(homogeneous(g) if homo else g, max_nodes, mask, homo=homo)
+    if hint:
+        obs["fael_hint"] = fael_hint(g, mask, max_nodes)
     obs["prev_goal"] = np.zeros(max_nodes, np.int8)
     valid = np.flatnonzero(mask)
     if goal_xy is not None and valid.size:

@@ -110,6 +110,7 @@ class HetGraphExploreEnv(gym.Env):
     | action_mask | (max_nodes,) | int8 | 1 for valid actions |
     | robot_index | () | int64 | the robot's node |
     | prev_goal | (max_nodes,) | int8 | 1 on the valid node within ``PREV_GOAL_M`` (1 m) of the goal the robot is still driving to (none after it arrived or stayed put) |
+    | fael_hint | (max_nodes, 2) | float32 | only with ``fael_hint=True``: FAEL-like's utility of each candidate over the best one's, and a 1 at FAEL-like's choice (``explore_env.decision.fael_hint``) |
 
     Nodes beyond ``max_nodes`` are dropped by the rule in ``explore_env.graph.hetgraph`` (robot,
     viewpoints, then the nodes nearest the robot are kept); ``info["dropped_nodes"]``.
@@ -168,6 +169,8 @@ class HetGraphExploreEnv(gym.Env):
       FAEL-like on the belief the learner sees (``explore_env.planners.classical.FAEL``, issue 33's clone arm);
       "oracle", the first stop of the oracle's tour over what is still unseen (``ReplannedOracle``; it reads the
       ground truth too).
+    - ``fael_hint``: add the observation's ``fael_hint`` (FAEL-like's utilities and choice on the belief, a network
+      input of issue 33's arm; ``ppo_hetgraph.py --fael-hint``).
     - ``render_mode``: None or "rgb_array".
     """
 
@@ -195,6 +198,7 @@ class HetGraphExploreEnv(gym.Env):
         graph_params: GraphParams | None = None,
         check_reward_scale: bool = False,
         teacher: bool | str = False,
+        fael_hint: bool = False,
         render_mode: str | None = None,
     ):
         scenes = (scene,) if isinstance(scene, str) else tuple(scene)
@@ -259,10 +263,11 @@ class HetGraphExploreEnv(gym.Env):
         self.graph_params = graph_params or GraphParams()
         self.check_reward_scale = bool(check_reward_scale)
         self.teacher = make_teacher(teacher)
+        self.fael_hint = bool(fael_hint)
         self.render_mode = render_mode
         self._file_map = mapio_mod.load_map(map_path, res_m=res_m) if map_path is not None else None
 
-        self.observation_space = observation_space(self.max_nodes, self.max_edges, NUM_FEATURES)
+        self.observation_space = observation_space(self.max_nodes, self.max_edges, NUM_FEATURES, self.fael_hint)
         self.action_space = MaskedDiscrete(self.max_nodes)
         self.gm: GridMap | None = None
         self.graph: HetGraph | None = None
@@ -316,7 +321,7 @@ class HetGraphExploreEnv(gym.Env):
 
     def _obs(self) -> dict:
         return decision_observation(self.graph, self.max_nodes, self._mask, self.graph_kind,
-                                    None if self._route is None else self._route[0])
+                                    None if self._route is None else self._route[0], self.fael_hint)
 
     def _info(self, coverage: float, path_cost: float, compute_s: float) -> dict:
         g = self.graph

@@ -10,9 +10,11 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import Delaunay
 
 
-def observation_space(n: int, max_edges: int, num_features: int) -> spaces.Dict:
-    """The observation of ``n`` node slots and ``max_edges`` edge slots."""
+def observation_space(n: int, max_edges: int, num_features: int, hint: bool = False) -> spaces.Dict:
+    """The observation of ``n`` node slots and ``max_edges`` edge slots; ``hint``: with ``fael_hint``
+    (``explore_env.decision.fael_hint``)."""
     big = np.float32(1e6)
+    extra = {"fael_hint": spaces.Box(0.0, 1.0, (n, 2), np.float32)} if hint else {}
     return spaces.Dict(
         {
             "node_features": spaces.Box(-big, big, (n, num_features), np.float32),
@@ -24,6 +26,7 @@ def observation_space(n: int, max_edges: int, num_features: int) -> spaces.Dict:
             "action_mask": spaces.Box(0, 1, (n,), np.int8),
             "robot_index": spaces.Discrete(n),
             "prev_goal": spaces.Box(0, 1, (n,), np.int8),
+            **extra,
         }
     )
 

@@ -57,6 +57,8 @@ class PolicyPlanner(Planner):
         self.agent, self.args = load_policy(checkpoint, device=device)
         self.label = {"hybrid": "Proposed", "mha": "DRLE-like", "gcn": "GCN-only"}[self.args.encoder]
         self.env_kwargs = dict(graph=self.args.graph, action_mask=self.args.action_mask)
+        if self.args.fael_hint:  # a network that reads FAEL-like's view (issue 33's arm)
+            self.env_kwargs["fael_hint"] = True
         self.trained_max_nodes = int(self.args.max_nodes)
         self.checkpoint = checkpoint
 

@@ -115,11 +115,12 @@ class OnlineExplorer:
             self.planner = PolicyPlanner(checkpoint, device=device, loop_breaker=loop_breaker, threads=threads)
             self.graph_kind = self.planner.args.graph
             self.mask_kind = self.planner.args.action_mask
+            self.hint = bool(self.planner.args.fael_hint)
         elif planner in METHODS:
             if checkpoint is not None:
                 raise ValueError(f"checkpoint is for planner='policy', not {planner!r}")
             self.planner = make_planner(planner)
-            self.graph_kind, self.mask_kind = "hetero", "viewpoint"
+            self.graph_kind, self.mask_kind, self.hint = "hetero", "viewpoint", False
         else:
             raise ValueError(f"planner must be 'policy' or one of {', '.join(METHODS)}, got {planner!r}")
         self.planner_name = planner
@@ -241,7 +242,8 @@ class OnlineExplorer:
                         reason=f"all {cleared} reachable viewpoints are blacklisted",
                         decision_s=time.perf_counter() - t0)
         kept = self._kept_route()
-        obs = decision_observation(g, self.max_nodes, mask, self.graph_kind, None if kept is None else kept[0])
+        obs = decision_observation(g, self.max_nodes, mask, self.graph_kind, None if kept is None else kept[0],
+                                   self.hint)
         a = int(self.planner(self, obs))
         if not (0 <= a < g.n and mask[a]):
             raise RuntimeError(f"{self.planner_name} picked the masked node {a}")  # a planner bug, not bad input

@@ -41,7 +41,10 @@ INVOCATION_FIELDS = {"resume", "exit_after_iterations", "progress_bar", "torch_t
 RUN_CONTROL_FIELDS = {"total_timesteps", "save_model", "save_every", "max_skipped_updates", "track",
                       "wandb_project_name", "wandb_entity", "wandb_mode", "batch_size", "minibatch_size",
                       "num_iterations", "world_size", "local_batch_size", "local_minibatch_size"}
-NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask")
+NETWORK_FIELDS = ("encoder", "embed_dim", "alpha", "beta", "gcn_layers", "n_heads", "mha_layers", "mha_mask",
+                  "fael_hint")
+# network fields that --init-from may turn on over a checkpoint without them (widen_inputs pads their inputs)
+WIDENING_FIELDS = ("fael_hint",)
 # network options this version removed, each with its value in runs that did not use it: a checkpoint trained with
 # another value is refused by name (its network read something this one cannot)
 REMOVED_NETWORK_OPTIONS = {"metric_features": False, "goal_memory": False, "global_attention": "paper"}
@@ -119,6 +122,22 @@ def args_from_dict(cls, d: dict):
             flag = f"--{name.replace('_', '-')}" + ("" if value is True else f" {value}")
             raise CheckpointError(f"this checkpoint was trained with {flag}, which this version removed")
     return dataclass_from_dict(cls, {**CHANGED_DEFAULTS, **d}, DROPPED_FIELDS)
+
+
+def widen_inputs(src: dict, dst: dict) -> dict:
+    """``src``'s weights for a network whose state dict is ``dst``: the same, except first layers that read more
+    inputs in ``dst`` (a 2-d weight with the same rows and more columns), whose new columns are zero, so the wider
+    network computes exactly what ``src`` did until it learns to read them. Any other difference is refused."""
+    out = {}
+    for k, v in src.items():
+        want = dst.get(k)
+        if want is not None and v.dim() == 2 and want.dim() == 2 and v.shape[0] == want.shape[0] \
+                and v.shape[1] < want.shape[1]:
+            wide = v.new_zeros(want.shape)
+            wide[:, : v.shape[1]] = v
+            v = wide
+        out[k] = v
+    return out
 
 
 def policy_weights(state_dict: dict) -> dict:
@@ -238,7 +257,8 @@ def prepare_run(args, world_size: int, args_cls, load_policy, check_env, n_stage
         if args.init_from:
             init_agent, saved = load_policy(args.init_from)  # also checks that its weights fit its own network
             clash = [f"--{f.replace('_', '-')}: checkpoint {getattr(saved, f)!r}, command line {getattr(args, f)!r}"
-                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)]
+                     for f in NETWORK_FIELDS if getattr(saved, f) != getattr(args, f)
+                     and not (f in WIDENING_FIELDS and not getattr(saved, f))]
             if clash:
                 fail(f"--init-from {args.init_from!r} holds another network:\n  " + "\n  ".join(clash))
             init_weights = init_agent.state_dict()
