@@ -146,6 +146,25 @@ def test_init_from_starts_a_new_run_from_the_checkpoints_weights(uninterrupted, 
     assert c["global_step"] == 64 and c["iteration"] == 2 and c["args"]["init_from"] == src
 
 
+def test_init_from_with_the_fael_hint_widens_the_network_and_the_reverse_is_refused(uninterrupted, tmp_path):
+    src = os.path.join(uninterrupted, "checkpoint.pt")
+    ok(run(["--init-from", src, "--fael-hint", "--no-curriculum", "--learning-rate", "0", "--total-timesteps", "32",
+            "--save-model", "--exp-name", "hint", *TINY], tmp_path))
+    a = torch.load(src, weights_only=True)["model_state_dict"]
+    wide = os.path.join(only_run_dir(tmp_path, "hint"), "checkpoint.pt")
+    b = torch.load(wide, weights_only=True)
+    assert b["args"]["fael_hint"] is True
+    for k, v in a.items():  # learning rate 0: the source's weights, the first layers padded with zero columns
+        w = b["model_state_dict"][k]
+        if w.shape == v.shape:
+            assert torch.equal(w, v), k
+        else:
+            assert k.startswith("embed.mlps.") and torch.equal(w[:, :-2], v) and not w[:, -2:].any(), k
+    proc = run(["--init-from", wide, *TINY], tmp_path)  # a network that reads the hint cannot drop it
+    assert proc.returncode != 0 and "holds another network" in proc.stderr and "--fael-hint" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
 def test_init_from_another_network_or_with_resume_fails_clearly(uninterrupted, tmp_path):
     src = os.path.join(uninterrupted, "checkpoint.pt")
     proc = run(["--init-from", src, "--encoder", "mha", *TINY], tmp_path)
