@@ -507,3 +507,172 @@ def test_pausing_cancels_move_bases_goal_once_and_results_other_than_failures_bl
     n._tick(None)
     assert len(n.blacklist) == 0
     assert ("warn", "explorer: move_base lost the goal (its action server went away?)") in rospy.logs
+
+
+class LateServer(FakeClient):
+    """A move_base action server that answers only once ``up`` is set; each wait's timeout is recorded."""
+
+    up = False
+    waits = []
+
+    def wait_for_server(self, timeout):
+        LateServer.waits.append(timeout)
+        return LateServer.up
+
+
+def test_the_goal_modes_with_and_without_move_bases_server_and_what_each_says(world, monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=LateServer))
+    LateServer.up, LateServer.waits = False, []
+    n, rospy = node(goal_mode="auto", action_wait=1.5, move_base_action="nav/move_base")
+    assert n.mode == "topic" and n.client is None and LateServer.waits == [1.5]
+    assert rospy.logs == [
+        ("info", "explorer: no move_base action server at /nav/move_base within 1.5 s: goals go out on "
+                 "/move_base_simple/goal (no results)"),
+        ("info", "explorer: fael at 2.0 Hz, pose from odom, goals by topic")]
+    n, rospy = node(goal_mode="action", action_wait=0.5)  # action only: it waits for the server, sending nothing
+    assert n.mode == "action" and isinstance(n.client, LateServer) and n.client.name == "move_base"
+    assert rospy.logs == [("warn", "explorer: no action server at /move_base yet: waiting for it"),
+                          ("info", "explorer: fael at 2.0 Hz, pose from odom, goals by action")]
+    grid, pose = world
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert rospy.status() == "waiting for move_base's action server /move_base" and not n.client.goals
+    assert LateServer.waits[-1] == 0.001 and rospy.logs[-1] == ("warn", "explorer: " + rospy.status())
+    LateServer.up = True
+    n._tick(None)
+    assert len(n.client.goals) == 1 and rospy.status().startswith("exploring: goal (")
+    LateServer.up = False  # the server goes away mid-goal: the goal is forgotten, not cancelled on a dead server
+    n._tick(None)
+    assert n.keeper.active is None and n.client.cancels == 0
+    LateServer.up = True
+    n, rospy = node(goal_mode="auto")
+    assert n.mode == "action" and rospy.logs[0] == ("info", "explorer: goals go to move_base's action /move_base")
+
+
+def test_a_map_with_another_resolution_or_yaw_starts_over_and_the_same_yaw_turned_once_around_does_not(world):
+    grid, pose = world
+    n, rospy = node(blacklist_radius=1.0)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    gx, gy = n.keeper.active
+    n.blacklist.add(gx, gy, "test", n.explorer)
+    turned = map_msg(grid, (0.0, 0.0, 2 * math.pi))  # the same frame: no start-over
+    rospy.subs["/map"](turned)
+    n._tick(None)
+    assert len(n.blacklist) == 1 and not [m for m in rospy.logs if "starting a new map" in m[1]]
+    nudged = map_msg(grid, (0.0, 0.0, 5e-7))  # under the 1e-6 rad tolerance
+    rospy.subs["/map"](nudged)
+    n._tick(None)
+    assert len(n.blacklist) == 1
+    q = to_map((0.0, 0.0, 0.1), pose[:2])  # the map turned by 0.1 rad: the robot where the turned grid puts it
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.1)))
+    rospy.subs["/odom"](odom_msg(q[0], q[1], pose[2] + 0.1))
+    n._tick(None)
+    assert ("warn", "explorer: the map's resolution or origin yaw changed (0.2 m, 0.000 rad -> 0.2 m, 0.100 rad): "
+                    "starting a new map") in rospy.logs
+    assert len(n.blacklist) == 0 and n.explorer.yaw == pytest.approx(0.1)
+    coarse = map_msg(grid[::2, ::2].copy(), (0.0, 0.0, 0.1))
+    coarse.info.resolution = 0.4
+    rospy.subs["/map"](coarse)
+    n._tick(None)
+    assert ("warn", "explorer: the map's resolution or origin yaw changed (0.2 m, 0.100 rad -> 0.4 m, 0.100 rad): "
+                    "starting a new map") in rospy.logs
+    assert n.explorer.res_m == 0.4
+
+
+def test_a_goal_without_progress_for_the_progress_timeout_is_given_up_but_not_the_way_back(world):
+    grid, pose = world
+    n, rospy = node(progress_timeout=5.0, min_progress=0.2, blacklist_radius=1.0)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    gx, gy = n.keeper.active
+    rospy.t += 5.0  # exactly the timeout: not yet
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert len(n.blacklist) == 0 and n.keeper.active == (gx, gy)
+    rospy.t += 1.0
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    said = [m.data for m in rospy.pubs["~status"].msgs]
+    assert f"goal blacklisted: ({gx:.2f}, {gy:.2f}): no progress for 6 s (~progress_timeout 5.0)" in said
+    assert len(n.blacklist) == 1 and n.keeper.active != (gx, gy)
+    # on the way back to the start nothing is given up, however long it takes
+    m, rospy = node(progress_timeout=5.0, return_to_init=True)
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(2.0, 2.0, 0.0))
+    m._tick(None)
+    rospy.subs["/odom"](odom_msg(5.0, 4.0, 0.0))
+    m._tick(None)
+    assert m.returning == "sent"
+    rospy.t += 60.0
+    rospy.subs["/odom"](odom_msg(5.0, 4.0, 0.0))
+    m._tick(None)
+    assert len(m.blacklist) == 0 and m.returning == "sent"
+
+
+def test_the_markers_colours_sizes_and_points_and_none_without_visualize(world):
+    grid, pose = world
+    n, rospy = node(blacklist_radius=0.8)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    gx, gy = n.keeper.active
+    n.blacklist.add(gx, gy, "test", n.explorer)
+    rospy.t += 1.0
+    n._tick(None)
+    out = rospy.pubs["~candidates"].msgs[-1].markers
+    assert [m.ns for m in out] == ["", "candidates", "goal", "blacklist"]
+    assert out[0].header.frame_id == "map"
+    want = {"candidates": ((0.1, 0.8, 0.2, 0.9), (0.3, 0.3, 0.3)), "goal": ((0.1, 0.3, 1.0, 1.0), (0.6, 0.6, 0.6)),
+            "blacklist": ((1.0, 0.1, 0.1, 0.4), (1.6, 1.6, 0.05))}
+    for m in out[1:]:
+        rgba, scale = want[m.ns]
+        assert (m.color.r, m.color.g, m.color.b, m.color.a) == pytest.approx(rgba)
+        assert (m.scale.x, m.scale.y, m.scale.z) == pytest.approx(scale)
+        assert m.id == 0 and m.type == m.SPHERE_LIST and m.action == m.ADD
+        assert m.header.stamp == genpy.Time.from_sec(101.0) and m.pose.orientation.w == 1.0
+        assert m.points and all(p.z == 0.0 for p in m.points)
+    assert [(p.x, p.y) for p in out[3].points] == [(gx, gy)]
+    quiet, rospy = node(visualize=False)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    quiet._tick(None)
+    assert rospy.status().startswith("exploring: goal (") and not rospy.pubs["~candidates"].msgs
+
+
+def test_done_through_move_base_cancels_its_goal_once_and_says_why_once(monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    n, rospy = node(goal_mode="action")
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.7))
+    n._tick(None)
+    assert len(n.client.goals) == 1 and n.client.cancels == 0
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    n._tick(None)
+    n._tick(None)
+    assert n.client.cancels == 1 and n.keeper.active is None and len(n.client.goals) == 1
+    said = [m for m in rospy.logs if m[1].startswith("explorer: done")]
+    assert said == [("info", "explorer: done: no reachable frontier is left: exploration is complete")]
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))  # unknown again: exploring, then done again
+    n._tick(None)
+    assert rospy.status().startswith("exploring") and n.done_reason == "" and len(n.client.goals) == 2
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    n._tick(None)
+    assert n.client.cancels == 2 and len([m for m in rospy.logs if m[1].startswith("explorer: done")]) == 2
+
+
+def test_without_a_pose_timeout_an_old_pose_is_used_and_a_missing_one_cancels_the_goal(world):
+    grid, pose = world
+    n, rospy = node(pose_timeout=0.0)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    rospy.t += 1000.0
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (") and n.keeper.active is not None
+    n.odom = None
+    n._tick(None)
+    assert n.keeper.active is None and rospy.status() == "waiting for a pose on /odom"
+    assert rospy.logs[-1] == ("warn", "explorer: waiting for a pose on /odom")
