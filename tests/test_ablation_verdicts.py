@@ -1,0 +1,167 @@
+"""benchmarks/ablation_verdicts.py (issue 37): the paired differences and verdicts recomputed by hand from a folder
+of made-up runs, the verdict rule at its boundaries, and the export of a finished sweep run."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+from torch.utils.tensorboard import SummaryWriter
+
+from benchmarks import ablation_verdicts as av
+
+PROTOCOL = dict(decision_hz=2.0, coverage_goal=0.95, res_m=0.4, max_decisions=None, map_side_m=None, trials=2,
+                seed=2100, scenes=["pillars", "maze"])
+
+
+def episode(scene, seed, d, cov, start, done, ret, plan):
+    return dict(method="policy", checkpoint="x.pt", scene=scene, seed=seed, distance_m=d, coverage=cov,
+                start_coverage=start, completed=done, **{"return": ret}, plan_time_s=plan)
+
+
+def write_eval(out, name, episodes):
+    d = out / "eval" / name
+    d.mkdir(parents=True)
+    (d / "results.json").write_text(json.dumps(dict(meta=dict(args=PROTOCOL),
+                                                    episodes=[dict(method="map", scene="maze", seed=0)] + episodes)))
+
+
+def write_run(out, key, seed, wall, rss, hwm, returns):
+    d = out / "events" / f"{key}_seed{seed}"
+    d.mkdir(parents=True)
+    (d / "done.json").write_text(json.dumps(dict(key=key, seed=seed, train=dict(wall_s=wall, peak_rss_mib=rss,
+                                                                                learner_hwm_mib=hwm))))
+    w = SummaryWriter(str(d))
+    for i, r in enumerate(returns):
+        w.add_scalar("charts/episodic_return", r, 100 * (i + 1))
+        w.add_scalar("charts/exploration_rate", 0.3, 100 * (i + 1))
+        w.add_scalar("charts/travel_distance", 400.0, 100 * (i + 1))
+    w.close()
+
+
+@pytest.fixture
+def folder(tmp_path):
+    """The reference (paper) and the no-mask arm, two training seeds each, two scenes x two episode seeds."""
+    cells = [("pillars", 2100), ("pillars", 2101), ("maze", 2100), ("maze", 2101)]
+    ref = {1: [(300, 0.95, 0.05, True), (320, 0.95, 0.05, True), (200, 0.96, 0.1, True), (210, 0.95, 0.1, True)],
+           2: [(310, 0.95, 0.05, True), (330, 0.96, 0.05, True), (190, 0.95, 0.1, True), (220, 0.95, 0.1, True)]}
+    var = {1: [(600, 0.60, 0.05, False), (700, 0.55, 0.05, False), (400, 0.90, 0.1, False), (230, 0.95, 0.1, True)],
+           2: [(650, 0.70, 0.05, False), (500, 0.95, 0.05, True), (380, 0.80, 0.1, False), (260, 0.95, 0.1, True)]}
+    for key, arm in (("paper", ref), ("nomask", var)):
+        for s, eps in arm.items():
+            write_eval(tmp_path, f"{key}_seed{s}", [episode(c[0], c[1], d, cov, st, done, 5.0 + s, 0.01 * s)
+                                                    for c, (d, cov, st, done) in zip(cells, eps)])
+    write_run(tmp_path, "paper", 1, 1000.0, 900.0, 500.0, [1, 2, 3, 4, 5])
+    write_run(tmp_path, "paper", 2, 1100.0, 950.0, 520.0, [2, 2, 2, 2, 6])
+    write_run(tmp_path, "nomask", 1, 1200.0, 980.0, 530.0, [9, 9, 9, 9, 8])
+    write_run(tmp_path, "nomask", 2, 1300.0, 990.0, 540.0, [9, 9, 9, 9, 10])
+    return tmp_path, cells, ref, var
+
+
+def rate(d, cov, start):
+    return 100.0 * (cov - start) / d
+
+
+def test_the_paired_differences_are_the_per_cell_means_over_training_seeds(folder):
+    out, cells, ref, var = folder
+    result = av.main(av.Args(out=str(out), evaluate=False, tail=0.2))
+    claims = {c["id"]: c for c in result["claims"]}
+    # exploration rate: every episode counts; per cell the mean over seeds 1 and 2 of (variant - reference)
+    want = np.array([np.mean([rate(*var[s][i][:3]) - rate(*ref[s][i][:3]) for s in (1, 2)]) for i in range(4)])
+    p = claims["no mask: rate down"]["metrics"][0]
+    assert p["n"] == 4 and p["diff"] == pytest.approx(want.mean())
+    assert p["se"] == pytest.approx(want.std(ddof=1) / 2.0)
+    assert p["per_seed"][1] == pytest.approx(np.mean([rate(*var[1][i][:3]) - rate(*ref[1][i][:3]) for i in range(4)]))
+    t = -want.mean() / p["se"]
+    assert p["verdict"] == ("held" if t > 2 else "not held" if t < -2 else "unresolved")
+    # train return: the last 20 % of 5 episodes is the last one; paired by training seed
+    q = claims["no mask: reward up"]["metrics"][0]
+    d = np.array([8 - 5, 10 - 6])
+    assert q["diff"] == pytest.approx(d.mean()) and q["se"] == pytest.approx(d.std(ddof=1) / math.sqrt(2))
+    assert q["verdict"] == ("held" if d.mean() / q["se"] > 2 else "unresolved")
+    # the arms' table: distance only over completed episodes
+    arms = {a["variant"]: a for a in result["arms"]}
+    assert arms["nomask"]["distance_m"] == pytest.approx(np.mean([230, 500, 260]))
+    assert arms["nomask"]["completed"] == pytest.approx(3 / 8) and arms["paper"]["completed"] == 1.0
+    assert arms["paper"]["wall_s"] == 1050.0 and arms["nomask"]["episodes"] == 8
+    md = (out / "verdicts.md").read_text()
+    assert "without the viewpoint mask the exploration rate collapses" in md and (out / "curves.png").exists()
+    assert claims["curriculum>stage1"]["verdict"] == "not measured"  # no stage-1 runs in the folder
+    saved = json.loads((out / "verdicts.json").read_text())
+    assert saved["claims"][0]["id"] == "curriculum>stage1" and saved["z"] == 2.0
+
+
+def test_distance_pairs_only_where_both_completed():
+    rows = {("paper", 1): {("maze", 1): dict(distance_m=100.0), ("maze", 2): dict(distance_m=200.0)},
+            ("homo", 1): {("maze", 1): dict(distance_m=130.0), ("maze", 2): dict(distance_m=math.nan)},
+            ("paper", 2): {("maze", 1): dict(distance_m=110.0), ("maze", 2): dict(distance_m=190.0)},
+            ("homo", 2): {("maze", 1): dict(distance_m=150.0), ("maze", 2): dict(distance_m=250.0)}}
+    p = av.paired_episodes(rows, "homo", "distance_m")
+    # cell 1: seeds 1 and 2 (30, 40); cell 2: seed 2 only (60)
+    assert p["n"] == 2 and p["diff"] == pytest.approx((35 + 60) / 2) and p["per_seed"] == {1: 30.0, 2: 50.0}
+
+
+@pytest.mark.parametrize("diff, se, sign, want", [
+    (2.01, 1.0, +1, "held"), (2.0, 1.0, +1, "unresolved"), (-2.01, 1.0, +1, "not held"), (-2.01, 1.0, -1, "held"),
+    (0.5, 0.0, +1, "held"), (0.0, 0.0, +1, "unresolved"), (1.0, None, +1, "unresolved"), (None, None, +1, "not measured"),
+])
+def test_the_verdict_rule_at_its_boundaries(diff, se, sign, want):
+    assert av.verdict(diff, se, sign, 2.0) == want
+
+
+def test_a_claim_is_held_only_when_every_metric_is_and_not_held_when_any_is_not(monkeypatch):
+    rows = {}
+    runs = {("paper", 1): dict(wall_s=1.0, peak_rss_mib=1.0, learner_hwm_mib=100.0, train_return=0.0),
+            ("paper", 2): dict(wall_s=1.0, peak_rss_mib=1.0, learner_hwm_mib=101.0, train_return=0.0),
+            ("mha", 1): dict(wall_s=1.0, peak_rss_mib=1.0, learner_hwm_mib=200.0, train_return=0.0),
+            ("mha", 2): dict(wall_s=1.0, peak_rss_mib=1.0, learner_hwm_mib=203.0, train_return=0.0)}
+    claims = {c["id"]: c for c in av.judge(rows, runs, 2.0)}
+    c = claims["mha costlier"]
+    hwm = c["metrics"][1]
+    assert hwm["diff"] == pytest.approx(101.0) and hwm["verdict"] == "held"  # 100 and 102 MiB more: se 1
+    assert c["metrics"][0]["verdict"] == "not measured" and c["verdict"] == "unresolved"
+
+
+def test_names_must_say_variant_and_seed():
+    assert av.split_name("nomask_seed3") == ("nomask", 3)
+    assert av.split_name("stage1_seed12") == ("stage1", 12)
+    with pytest.raises(SystemExit, match="is not named <variant>_seed<k>"):
+        av.split_name("proposed")
+
+
+def test_results_at_another_protocol_are_refused(folder):
+    out = folder[0]
+    d = out / "eval" / "homo_seed1"
+    d.mkdir(parents=True)
+    (d / "results.json").write_text(json.dumps(dict(meta=dict(args={**PROTOCOL, "decision_hz": None}), episodes=[])))
+    with pytest.raises(SystemExit, match="another protocol"):
+        av.load_episodes(str(out))
+
+
+def test_export_writes_each_finished_run_once_as_a_policy_and_its_events(tmp_path):
+    import torch
+
+    import ppo_hetgraph as ph
+    from explore_env.planners.policy import DEFAULT_CHECKPOINT
+
+    run = tmp_path / "sweep" / "runs" / "homo" / "seed2"
+    ck = run / "runs" / "HetGraphExplore-v0__homo__2__1"
+    ck.mkdir(parents=True)
+    agent, args = ph.load_policy(str(DEFAULT_CHECKPOINT))
+    torch.save(dict(torch.load(str(DEFAULT_CHECKPOINT), weights_only=False), global_step=77), ck / "checkpoint.pt")
+    SummaryWriter(str(ck)).close()
+    (run / "done.json").write_text(json.dumps(dict(key="homo", seed=2, train=dict(wall_s=1, peak_rss_mib=2,
+                                                                                  learner_hwm_mib=3))))
+    (tmp_path / "sweep" / "runs" / "homo" / "seed3").mkdir()  # unfinished: no done.json, not exported
+    out = tmp_path / "out"
+    assert av.export(str(tmp_path / "sweep"), str(out)) == ["homo_seed2"]
+    assert av.export(str(tmp_path / "sweep"), str(out)) == []  # already there
+    got, _ = ph.load_policy(str(out / "policies" / "homo_seed2.pt"))
+    for k, v in agent.state_dict().items():
+        assert torch.equal(got.state_dict()[k], v), k
+    assert torch.load(str(out / "policies" / "homo_seed2.pt"), weights_only=False)["global_step"] == 77
+    assert sorted(os.listdir(out / "events" / "homo_seed2"))[0] == "done.json"
+    cmd = av.table1_command(av.Args(out=str(out), trials=3, seed=2200), "p.pt", "dst")
+    assert cmd[cmd.index("--trials") + 1] == "3" and cmd[cmd.index("--seed") + 1] == "2200"
+    assert cmd[cmd.index("--methods") + 1] == "--scenes" and "--no-oracle" in cmd and "--max-decisions" not in cmd
