@@ -48,6 +48,7 @@ class FakeRospy:
     def __init__(self, params):
         self.params, self.t = dict(params), 100.0
         self.pubs, self.subs, self.services, self.logs = {}, {}, {}, []
+        self.throttles = []  # the period of every throttled log line
         self.wiring = []  # (kind, name, message class, queue size, latch) in the order the node made them
         rospy = self
 
@@ -95,7 +96,8 @@ class FakeRospy:
     def logwarn(self, m):
         self.logs.append(("warn", m))
 
-    def logwarn_throttle(self, _period, m):
+    def logwarn_throttle(self, period, m):
+        self.throttles.append(period)
         self.logs.append(("warn", m))
 
     def status(self):
@@ -253,8 +255,8 @@ def test_each_wait_and_refusal_is_said_in_the_status_with_what_is_wrong(world):
 class FakeClient:
     """actionlib's SimpleActionClient as the node uses it: the server answers; goals and cancels are recorded."""
 
-    def __init__(self, name, _action):
-        self.name, self.goals, self.cancels = name, [], 0
+    def __init__(self, name, action):
+        self.name, self.action, self.goals, self.cancels = name, action, [], 0
 
     def wait_for_server(self, _timeout):
         return True
@@ -676,3 +678,265 @@ def test_without_a_pose_timeout_an_old_pose_is_used_and_a_missing_one_cancels_th
     n._tick(None)
     assert n.keeper.active is None and rospy.status() == "waiting for a pose on /odom"
     assert rospy.logs[-1] == ("warn", "explorer: waiting for a pose on /odom")
+
+
+def test_every_warning_is_throttled_to_five_seconds_and_says_whether_the_map_or_the_pose_was_refused(world):
+    grid, pose = world
+    n, rospy = node()
+    rospy.subs["/map_updates"](OccupancyGridUpdate(x=0, y=0, width=1, height=1, data=[0]))  # before any map
+    walls = np.full(grid.shape, 100, np.int8)  # no free cell: the explorer refuses the map
+    rospy.subs["/map"](map_msg(walls, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert rospy.status().startswith("map refused: the map has no free cell")
+    assert rospy.logs[-1] == ("warn", "explorer: " + rospy.status())
+    stone = grid.copy()
+    r, c = int(pose[1] / RES), int(pose[0] / RES)
+    stone[r - 10:r + 11, c - 10:c + 11] = 100  # the robot deep inside a wall: the pose is refused, not the map
+    rospy.subs["/map"](map_msg(stone, (0.0, 0.0, 0.0)))
+    n._tick(None)
+    assert rospy.status().startswith("pose refused: the robot stands on an occupied cell")
+    assert rospy.logs[-1] == ("warn", "explorer: " + rospy.status())
+    short = map_msg(grid, (0.0, 0.0, 0.0))
+    short.data = short.data[:-1]
+    rospy.subs["/map"](short)
+    n._tick(None)
+    assert rospy.status().startswith("map refused: the map message's size") and rospy.logs[-1][1].endswith(
+        rospy.status())
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/map_updates"](OccupancyGridUpdate(x=0, y=0, width=2, height=1, data=[0]))  # the wrong size
+    assert rospy.throttles and all(p == 5.0 for p in rospy.throttles)
+    assert len(rospy.throttles) == len([m for m in rospy.logs if m[0] == "warn"])
+
+
+def test_a_blocked_explorer_says_so_and_cancels_nothing_more(monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    n, rospy = node(goal_mode="action", blacklist_radius=30.0)  # a disc over the whole room
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.0))
+    n._tick(None)
+    (first, done), = n.client.goals
+    gx, gy = first.target_pose.pose.position.x, first.target_pose.pose.position.y
+    done(GoalStatus.ABORTED, None)
+    n._tick(None)
+    e, = n.blacklist.entries
+    assert (e.x, e.y, e.why) == (gx, gy, "move_base aborted it") and len(e.classes)
+    assert len(n.explorer.candidates_world()) == 0 and rospy.status().startswith("blocked: all ")
+    assert rospy.status().endswith("reachable viewpoints are blacklisted; waiting for the map to change (or ~reset)")
+    assert rospy.logs[-1] == ("warn", "explorer: " + rospy.status())
+    # the give-up cancelled the aborted goal; blocked, with nothing active, cancels and sends nothing more
+    assert n.client.cancels == 1 and len(n.client.goals) == 1
+
+
+def test_a_blacklisted_goal_whose_surroundings_changed_is_forgotten(monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    n, rospy = node(goal_mode="action", blacklist_radius=1.0)
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.0))
+    n._tick(None)
+    (first, done), = n.client.goals
+    gx, gy = first.target_pose.pose.position.x, first.target_pose.pose.position.y
+    done(GoalStatus.ABORTED, None)
+    n._tick(None)
+    assert len(n.blacklist) == 1
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))  # the unknown half around it is known now
+    n._tick(None)
+    assert ("info", f"explorer: the map changed around ({gx:.2f}, {gy:.2f}): no longer blacklisted") in rospy.logs
+    assert len(n.blacklist) == 0
+
+
+def test_a_goal_resent_every_resend_period_keeps_its_progress_clock(world):
+    grid, pose = world
+    n, rospy = node(resend_period=2.0, progress_timeout=5.0, blacklist_radius=1.0, pose_timeout=0.0)
+    goals = rospy.pubs["/move_base_simple/goal"]
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    gx, gy = n.keeper.active
+    rospy.t += 1.9
+    n._tick(None)
+    assert len(goals.msgs) == 1 and n.sent == 1
+    rospy.t += 0.1  # the resend period: the same goal again, its clock running on
+    n._tick(None)
+    assert len(goals.msgs) == 2 and n.sent == 2
+    assert (goals.msgs[1].pose.position.x, goals.msgs[1].pose.position.y) == (gx, gy)
+    rospy.t += 3.5  # 5.5 s since the goal was first sent, 3.5 since it was resent
+    n._tick(None)
+    said = [m.data for m in rospy.pubs["~status"].msgs]
+    assert f"goal blacklisted: ({gx:.2f}, {gy:.2f}): no progress for 6 s (~progress_timeout 5.0)" in said
+
+
+def test_a_map_without_a_frame_is_the_map_frame_and_the_path_carries_the_frame_and_stamp(world):
+    grid, pose = world
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0), frame=""))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    assert rospy.pubs["/move_base_simple/goal"].msgs[-1].header.frame_id == "map"
+    path = rospy.pubs["~path"].msgs[-1]
+    assert all(q.header.frame_id == "map" and q.header.stamp == genpy.Time.from_sec(100.0) for q in path.poses)
+    m, rospy = node(map_frame="odom")  # ~map_frame wins over the message's
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0), frame="world"))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    m._tick(None)
+    assert rospy.pubs["/move_base_simple/goal"].msgs[-1].header.frame_id == "odom"
+
+
+def test_a_goal_on_a_two_point_route_faces_along_it_not_as_the_robot_does():
+    n, rospy = node()
+    g = room_grid(False)
+    rospy.subs["/map"](map_msg(g, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(3.0, 3.0, 2.5))  # facing away from the frontier at x = 4 m
+    n._tick(None)
+    path = rospy.pubs["~path"].msgs[-1]
+    goal = rospy.pubs["/move_base_simple/goal"].msgs[-1]
+    pts = np.array([(q.pose.position.x, q.pose.position.y) for q in path.poses])
+    assert len(pts) == 2  # a straight line across the open room
+    d = pts[1] - pts[0]
+    assert same_angle(yaw_of_quat(goal.pose.orientation), math.atan2(d[1], d[0]))
+    assert not same_angle(math.atan2(d[1], d[0]), 2.5, tol=0.1)
+
+
+def test_the_same_yaw_again_and_the_same_angle_across_pi_do_not_start_over(world):
+    grid, pose = world
+    for first, again in ((0.1, 0.1), (math.pi - 1e-9, -math.pi + 1e-9)):
+        n, rospy = node()
+        q = to_map((0.0, 0.0, first), pose[:2])
+        rospy.subs["/map"](map_msg(grid, (0.0, 0.0, first)))
+        rospy.subs["/odom"](odom_msg(q[0], q[1], pose[2] + first))
+        n._tick(None)
+        n.blacklist.add(*n.keeper.active, "test", n.explorer)
+        q = to_map((0.0, 0.0, again), pose[:2])
+        rospy.subs["/map"](map_msg(grid, (0.0, 0.0, again)))
+        rospy.subs["/odom"](odom_msg(q[0], q[1], pose[2] + again))
+        n._tick(None)
+        assert len(n.blacklist) == 1 and not [m for m in rospy.logs if "starting a new map" in m[1]], (first, again)
+        assert rospy.status().startswith("exploring: goal (")
+
+
+def test_the_way_back_ends_within_the_goal_tolerance_in_both_coordinates_or_when_move_base_succeeds(monkeypatch):
+    tol = math.hypot(1.8 - 1.5, 3.4 - 3.0)  # exactly the distance of the last pose below
+    n, rospy = node(return_to_init=True, goal_tolerance=tol)
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.7))
+    n._tick(None)
+    rospy.t += 1.0
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(6.0, 4.0, 0.0))
+    n._tick(None)
+    back = rospy.pubs["/move_base_simple/goal"].msgs[-1]
+    assert back.header.frame_id == "map" and back.header.stamp == genpy.Time.from_sec(101.0)
+    for x, y in ((1.5 + tol + 0.01, 3.0), (1.5, 3.0 + tol + 0.01)):  # near in one coordinate only: not back
+        rospy.subs["/odom"](odom_msg(x, y, 0.0))
+        n._tick(None)
+        assert n.returning == "sent", (x, y)
+    rospy.subs["/odom"](odom_msg(1.8, 3.4, 0.0))  # at exactly the tolerance: back
+    n._tick(None)
+    assert n.returning == "back"
+    # through move_base: its success is the arrival, wherever the pose says the robot is
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    m, rospy = node(return_to_init=True, goal_mode="action")
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.7))
+    m._tick(None)
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(6.0, 4.0, 0.0))
+    m._tick(None)
+    assert m.returning == "sent" and m.client.cancels == 1  # the exploring goal cancelled, the way back sent
+    back, done = m.client.goals[-1]
+    assert (back.target_pose.pose.position.x, back.target_pose.pose.position.y) == (1.5, 3.0)
+    done(GoalStatus.SUCCEEDED, None)
+    m._tick(None)
+    assert m.returning == "back" and rospy.status().endswith("; back at the start")
+
+
+def test_done_by_topic_keeps_the_last_goal_tracked_as_nothing_is_cancelled():
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.7))
+    n._tick(None)
+    last = n.keeper.active
+    rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))
+    n._tick(None)
+    assert rospy.status().startswith("done: ") and n.keeper.active == last
+
+
+def test_a_pause_with_no_goal_cancels_nothing_and_each_pause_says_so_again(monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    n, rospy = node(goal_mode="action")
+    from move_base_msgs.msg import MoveBaseAction
+    assert n.client.action is MoveBaseAction
+    rospy.subs["~resume"](Bool(data=False))
+    assert n.client.cancels == 0 and n.paused
+    paused = [m.data for m in rospy.pubs["~status"].msgs].count(rospy.status())
+    rospy.subs["~resume"](Bool(data=True))
+    rospy.subs["~resume"](Bool(data=False))  # the same text again, at the same time: said again all the same
+    assert [m.data for m in rospy.pubs["~status"].msgs].count(rospy.status()) == paused + 1
+    reply = rospy.services["~reset"](None)
+    assert ("info", "explorer: " + reply.message) in rospy.logs
+
+
+def test_the_tf_lookup_asks_for_the_latest_transform_and_a_stamp_just_after_zero_is_old(world, monkeypatch):
+    from geometry_msgs.msg import TransformStamped
+
+    buf = FakeTfBuffer()
+    monkeypatch.setitem(sys.modules, "tf2_ros", types.SimpleNamespace(Buffer=lambda: buf,
+                                                                       TransformListener=lambda b: None))
+    grid, pose = world
+    n, rospy = node(pose_source="tf", pose_timeout=0.5)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    t = TransformStamped()
+    t.transform.translation.x, t.transform.translation.y = float(pose[0]), float(pose[1])
+    q = t.transform.rotation
+    q.x, q.y, q.z, q.w = quat_of(pose[2])
+    buf.transform = t  # stamp 0: a static transform, never stale
+    n._tick(None)
+    assert buf.asked[-1][2] == genpy.Time(0) and rospy.status().startswith("exploring: goal (")
+    t.header.stamp = genpy.Time.from_sec(0.5)  # a real stamp, 99.5 s old
+    n._tick(None)
+    assert rospy.status() == ("pose stale: the last pose from tf map -> base_link is 100 s old (~pose_timeout "
+                              "0.5)")
+    t.header.stamp = genpy.Time.from_sec(rospy.t - 0.8)  # older than a timeout under 1 s
+    n._tick(None)
+    assert rospy.status().startswith("pose stale:")
+    t.header.stamp = genpy.Time(0)
+    t.transform.translation.y = float("nan")
+    n._tick(None)
+    x = float(pose[0])
+    assert rospy.status().startswith(f"pose refused: not finite ({x}, nan, yaw ")  # each coordinate in its place
+    assert rospy.status().endswith(") from tf map -> base_link")
+
+
+def test_an_odometry_pose_exactly_as_old_as_the_timeout_is_still_used(world):
+    grid, pose = world
+    n, rospy = node(pose_timeout=2.0)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    rospy.t += 2.0
+    n._tick(None)
+    assert rospy.status().startswith("exploring: goal (")
+
+
+def test_a_one_row_map_is_a_map(world):
+    n, rospy = node()
+    rospy.subs["/map"](map_msg(np.zeros((1, 6), np.int8), (0.0, 0.0, 0.0)))
+    assert n.map_error == "" and n.grid.shape == (1, 6)
+
+
+def test_the_timer_ticks_the_node_and_the_settings_reach_a_policy_explorer(tmp_path):
+    import shutil
+
+    import torch
+
+    from explore_env.planners.policy import DEFAULT_CHECKPOINT
+
+    ck = tmp_path / "mine.pt"
+    shutil.copy(DEFAULT_CHECKPOINT, ck)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        n, rospy = node(planner="policy", checkpoint=str(ck), threads=2)
+        assert n.explorer.planner.checkpoint == str(ck) and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    assert rospy.timer[1] == n._tick
