@@ -25,7 +25,7 @@ and ``plan_time_s`` (the network's seconds per decision). A cell's difference is
 both arms have of (variant - reference); its standard error is over cells (scene, seed). Run metrics (per training
 run, from done.json): ``wall_s``, ``peak_rss_mib`` and ``learner_hwm_mib``, and ``train_return`` (the mean
 episodic return over the last ``--tail`` of each run's training episodes); paired by training seed, standard error
-over seeds.
+over seeds. ``wall_s`` is read from the events (the sum over a resumed run's legs), the memory from done.json.
 """
 
 from __future__ import annotations
@@ -217,14 +217,30 @@ def tail_return(events_dir: str, tail: float) -> float:
     return float(np.mean(y[-k:]))
 
 
+def train_wall_s(events_dir: str) -> float:
+    """A run's training time: over its event files (one per leg of a resumed run), the sum of each file's last
+    logged scalar's wall time minus its first's. (done.json's wall_s is the last leg's alone.) NaN without events."""
+    from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+
+    total, found = 0.0, False
+    for f in sorted(glob.glob(os.path.join(events_dir, "events.out.tfevents.*"))):
+        times = [e.wall_time for e in EventFileLoader(f).Load() if e.HasField("summary")]  # the logged scalars
+        if len(times) > 1:
+            total, found = total + max(times) - min(times), True
+    return total if found else math.nan
+
+
 def load_runs(out: str, tail: float) -> dict:
-    """{(key, training seed): run metrics} from <out>/events/*/done.json and the events beside it."""
+    """{(key, training seed): run metrics} from <out>/events/*/done.json and the events beside it: wall_s from the
+    events (every leg), the memory figures from done.json (the last leg's)."""
     runs = {}
     for path in sorted(glob.glob(os.path.join(out, "events", "*", "done.json"))):
         with open(path) as f:
             done = json.load(f)
-        runs[(done["key"], int(done["seed"]))] = dict(**{k: float(done["train"][k]) for k in RUN_METRICS[:3]},
-                                                      train_return=tail_return(os.path.dirname(path), tail))
+        d = os.path.dirname(path)
+        runs[(done["key"], int(done["seed"]))] = dict(
+            wall_s=train_wall_s(d), **{k: float(done["train"][k]) for k in ("peak_rss_mib", "learner_hwm_mib")},
+            train_return=tail_return(d, tail))
     return runs
 
 

@@ -30,14 +30,17 @@ def write_eval(out, name, episodes):
 def write_run(out, key, seed, wall, rss, hwm, returns):
     d = out / "events" / f"{key}_seed{seed}"
     d.mkdir(parents=True)
-    (d / "done.json").write_text(json.dumps(dict(key=key, seed=seed, train=dict(wall_s=wall, peak_rss_mib=rss,
+    (d / "done.json").write_text(json.dumps(dict(key=key, seed=seed, train=dict(wall_s=-1.0, peak_rss_mib=rss,
                                                                                 learner_hwm_mib=hwm))))
-    w = SummaryWriter(str(d))
-    for i, r in enumerate(returns):
-        w.add_scalar("charts/episodic_return", r, 100 * (i + 1))
-        w.add_scalar("charts/exploration_rate", 0.3, 100 * (i + 1))
-        w.add_scalar("charts/travel_distance", 400.0, 100 * (i + 1))
-    w.close()
+    half = len(returns) // 2  # two legs, as a resumed run writes them: one event file each
+    for leg, (lo, hi) in enumerate(((0, half), (half, len(returns)))):
+        w = SummaryWriter(str(d), filename_suffix=f".leg{leg}")
+        for i in range(lo, hi):
+            t = 5000.0 * leg + wall * i  # each leg's events span wall x (its episodes - 1) seconds
+            w.add_scalar("charts/episodic_return", returns[i], 100 * (i + 1), walltime=t)
+            w.add_scalar("charts/exploration_rate", 0.3, 100 * (i + 1), walltime=t)
+            w.add_scalar("charts/travel_distance", 400.0, 100 * (i + 1), walltime=t)
+        w.close()
 
 
 @pytest.fixture
@@ -52,10 +55,10 @@ def folder(tmp_path):
         for s, eps in arm.items():
             write_eval(tmp_path, f"{key}_seed{s}", [episode(c[0], c[1], d, cov, st, done, 5.0 + s, 0.01 * s)
                                                     for c, (d, cov, st, done) in zip(cells, eps)])
-    write_run(tmp_path, "paper", 1, 1000.0, 900.0, 500.0, [1, 2, 3, 4, 5])
-    write_run(tmp_path, "paper", 2, 1100.0, 950.0, 520.0, [2, 2, 2, 2, 6])
-    write_run(tmp_path, "nomask", 1, 1200.0, 980.0, 530.0, [9, 9, 9, 9, 8])
-    write_run(tmp_path, "nomask", 2, 1300.0, 990.0, 540.0, [9, 9, 9, 9, 10])
+    write_run(tmp_path, "paper", 1, 10.0, 900.0, 500.0, [1, 2, 3, 4, 5])
+    write_run(tmp_path, "paper", 2, 11.0, 950.0, 520.0, [2, 2, 2, 2, 6])
+    write_run(tmp_path, "nomask", 1, 12.0, 980.0, 530.0, [9, 9, 9, 9, 8])
+    write_run(tmp_path, "nomask", 2, 13.0, 990.0, 540.0, [9, 9, 9, 9, 10])
     return tmp_path, cells, ref, var
 
 
@@ -84,7 +87,9 @@ def test_the_paired_differences_are_the_per_cell_means_over_training_seeds(folde
     arms = {a["variant"]: a for a in result["arms"]}
     assert arms["nomask"]["distance_m"] == pytest.approx(np.mean([230, 500, 260]))
     assert arms["nomask"]["completed"] == pytest.approx(3 / 8) and arms["paper"]["completed"] == 1.0
-    assert arms["paper"]["wall_s"] == 1050.0 and arms["nomask"]["episodes"] == 8
+    # wall time: the legs' spans summed (5 episodes in legs of 2 and 3: 1 + 2 intervals), not done.json's last leg
+    assert arms["paper"]["wall_s"] == pytest.approx(np.mean([3 * 10.0, 3 * 11.0])) and arms["nomask"]["episodes"] == 8
+    assert arms["paper"]["learner_hwm_mib"] == 510.0
     md = (out / "verdicts.md").read_text()
     assert "without the viewpoint mask the exploration rate collapses" in md and (out / "curves.png").exists()
     assert claims["curriculum>stage1"]["verdict"] == "not measured"  # no stage-1 runs in the folder
