@@ -1,0 +1,142 @@
+"""The online explorer's canvas and memory against references written out here: the canvas grown on each of its
+four sides by what the map overflows plus the margin (the low sides rounded out to whole periods of the graph's
+block grids), every known cell of every map found again at its world position; ``reset`` leaving nothing of the
+run before (a fresh explorer's decision, exactly); the candidates as world points on free cells of the grid the
+explorer was given; and the scan points' input checks."""
+
+import math
+
+import numpy as np
+import pytest
+
+from explore_env.graph.hetgraph import GraphParams, lattice_cells
+from explore_env.robot.online import OnlineExplorer
+from explore_env.world.maps import FREE, OCCUPIED, UNKNOWN
+
+RES = 0.2
+MARGIN_M = 2.0
+M = int(round(MARGIN_M / RES))  # the margin in cells
+P = lattice_cells(GraphParams(), RES)  # 60 cells: the low sides grow in whole periods of the block grids
+
+
+def room(h=30, w=40):
+    g = np.zeros((h, w), np.int8)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = 100
+    g[1:-1, 30:-1] = -1  # a frontier to go to
+    return g
+
+
+def pad(g, left=0, right=0, down=0, up=0):
+    """The same world in a larger grid: ``down`` rows added at row 0 (the origin's side), ``left`` columns at col 0."""
+    big = np.full((g.shape[0] + down + up, g.shape[1] + left + right), -1, np.int8)
+    big[down:down + g.shape[0], left:left + g.shape[1]] = g
+    return big
+
+
+def cells_found_at_their_world_positions(ex, grid, origin):
+    """Every cell of ``grid`` (origin yaw 0) looked up at its centre's world position in the explorer's canvas."""
+    h, w = grid.shape
+    rr, cc = np.mgrid[0:h, 0:w]
+    world = np.stack([origin[0] + (cc.ravel() + 0.5) * RES, origin[1] + (rr.ravel() + 0.5) * RES], 1)
+    canvas = ex.to_canvas(world)
+    r, c = np.floor(canvas[:, 1] / RES).astype(int), np.floor(canvas[:, 0] / RES).astype(int)
+    assert r.min() >= 0 and c.min() >= 0 and r.max() < ex.belief.shape[0] and c.max() < ex.belief.shape[1]
+    want = np.where(grid.ravel() < 0, UNKNOWN, np.where(grid.ravel() >= 65, OCCUPIED, FREE))
+    np.testing.assert_array_equal(ex.belief[r, c], want)
+
+
+@pytest.mark.parametrize("side", ["left", "right", "down", "up"])
+def test_the_canvas_grows_on_the_side_the_map_overflows_by_the_overflow_and_the_margin(side):
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    pose = (3.0, 3.0)
+    ex.update(g, RES, (0.0, 0.0), pose)
+    H, W = ex.belief.shape
+    corner = ex.corner.copy()
+    k = 7  # cells the new map overflows by
+    big = pad(g, **{side: k})
+    origin = (-k * RES if side == "left" else 0.0, -k * RES if side == "down" else 0.0)
+    ex.update(big, RES, origin, pose)
+    assert ex.canvas_regrowths == 1
+    low = -(-(k + M) // P) * P  # the overflow plus the margin, rounded up to whole periods
+    grow_rows = {"down": low, "up": k + M}.get(side, 0)
+    grow_cols = {"left": low, "right": k + M}.get(side, 0)
+    assert ex.belief.shape == (H + grow_rows, W + grow_cols)
+    # the corner moves only when a low side grows, by what it grew
+    np.testing.assert_allclose(ex.corner, corner - RES * np.array([grow_cols if side == "left" else 0,
+                                                                   grow_rows if side == "down" else 0]))
+    cells_found_at_their_world_positions(ex, big, origin)
+    np.testing.assert_allclose(ex.to_world(ex.pos), pose)  # the robot did not move
+    before = ex.belief.shape
+    ex.update(g, RES, (0.0, 0.0), pose)  # the first map again: inside the grown canvas, nothing grows
+    assert ex.belief.shape == before and ex.canvas_regrowths == 1
+    cells_found_at_their_world_positions(ex, g, (0.0, 0.0))
+
+
+def test_a_map_overflowing_two_sides_at_once_grows_both():
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    ex.update(g, RES, (0.0, 0.0), (3.0, 3.0))
+    big = pad(g, left=3, up=4)
+    ex.update(big, RES, (-3 * RES, 0.0), (3.0, 3.0))
+    assert ex.belief.shape == (30 + 4 + M, 40 + P) and ex.canvas_regrowths == 1
+    cells_found_at_their_world_positions(ex, big, (-3 * RES, 0.0))
+
+
+def test_after_reset_a_decision_is_a_fresh_explorers_exactly():
+    a = OnlineExplorer("fael", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    for p in ((3.0, 3.0), (4.0, 3.5)):  # a run on one map: a route, scanned places, the planner's memory
+        a.update(g, RES, (0.0, 0.0), p)
+    a.update(pad(g, left=5), RES, (-1.0, 0.0), (4.0, 3.5))  # a grown canvas too
+    a.reset()
+    assert (a.res_m, a.belief, a.graph, a.mask, a.pos, a.decisions, a.canvas_regrowths) == \
+        (None, None, None, None, None, 0, 0)
+    assert a.yaw == 0.0 and not a.corner.any() and len(a.candidates_world()) == 0
+    other = np.rot90(room(40, 30)).copy()  # another map, another frame, another yaw
+    origin, pose = (5.0, -3.0, 0.4), (5.0 + 1.5 * math.cos(0.4) - 1.5 * math.sin(0.4),
+                                      -3.0 + 1.5 * math.sin(0.4) + 1.5 * math.cos(0.4))
+    ga = a.update(other, RES, origin, pose)
+    gb = OnlineExplorer("fael", sensor_range_m=5.0, canvas_margin_m=MARGIN_M).update(other, RES, origin, pose)
+    assert (ga.x, ga.y, ga.node) == (gb.x, gb.y, gb.node) and np.array_equal(ga.route, gb.route)
+    assert a.belief.shape == other.shape and a.decisions == 1
+
+
+def test_the_candidates_are_the_valid_goals_in_the_world_on_free_cells_of_the_given_grid():
+    ex = OnlineExplorer("fael", sensor_range_m=5.0)
+    assert ex.candidates_world().shape == (0, 2)  # before any map
+    g = room()
+    yaw, o = 0.6, np.array([2.0, -1.0])
+    local = np.array([3.0, 3.0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    goal = ex.update(g, RES, (*o, yaw), tuple(o + R @ local))
+    cand = ex.candidates_world()
+    valid = np.flatnonzero(ex.mask)
+    assert len(cand) == len(valid[valid != ex.graph.robot]) > 0
+    grid_xy = (cand - o) @ R  # back into the grid's own frame, by hand
+    rows, cols = np.floor(grid_xy[:, 1] / RES).astype(int), np.floor(grid_xy[:, 0] / RES).astype(int)
+    assert (g[rows, cols] == 0).all()
+    assert np.min(np.hypot(*(cand - [goal.x, goal.y]).T)) < 1e-9  # the goal is one of them
+    rx, ry = o + R @ local
+    assert np.min(np.hypot(cand[:, 0] - rx, cand[:, 1] - ry)) > 0  # the robot's own node is not offered
+    blocked = ex.update(g, RES, (*o, yaw), tuple(o + R @ local), blacklist=[(x, y, 0.05) for x, y in cand])
+    assert blocked.blocked and ex.candidates_world().shape == (0, 2)
+
+
+@pytest.mark.parametrize("points, ok", [
+    ([(1.0, 2.0), (3.0, 3.0)], True), (np.array([1.0, 2.0, 3.0, 3.0]), True), ([], True),
+    ([(1.0, math.inf)], False), ([1.0, 2.0, 3.0], False), ("here", False),
+])
+def test_scan_points_are_any_list_of_finite_pairs(points, ok):
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0)
+    g = room()
+    if ok:
+        ex.update(g, RES, (0.0, 0.0), (3.0, 3.0), scan_points=points)
+        marked = ex.scanned_from
+        for x, y in np.asarray(points, float).reshape(-1, 2):
+            assert marked[int(y / RES), int(x / RES)]
+        assert marked.sum() == 0 or len(points)  # nothing but the given points: an empty list marks nothing
+    else:
+        with pytest.raises(ValueError, match="scan_points must be"):
+            ex.update(g, RES, (0.0, 0.0), (3.0, 3.0), scan_points=points)
