@@ -115,6 +115,21 @@ def test_a_hint_checkpoint_builds_its_env_with_the_hint_and_runs_an_episode(hint
     assert a["completed"] and a["distance_m"] == pytest.approx(b["distance_m"])
 
 
+def test_a_hint_checkpoint_in_an_env_built_without_the_hint_computes_it_the_same(hint_checkpoint):
+    planner = PolicyPlanner(hint_checkpoint)
+    with_hint = gym.make(ENV, scene="pillars", map_side_m=24, res_m=0.4, fael_hint=True).unwrapped
+    without = gym.make(ENV, scene="pillars", map_side_m=24, res_m=0.4).unwrapped
+    obs_a, _ = with_hint.reset(seed=4)
+    obs_b, _ = without.reset(seed=4)
+    assert "fael_hint" not in obs_b
+    np.testing.assert_array_equal(planner.with_hint(without, obs_b)["fael_hint"], obs_a["fael_hint"])
+    assert planner.with_hint(with_hint, obs_a) is obs_a  # given: used as it is
+    assert PolicyPlanner().with_hint(without, obs_b) is obs_b  # a network without the input: nothing added
+    a = run_episode(with_hint, planner, seed=6)
+    b = run_episode(without, planner, seed=6)
+    assert a["distance_m"] == b["distance_m"] and a["decisions"] == b["decisions"]
+
+
 def test_the_online_explorer_hands_a_hint_checkpoint_its_hint(hint_checkpoint):
     from explore_env.robot.online import OnlineExplorer
     from explore_env.world.maps import FREE, UNKNOWN

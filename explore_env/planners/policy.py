@@ -66,9 +66,19 @@ class PolicyPlanner(Planner):
         return super().__call__(env, obs) if self.loop_breaker else self.choose(env, obs, None)
 
     def choose(self, env, obs, cand) -> int:
+        obs = self.with_hint(env, obs)
         if self.commit is None:
             return int(self.agent.act(obs, greedy=True))
         return committed_choice(self.logits(obs), obs, self.commit)
+
+    def with_hint(self, env, obs) -> dict:
+        """``obs`` with ``fael_hint`` for a network that reads it, computed from ``env.graph`` when the env was built
+        without ``fael_hint=True`` (the same function the env uses: the same values)."""
+        if not self.args.fael_hint or "fael_hint" in obs:
+            return obs
+        from ..decision import fael_hint
+
+        return {**obs, "fael_hint": fael_hint(env.graph, obs["action_mask"], len(obs["node_mask"]))}
 
     def logits(self, obs) -> "np.ndarray":
         """The network's masked logits for one env's observation, (max_nodes,) (invalid nodes: a large negative)."""
