@@ -302,6 +302,7 @@ def test_through_move_base_an_aborted_goal_is_blacklisted_and_a_late_result_is_i
     done_second(GoalStatus.REJECTED, None)
     n._tick(None)
     assert len(n.blacklist) == 2 and "move_base rejected it" in rospy.pubs["~status"].msgs[-2].data
+    assert rospy.status().endswith("; 2 goals blacklisted")
     reply = rospy.services["~reset"](None)
     assert reply.success and reply.message == "started over: the map, the goal and 2 blacklisted goals forgotten"
     assert len(n.blacklist) == 0 and n.explorer.res_m is None
@@ -600,6 +601,8 @@ def test_a_goal_without_progress_for_the_progress_timeout_is_given_up_but_not_th
     n._tick(None)
     said = [m.data for m in rospy.pubs["~status"].msgs]
     assert f"goal blacklisted: ({gx:.2f}, {gy:.2f}): no progress for 6 s (~progress_timeout 5.0)" in said
+    assert ("warn", f"explorer: goal blacklisted: ({gx:.2f}, {gy:.2f}): no progress for 6 s (~progress_timeout "
+                    "5.0)") in rospy.logs
     assert len(n.blacklist) == 1 and n.keeper.active != (gx, gy)
     # on the way back to the start nothing is given up, however long it takes
     m, rospy = node(progress_timeout=5.0, return_to_init=True)
