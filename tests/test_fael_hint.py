@@ -104,6 +104,7 @@ def hint_checkpoint(widened, tmp_path_factory):
     return str(path)
 
 
+@pytest.mark.slow  # whole episodes
 def test_a_hint_checkpoint_builds_its_env_with_the_hint_and_runs_an_episode(hint_checkpoint):
     planner = PolicyPlanner(hint_checkpoint)
     assert planner.args.fael_hint and planner.env_kwargs["fael_hint"] is True
@@ -115,6 +116,7 @@ def test_a_hint_checkpoint_builds_its_env_with_the_hint_and_runs_an_episode(hint
     assert a["completed"] and a["distance_m"] == pytest.approx(b["distance_m"])
 
 
+@pytest.mark.slow  # whole episodes
 def test_a_hint_checkpoint_in_an_env_built_without_the_hint_computes_it_the_same(hint_checkpoint):
     planner = PolicyPlanner(hint_checkpoint)
     with_hint = gym.make(ENV, scene="pillars", map_side_m=24, res_m=0.4, fael_hint=True).unwrapped
