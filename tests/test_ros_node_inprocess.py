@@ -147,6 +147,15 @@ def to_map(origin, p):
     return np.array([ox + c * p[0] - s * p[1], oy + s * p[0] + c * p[1]])
 
 
+def started(grid, pose, **params):
+    """A node handed ``grid`` (identity origin) and the odometry pose, after its first tick."""
+    n, rospy = node(**params)
+    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
+    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
+    n._tick(None)
+    return n, rospy
+
+
 def node(**params):
     rospy = FakeRospy({"planner": "fael", "pose_source": "odom", "goal_mode": "topic", "sensor_range": 8.0, **params})
     return ros_node.ExplorerNode(rospy), rospy
@@ -485,10 +494,7 @@ def test_the_pose_from_tf_is_the_transform_map_to_base_and_its_age_is_the_stamps
 def test_pausing_cancels_move_bases_goal_once_and_results_other_than_failures_blacklist_nothing(world, monkeypatch):
     monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
     grid, pose = world
-    n, rospy = node(goal_mode="action")
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    n._tick(None)
+    n, rospy = started(grid, pose, goal_mode="action")
     assert len(n.client.goals) == 1 and n.keeper.active is not None
     rospy.subs["~resume"](Bool(data=False))
     assert n.client.cancels == 1 and n.keeper.active is None and n.paused
@@ -555,10 +561,7 @@ def test_the_goal_modes_with_and_without_move_bases_server_and_what_each_says(wo
 
 def test_a_map_with_another_resolution_or_yaw_starts_over_and_the_same_yaw_turned_once_around_does_not(world):
     grid, pose = world
-    n, rospy = node(blacklist_radius=1.0)
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    n._tick(None)
+    n, rospy = started(grid, pose, blacklist_radius=1.0)
     gx, gy = n.keeper.active
     n.blacklist.add(gx, gy, "test", n.explorer)
     turned = map_msg(grid, (0.0, 0.0, 2 * math.pi))  # the same frame: no start-over
@@ -587,10 +590,7 @@ def test_a_map_with_another_resolution_or_yaw_starts_over_and_the_same_yaw_turne
 
 def test_a_goal_without_progress_for_the_progress_timeout_is_given_up_but_not_the_way_back(world):
     grid, pose = world
-    n, rospy = node(progress_timeout=5.0, min_progress=0.2, blacklist_radius=1.0)
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    n._tick(None)
+    n, rospy = started(grid, pose, progress_timeout=5.0, min_progress=0.2, blacklist_radius=1.0)
     gx, gy = n.keeper.active
     rospy.t += 5.0  # exactly the timeout: not yet
     rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
@@ -620,10 +620,7 @@ def test_a_goal_without_progress_for_the_progress_timeout_is_given_up_but_not_th
 
 def test_the_markers_colours_sizes_and_points_and_none_without_visualize(world):
     grid, pose = world
-    n, rospy = node(blacklist_radius=0.8)
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    n._tick(None)
+    n, rospy = started(grid, pose, blacklist_radius=0.8)
     gx, gy = n.keeper.active
     n.blacklist.add(gx, gy, "test", n.explorer)
     rospy.t += 1.0
@@ -641,10 +638,7 @@ def test_the_markers_colours_sizes_and_points_and_none_without_visualize(world):
         assert m.header.stamp == genpy.Time.from_sec(101.0) and m.pose.orientation.w == 1.0
         assert m.points and all(p.z == 0.0 for p in m.points)
     assert [(p.x, p.y) for p in out[3].points] == [(gx, gy)]
-    quiet, rospy = node(visualize=False)
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    quiet._tick(None)
+    quiet, rospy = started(grid, pose, visualize=False)
     assert rospy.status().startswith("exploring: goal (") and not rospy.pubs["~candidates"].msgs
 
 
@@ -669,12 +663,13 @@ def test_done_through_move_base_cancels_its_goal_once_and_says_why_once(monkeypa
     assert n.client.cancels == 2 and len([m for m in rospy.logs if m[1].startswith("explorer: done")]) == 2
 
 
-def test_without_a_pose_timeout_an_old_pose_is_used_and_a_missing_one_cancels_the_goal(world):
+@pytest.mark.parametrize("timeout, age", [(0.0, 1000.0), (2.0, 2.0)])  # no timeout; exactly as old as it
+def test_an_old_pose_is_used_without_a_timeout_or_at_it_and_a_missing_one_cancels_the_goal(world, timeout, age):
     grid, pose = world
-    n, rospy = node(pose_timeout=0.0)
+    n, rospy = node(pose_timeout=timeout)
     rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
     rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    rospy.t += 1000.0
+    rospy.t += age
     n._tick(None)
     assert rospy.status().startswith("exploring: goal (") and n.keeper.active is not None
     n.odom = None
@@ -712,16 +707,21 @@ def test_every_warning_is_throttled_to_five_seconds_and_says_whether_the_map_or_
     assert len(rospy.throttles) == len([m for m in rospy.logs if m[0] == "warn"])
 
 
-def test_a_blocked_explorer_says_so_and_cancels_nothing_more(monkeypatch):
-    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
-    n, rospy = node(goal_mode="action", blacklist_radius=30.0)  # a disc over the whole room
+def half_room_goal_aborted(**params):
+    """A node through move_base in the half-known room, its first goal aborted by move_base and given up."""
+    n, rospy = node(goal_mode="action", **params)
     rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
     rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.0))
     n._tick(None)
     (first, done), = n.client.goals
-    gx, gy = first.target_pose.pose.position.x, first.target_pose.pose.position.y
     done(GoalStatus.ABORTED, None)
     n._tick(None)
+    return n, rospy, (first.target_pose.pose.position.x, first.target_pose.pose.position.y)
+
+
+def test_a_blocked_explorer_says_so_and_cancels_nothing_more(monkeypatch):
+    monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
+    n, rospy, (gx, gy) = half_room_goal_aborted(blacklist_radius=30.0)  # a disc over the whole room
     e, = n.blacklist.entries
     assert (e.x, e.y, e.why) == (gx, gy, "move_base aborted it") and len(e.classes)
     assert len(n.explorer.candidates_world()) == 0 and rospy.status().startswith("blocked: all ")
@@ -733,14 +733,7 @@ def test_a_blocked_explorer_says_so_and_cancels_nothing_more(monkeypatch):
 
 def test_a_blacklisted_goal_whose_surroundings_changed_is_forgotten(monkeypatch):
     monkeypatch.setitem(sys.modules, "actionlib", types.SimpleNamespace(SimpleActionClient=FakeClient))
-    n, rospy = node(goal_mode="action", blacklist_radius=1.0)
-    rospy.subs["/map"](map_msg(room_grid(False), (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(1.5, 3.0, 0.0))
-    n._tick(None)
-    (first, done), = n.client.goals
-    gx, gy = first.target_pose.pose.position.x, first.target_pose.pose.position.y
-    done(GoalStatus.ABORTED, None)
-    n._tick(None)
+    n, rospy, (gx, gy) = half_room_goal_aborted(blacklist_radius=1.0)
     assert len(n.blacklist) == 1
     rospy.subs["/map"](map_msg(room_grid(True), (0.0, 0.0, 0.0)))  # the unknown half around it is known now
     n._tick(None)
@@ -908,16 +901,6 @@ def test_the_tf_lookup_asks_for_the_latest_transform_and_a_stamp_just_after_zero
     x = float(pose[0])
     assert rospy.status().startswith(f"pose refused: not finite ({x}, nan, yaw ")  # each coordinate in its place
     assert rospy.status().endswith(") from tf map -> base_link")
-
-
-def test_an_odometry_pose_exactly_as_old_as_the_timeout_is_still_used(world):
-    grid, pose = world
-    n, rospy = node(pose_timeout=2.0)
-    rospy.subs["/map"](map_msg(grid, (0.0, 0.0, 0.0)))
-    rospy.subs["/odom"](odom_msg(pose[0], pose[1], pose[2]))
-    rospy.t += 2.0
-    n._tick(None)
-    assert rospy.status().startswith("exploring: goal (")
 
 
 def test_a_one_row_map_is_a_map(world):
