@@ -94,8 +94,10 @@ class Args:
     """the scenes of the evaluation (paper size)"""
     res_m: float = 0.4
     """the evaluation's grid resolution (the training's)"""
-    max_decisions: Optional[int] = None
-    """the evaluation's truncation horizon in decisions; None: the env's default for the map"""
+    max_decisions: Optional[int] = 1000
+    """the evaluation's truncation horizon in decisions (None: the env's 3,000 at 2 Hz). FAEL-like needs 460-550 in the
+    paper scenes (at most 873); a from-scratch policy at 10k decisions drives to the horizon, 150-210 s of this VM
+    per episode at 3,000 decisions, so the default stops it at 1,000 (about 2x FAEL-like's median)"""
     workers: int = 1
     """table1.py's worker processes per policy"""
     z: float = 2.0

@@ -169,4 +169,6 @@ def test_export_writes_each_finished_run_once_as_a_policy_and_its_events(tmp_pat
     assert sorted(os.listdir(out / "events" / "homo_seed2"))[0] == "done.json"
     cmd = av.table1_command(av.Args(out=str(out), trials=3, seed=2200), "p.pt", "dst")
     assert cmd[cmd.index("--trials") + 1] == "3" and cmd[cmd.index("--seed") + 1] == "2200"
-    assert cmd[cmd.index("--methods") + 1] == "--scenes" and "--no-oracle" in cmd and "--max-decisions" not in cmd
+    assert cmd[cmd.index("--methods") + 1] == "--scenes" and "--no-oracle" in cmd
+    assert cmd[cmd.index("--max-decisions") + 1] == "1000"
+    assert "--max-decisions" not in av.table1_command(av.Args(max_decisions=None), "p.pt", "dst")
