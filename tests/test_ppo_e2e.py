@@ -13,6 +13,8 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+import ppo_hetgraph as ph
+
 pytestmark = pytest.mark.slow  # end to end: left out of the inner loop (-m "not slow")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -160,9 +162,11 @@ def test_init_from_with_the_fael_hint_widens_the_network_and_the_reverse_is_refu
             assert torch.equal(w, v), k
         else:
             assert k.startswith("embed.mlps.") and torch.equal(w[:, :-2], v) and not w[:, -2:].any(), k
-    proc = run(["--init-from", wide, *TINY], tmp_path)  # a network that reads the hint cannot drop it
-    assert proc.returncode != 0 and "holds another network" in proc.stderr and "--fael-hint" in proc.stderr
-    assert "Traceback" not in proc.stderr
+    # a network that reads the hint cannot drop it (checked in this process: the same check the script runs first)
+    from explore_env.training.resume import prepare_run
+
+    with pytest.raises(SystemExit, match=r"holds another network:\n  --fael-hint: checkpoint True, command line False"):
+        prepare_run(ph.Args(init_from=wide), 1, ph.Args, ph.load_policy, lambda a: None, len(ph.CURRICULUM))
 
 
 def test_init_from_another_network_or_with_resume_fails_clearly(uninterrupted, tmp_path):
