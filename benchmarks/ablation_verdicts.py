@@ -10,7 +10,7 @@ Three steps, each resumable (a stopped command continues where it stopped):
    TensorBoard events). ``<out>`` alone then holds everything the later steps read.
 2. **Evaluate** (unless ``--no-evaluate``): each policy without results is run by ``benchmarks/table1.py`` on the same
    held-out episodes (the paper's three scenes at paper size, ``--trials`` seeds from ``--seed``, 2 Hz, the network
-   alone), one table1 process per policy into ``<out>/eval/<key>_seed<k>/results.json``.
+   alone), one table1 process per policy and scene into ``<out>/eval/<key>_seed<k>/<scene>/results.json``.
 3. **Verdicts**: every variant paired against the reference arm (the paper's configuration, ``paper``), episode by
    episode on the same scene and seed and training seed by training seed, and each claim of the paper judged:
    **held** when the paired difference lies beyond ``--z`` standard errors in the direction the paper claims, **not
@@ -147,25 +147,27 @@ def policies(out: str) -> dict:
     return {os.path.basename(p)[:-3]: p for p in sorted(glob.glob(os.path.join(out, "policies", "*.pt")))}
 
 
-def table1_command(args: Args, policy: str, dst: str) -> list[str]:
-    cmd = [sys.executable, os.path.join(HERE, "table1.py"), "--methods", "--scenes", *args.scenes,
+def table1_command(args: Args, policy: str, dst: str, scene: str) -> list[str]:
+    cmd = [sys.executable, os.path.join(HERE, "table1.py"), "--methods", "--scenes", scene,
            "--trials", str(args.trials), "--seed", str(args.seed), "--res-m", str(args.res_m), "--checkpoint", policy,
            "--no-oracle", "--workers", str(args.workers), "--out", dst]
     return cmd + (["--max-decisions", str(args.max_decisions)] if args.max_decisions is not None else [])
 
 
 def evaluate(args: Args) -> list[str]:
-    """table1.py for each policy whose <out>/eval/<name>/results.json is missing; returns the names run now."""
+    """table1.py for each policy and scene whose <out>/eval/<name>/<scene>/results.json is missing (one run per scene,
+    so a stopped evaluation loses at most one scene's episodes); returns the "<name>/<scene>" run now."""
     ran = []
     for name, path in policies(args.out).items():
-        dst = os.path.join(args.out, "eval", name)
-        if os.path.exists(os.path.join(dst, "results.json")):
-            continue
-        print(f"evaluating {name}: {args.trials} episodes x {len(args.scenes)} scenes", flush=True)
-        proc = subprocess.run(table1_command(args, path, dst), cwd=ROOT)
-        if proc.returncode != 0:
-            raise SystemExit(f"error: table1.py failed on {name} (exit {proc.returncode})")
-        ran.append(name)
+        for scene in args.scenes:
+            dst = os.path.join(args.out, "eval", name, scene)
+            if os.path.exists(os.path.join(dst, "results.json")):
+                continue
+            print(f"evaluating {name} in {scene}: {args.trials} episodes", flush=True)
+            proc = subprocess.run(table1_command(args, path, dst, scene), cwd=ROOT)
+            if proc.returncode != 0:
+                raise SystemExit(f"error: table1.py failed on {name} in {scene} (exit {proc.returncode})")
+            ran.append(f"{name}/{scene}")
     return ran
 
 
@@ -188,15 +190,16 @@ def episode_metrics(e: dict) -> dict:
 
 
 def load_episodes(out: str) -> dict:
-    """{(key, training seed): {(scene, episode seed): metrics}} from <out>/eval/*/results.json."""
+    """{(key, training seed): {(scene, episode seed): metrics}} from <out>/eval/<name>/<scene>/results.json."""
     rows: dict = {}
     protocol = None
-    for path in sorted(glob.glob(os.path.join(out, "eval", "*", "results.json"))):
-        name = os.path.basename(os.path.dirname(path))
+    for path in sorted(glob.glob(os.path.join(out, "eval", "*", "*", "results.json"))):
+        name = os.path.basename(os.path.dirname(os.path.dirname(path)))
         with open(path) as f:
             r = json.load(f)
         a = r["meta"]["args"]
-        prot = {k: a.get(k) for k in ("decision_hz", "coverage_goal", "res_m", "max_decisions", "map_side_m")}
+        prot = {k: a.get(k) for k in ("decision_hz", "coverage_goal", "res_m", "max_decisions", "map_side_m", "seed",
+                                      "trials")}
         if protocol is not None and prot != protocol:
             raise SystemExit(f"error: {path} was evaluated at another protocol ({prot}) than the others ({protocol})")
         protocol = prot
@@ -412,14 +415,17 @@ def draw_curves(out: str, path: str, bins: int = 30) -> bool:
 
 
 def protocol_text(out: str) -> str:
-    paths = sorted(glob.glob(os.path.join(out, "eval", "*", "results.json")))
+    paths = sorted(glob.glob(os.path.join(out, "eval", "*", "*", "results.json")))
     if not paths:
         return "No policy has been evaluated yet."
     with open(paths[0]) as f:
         a = json.load(f)["meta"]["args"]
-    return (f"Held-out episodes: {a.get('trials')} seeds from {a.get('seed')} per scene ({', '.join(a.get('scenes', []))},"
-            f" paper size), {a.get('res_m')} m/cell, {a.get('decision_hz')} Hz, the network alone, truncation "
-            f"{a.get('max_decisions') or 'the env default'}; {len(paths)} policies evaluated.")
+    scenes = sorted({os.path.basename(os.path.dirname(p)) for p in paths})
+    names = {os.path.basename(os.path.dirname(os.path.dirname(p))) for p in paths}
+    return (f"Held-out episodes: {a.get('trials')} seeds from {a.get('seed')} per scene ({', '.join(scenes)}, paper "
+            f"size), {a.get('res_m')} m/cell, {a.get('decision_hz')} Hz, the network alone, at most "
+            f"{a.get('max_decisions') or 'the env default of'} decisions; {len(paths)} (policy, scene) evaluations of "
+            f"{len(names)} policies.")
 
 
 def main(args: Args) -> dict:

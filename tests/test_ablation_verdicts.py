@@ -21,10 +21,13 @@ def episode(scene, seed, d, cov, start, done, ret, plan):
 
 
 def write_eval(out, name, episodes):
-    d = out / "eval" / name
-    d.mkdir(parents=True)
-    (d / "results.json").write_text(json.dumps(dict(meta=dict(args=PROTOCOL),
-                                                    episodes=[dict(method="map", scene="maze", seed=0)] + episodes)))
+    """One results.json per scene, as the tool's evaluation writes them."""
+    for scene in sorted({e["scene"] for e in episodes}):
+        d = out / "eval" / name / scene
+        d.mkdir(parents=True)
+        mine = [e for e in episodes if e["scene"] == scene]
+        (d / "results.json").write_text(json.dumps(dict(meta=dict(args={**PROTOCOL, "scenes": [scene]}),
+                                                        episodes=[dict(method="map", scene=scene, seed=0)] + mine)))
 
 
 def write_run(out, key, seed, wall, rss, hwm, returns):
@@ -137,7 +140,7 @@ def test_names_must_say_variant_and_seed():
 
 def test_results_at_another_protocol_are_refused(folder):
     out = folder[0]
-    d = out / "eval" / "homo_seed1"
+    d = out / "eval" / "homo_seed1" / "maze"
     d.mkdir(parents=True)
     (d / "results.json").write_text(json.dumps(dict(meta=dict(args={**PROTOCOL, "decision_hz": None}), episodes=[])))
     with pytest.raises(SystemExit, match="another protocol"):
@@ -167,8 +170,36 @@ def test_export_writes_each_finished_run_once_as_a_policy_and_its_events(tmp_pat
         assert torch.equal(got.state_dict()[k], v), k
     assert torch.load(str(out / "policies" / "homo_seed2.pt"), weights_only=False)["global_step"] == 77
     assert sorted(os.listdir(out / "events" / "homo_seed2"))[0] == "done.json"
-    cmd = av.table1_command(av.Args(out=str(out), trials=3, seed=2200), "p.pt", "dst")
+    cmd = av.table1_command(av.Args(out=str(out), trials=3, seed=2200), "p.pt", "dst", "maze")
     assert cmd[cmd.index("--trials") + 1] == "3" and cmd[cmd.index("--seed") + 1] == "2200"
-    assert cmd[cmd.index("--methods") + 1] == "--scenes" and "--no-oracle" in cmd
+    assert cmd[cmd.index("--methods") + 1] == "--scenes" and cmd[cmd.index("--scenes") + 1] == "maze"
+    assert cmd[cmd.index("--scenes") + 2] == "--trials" and "--no-oracle" in cmd
     assert cmd[cmd.index("--max-decisions") + 1] == "1000"
-    assert "--max-decisions" not in av.table1_command(av.Args(max_decisions=None), "p.pt", "dst")
+    assert "--max-decisions" not in av.table1_command(av.Args(max_decisions=None), "p.pt", "dst", "maze")
+
+
+def test_the_evaluation_runs_each_policy_and_scene_once_and_a_stopped_one_continues(tmp_path, monkeypatch):
+    (tmp_path / "policies").mkdir()
+    for name in ("paper_seed1", "homo_seed1"):
+        (tmp_path / "policies" / f"{name}.pt").write_bytes(b"")
+    done = tmp_path / "eval" / "paper_seed1" / "pillars"
+    done.mkdir(parents=True)
+    (done / "results.json").write_text("{}")  # finished before the stop
+    (tmp_path / "eval" / "paper_seed1" / "maze").mkdir()  # cut mid-run: no results.json
+    calls = []
+
+    class Done:
+        returncode = 0
+
+    monkeypatch.setattr(av.subprocess, "run", lambda cmd, cwd: calls.append(cmd) or Done())
+    ran = av.evaluate(av.Args(out=str(tmp_path)))
+    assert ran == ["homo_seed1/pillars", "homo_seed1/partitions", "homo_seed1/maze", "paper_seed1/partitions",
+                   "paper_seed1/maze"]
+    assert [c[c.index("--out") + 1] for c in calls][-1] == str(tmp_path / "eval" / "paper_seed1" / "maze")
+
+    class Failed:
+        returncode = 3
+
+    monkeypatch.setattr(av.subprocess, "run", lambda cmd, cwd: Failed())
+    with pytest.raises(SystemExit, match="table1.py failed on homo_seed1 in pillars \\(exit 3\\)"):
+        av.evaluate(av.Args(out=str(tmp_path)))
