@@ -140,3 +140,32 @@ def test_scan_points_are_any_list_of_finite_pairs(points, ok):
     else:
         with pytest.raises(ValueError, match="scan_points must be"):
             ex.update(g, RES, (0.0, 0.0), (3.0, 3.0), scan_points=points)
+
+
+def test_a_second_regrowth_counts_two_and_the_planner_is_told_each_move_of_the_frame():
+    ex = OnlineExplorer("fael", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    ex.update(g, RES, (0.0, 0.0), (3.0, 3.0))
+    handed, shift = [], ex.planner.shift
+    ex.planner.shift = lambda dxy: (handed.append(np.asarray(dxy, float).copy()), shift(dxy))  # the planner's memory
+    ex.update(pad(g, left=3), RES, (-3 * RES, 0.0), (3.0, 3.0))
+    ex.update(pad(g, left=3, down=4), RES, (-3 * RES, -4 * RES), (3.0, 3.0))
+    assert ex.canvas_regrowths == 2
+    np.testing.assert_allclose(handed, [[P * RES, 0.0], [0.0, P * RES]])  # each move of the frame, in metres
+
+
+def test_the_path_from_the_last_pose_is_marked_where_it_lies_in_a_grown_canvas():
+    """Without scan points, the straight path from the previous pose to this one is marked as scanned from, every
+    sense_every_m; the previous pose must move with the canvas when it grows under it."""
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    a, b = np.array([1.5, 3.0]), np.array([4.5, 3.0])
+    ex.update(g, RES, (0.0, 0.0), tuple(a))
+    big = pad(g, left=3)
+    ex.update(big, RES, (-3 * RES, 0.0), tuple(b))
+    assert ex.canvas_regrowths == 1
+    for t in np.linspace(0.0, 1.0, 7):  # points along the path, in the world, found in the canvas
+        p = ex.to_canvas(a + t * (b - a))
+        assert ex.scanned_from[int(p[1] / RES), int(p[0] / RES)], t
+    far = ex.to_canvas(np.array([1.5, 0.6]))  # 2.4 m off the path: never scanned from
+    assert not ex.scanned_from[int(far[1] / RES), int(far[0] / RES)]
