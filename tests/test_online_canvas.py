@@ -169,3 +169,76 @@ def test_the_path_from_the_last_pose_is_marked_where_it_lies_in_a_grown_canvas()
         assert ex.scanned_from[int(p[1] / RES), int(p[0] / RES)], t
     far = ex.to_canvas(np.array([1.5, 0.6]))  # 2.4 m off the path: never scanned from
     assert not ex.scanned_from[int(far[1] / RES), int(far[0] / RES)]
+
+
+def kept_reference(route, pos, goal):
+    """_kept_route by brute force: the route's point nearest ``pos`` (each segment sampled finely; the first of equal
+    distances), None when farther than 1 m or when what is left is of no length; else ``pos`` then every vertex after
+    that segment."""
+    route = np.asarray(route, float)
+    if len(route) < 2:
+        return None
+    best = None
+    for i in range(len(route) - 1):
+        t = np.linspace(0.0, 1.0, 20001)[:, None]
+        pts = route[i] + t * (route[i + 1] - route[i])
+        d = np.hypot(*(pts - pos).T)
+        j = int(np.argmin(d))
+        if best is None or d[j] < best[0] - 1e-6:
+            best = (d[j], i)
+    if best[0] > 1.0:
+        return None
+    rest = np.concatenate([np.asarray(pos, float)[None], route[best[1] + 1:]])
+    length = np.hypot(*np.diff(rest, axis=0).T).sum()
+    return None if length <= 1e-9 else (goal, rest)
+
+
+@pytest.mark.parametrize("route, pos", [
+    ([(0.0, 0.0), (4.0, 0.0)], (1.0, 0.5)),                           # two points: kept
+    ([(0.0, 0.0), (4.0, 0.0)], (1.0, 0.0)),                           # on it
+    ([(0.0, 0.0), (2.0, 0.0), (2.0, 3.0), (5.0, 3.0)], (2.4, 2.0)),  # nearest the second of three segments
+    ([(0.0, 0.0), (2.0, 0.0), (2.0, 3.0), (5.0, 3.0)], (4.0, 3.9)),  # the last segment, 0.9 m off
+    ([(0.0, 0.0), (2.0, 0.0), (2.0, 3.0), (5.0, 3.0)], (3.0, 4.5)),  # 1.5 m off: planned afresh
+    ([(0.0, 0.0), (3.0, 0.0)], (1.5, 1.0)),                           # exactly 1 m off: still kept
+    ([(0.0, 0.0), (3.0, 0.0)], (1.5, 1.9)),                           # 1.9 m off: afresh
+    ([(0.0, 0.0), (3.0, 0.0)], (3.0, 0.0)),                           # at the goal: nothing left
+    ([(0.0, 0.0), (3.0, 0.0)], (-0.5, 0.0)),                          # before its start: the whole route
+    ([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)], (1.0, 1.0)),               # at the goal of a bent route
+    ([(0.0, 0.0)], (0.0, 0.0)),                                       # one point: nothing to keep
+])
+def test_the_kept_route_is_the_rest_of_the_route_from_its_nearest_point(route, pos):
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0)
+    goal = np.asarray(route[-1], float)
+    ex._route, ex.pos = (goal, np.asarray(route, float)), np.asarray(pos, float)
+    got, want = ex._kept_route(), kept_reference(route, np.asarray(pos, float), goal)
+    if want is None:
+        assert got is None
+    else:
+        assert got is not None and np.array_equal(got[0], want[0])
+        np.testing.assert_allclose(got[1], want[1], atol=1e-9)
+
+
+def test_places_scanned_before_a_regrowth_stay_scanned_and_the_canvas_stays_int8():
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=3.0, canvas_margin_m=MARGIN_M)
+    g = room()
+    ex.update(g, RES, (0.0, 0.0), (1.5, 3.0))
+    ex.update(pad(g, left=3), RES, (-3 * RES, 0.0), (5.5, 3.0))  # 4 m away: beyond the LiDAR, the pose alone
+    assert ex.canvas_regrowths == 1 and ex.belief.dtype == np.int8
+    for xy in ((1.5, 3.0), (5.5, 3.0)):
+        p = ex.to_canvas(np.array(xy))
+        assert ex.scanned_from[int(p[1] / RES), int(p[0] / RES)], xy
+    mid = ex.to_canvas(np.array([3.5, 3.0]))
+    assert not ex.scanned_from[int(mid[1] / RES), int(mid[0] / RES)]  # the jump itself was not scanned from
+
+
+@pytest.mark.parametrize("k", [55, 51])
+def test_a_low_side_overflow_near_a_period_grows_by_two_periods_with_the_margin(k):
+    """Overflow plus margin past one period: two periods (the margin is not lost to the rounding)."""
+    for side in ("left", "down"):
+        ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0, canvas_margin_m=MARGIN_M)
+        g = room()
+        ex.update(g, RES, (0.0, 0.0), (3.0, 3.0))
+        big = pad(g, **{side: k})
+        ex.update(big, RES, (-k * RES if side == "left" else 0.0, -k * RES if side == "down" else 0.0), (3.0, 3.0))
+        grown = np.subtract(ex.belief.shape, g.shape)
+        assert tuple(grown) == ((2 * P, 0) if side == "down" else (0, 2 * P)), side
