@@ -242,3 +242,19 @@ def test_a_low_side_overflow_near_a_period_grows_by_two_periods_with_the_margin(
         ex.update(big, RES, (-k * RES if side == "left" else 0.0, -k * RES if side == "down" else 0.0), (3.0, 3.0))
         grown = np.subtract(ex.belief.shape, g.shape)
         assert tuple(grown) == ((2 * P, 0) if side == "down" else (0, 2 * P)), side
+
+
+def test_after_done_or_blocked_the_next_decision_plans_afresh_and_both_report_snap_and_time():
+    ex = OnlineExplorer("fael", sensor_range_m=5.0)
+    known = room()
+    known[1:-1, 30:-1] = 0  # every cell known: nothing left
+    done = ex.update(known, RES, (0.0, 0.0), (0.19, 3.05))  # on the wall cell next to free space: snapped
+    assert done.done and done.pose_snapped and done.decision_s > 0 and ex._route is None
+    goal = ex.update(room(), RES, (0.0, 0.0), (3.0, 3.0))  # unknown again: a goal, from no remembered route
+    assert not goal.done and not goal.blocked and len(goal.route) >= 2
+    cand = ex.candidates_world()
+    blocked = ex.update(room(), RES, (0.0, 0.0), (0.19, 3.05), blacklist=[(x, y, 0.05) for x, y in cand])
+    assert blocked.blocked and not blocked.done and blocked.pose_snapped and blocked.decision_s > 0
+    assert ex._route is None
+    again = ex.update(room(), RES, (0.0, 0.0), (3.0, 3.0))
+    assert not again.done and not again.blocked
