@@ -45,6 +45,8 @@ import numpy as np
 import tyro
 from report import machine_info, write_json
 
+import ppo_hetgraph_ablations as sweep
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 REFERENCE = "paper"
@@ -72,9 +74,9 @@ CLAIMS = [
 ]
 EPISODE_METRICS = ("exploration_rate", "completed", "distance_m", "return", "plan_time_s")
 RUN_METRICS = ("wall_s", "peak_rss_mib", "learner_hwm_mib", "train_return")
-#: ablation -> the keys of its arms, in the order the figure draws them (the reference last)
-ABLATIONS = {"curriculum (Fig. 3)": ["stage1", "stage4", "paper"], "encoder (Fig. 4)": ["gcn", "mha", "paper"],
-             "graph (Fig. 6)": ["homo", "paper"], "mask (Figs. 7-8)": ["nomask", "paper"]}
+#: "ablation (figure)" -> the run keys of its arms, in the sweep's own order (ppo_hetgraph_ablations.ABLATIONS)
+ABLATIONS = {f"{name} ({sweep.FIGURE[name]})": [sweep.variant_key({**sweep.PAPER, **over}) for _, over in arms]
+             for name, arms in sweep.ABLATIONS.items()}
 CURVE_TAGS = ("charts/episodic_return", "charts/exploration_rate", "charts/travel_distance")
 
 
@@ -110,7 +112,6 @@ class Args:
 def export(sweep: str, out: str) -> list[str]:
     """Each finished run of the sweep as <out>/policies/<key>_seed<k>.pt and <out>/events/<key>_seed<k>/ (skipped when
     already there). Returns the names exported now."""
-    sys.path.insert(0, ROOT)
     import torch
 
     from explore_env.training.resume import save_policy
@@ -390,12 +391,7 @@ def draw_curves(out: str, path: str, bins: int = 30) -> bool:
                 curves = []
                 for (k, _), c in sorted(series.items()):
                     if k == key and tag in c:
-                        x, y = c[tag]
-                        idx = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
-                        b = np.full(bins, np.nan)
-                        for i in range(bins):  # a bin without an episode repeats the last (NaN before the first)
-                            b[i] = y[idx == i].mean() if (idx == i).any() else (b[i - 1] if i else np.nan)
-                        curves.append(b)
+                        curves.append(sweep.binned(*c[tag], edges))  # an empty bin repeats the last
                 if not curves:
                     continue
                 a = np.array(curves)

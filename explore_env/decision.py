@@ -8,9 +8,12 @@ Out: the valid actions, the padded observation dict (with ``prev_goal``, and ``f
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from .graph.hetgraph import HetGraph, homogeneous, observation
+from .planners.classical import FAEL
 from .world.motion import polyline_cum
 
 PREV_GOAL_M = 1.0  # observation "prev_goal": how far the goal's node may have moved since it was chosen
@@ -65,17 +68,13 @@ def fael_hint(g: HetGraph, mask: np.ndarray, max_nodes: int) -> np.ndarray:
     viewpoint's utility ``gain * exp(-lam * path)`` over the largest candidate's (FAEL-like's defaults), column 1 a 1
     at FAEL-like's choice (its route's first viewpoint; ``Planner.candidates``' rule, no loop breaking: the same graph
     gives the same hint). All zeros when only staying put is valid."""
-    from types import SimpleNamespace
-
-    from .planners.classical import FAEL  # the planners import the graph, not this module
-
     hint = np.zeros((max_nodes, 2), np.float32)
     fael = FAEL()
     view = SimpleNamespace(graph=g)
     cand = fael.candidates(view, {"action_mask": mask})
     if not len(cand):
         return hint
-    util = g.attr[cand, 1] * np.exp(-fael.lam * g.dist[cand])
+    util = fael.utility(g, cand)
     top = float(util.max())
     if top > 0:
         hint[cand, 0] = util / top

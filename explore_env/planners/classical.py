@@ -162,15 +162,19 @@ class FAEL(Planner):
         self.route = bool(route)
         self.last_route: np.ndarray = np.zeros(0, np.int64)
 
+    def utility(self, g, nodes) -> np.ndarray:
+        """Each node's ``gain * exp(-lam * path)`` from the robot (``explore_env.decision.fael_hint`` shows it)."""
+        return g.attr[nodes, 1] * np.exp(-self.lam * g.dist[nodes])
+
     def choose(self, env, obs, cand):
         g = env.graph
         gain = g.attr[:, 1]
-        util = gain[cand] * np.exp(-self.lam * g.dist[cand])
+        util = self.utility(g, cand)
         local = cand[g.dist[cand] <= self.local_radius_m]
         if len(local) == 0 or not self.route:  # nothing near (or no route): the best viewpoint by the same utility
             self.last_route = np.zeros(0, np.int64)
             return cand[np.lexsort((cand, -util))[0]]
-        lu = gain[local] * np.exp(-self.lam * g.dist[local])
+        lu = self.utility(g, local)
         local = local[np.lexsort((local, -lu))[: self.max_local]]
         nodes = np.concatenate([[g.robot], local])
         D = pairwise_path_lengths(g, nodes)

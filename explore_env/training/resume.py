@@ -127,7 +127,8 @@ def args_from_dict(cls, d: dict):
 def widen_inputs(src: dict, dst: dict) -> dict:
     """``src``'s weights for a network whose state dict is ``dst``: the same, except first layers that read more
     inputs in ``dst`` (a 2-d weight with the same rows and more columns), whose new columns are zero, so the wider
-    network computes exactly what ``src`` did until it learns to read them. Any other difference is refused."""
+    network computes exactly what ``src`` did until it learns to read them. Any other difference is passed on as it is,
+for ``load_state_dict`` to refuse (``prepare_run`` has already refused another network by name)."""
     out = {}
     for k, v in src.items():
         want = dst.get(k)
