@@ -258,3 +258,22 @@ def test_after_done_or_blocked_the_next_decision_plans_afresh_and_both_report_sn
     assert ex._route is None
     again = ex.update(room(), RES, (0.0, 0.0), (3.0, 3.0))
     assert not again.done and not again.blocked
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6])
+def test_no_goal_is_offered_where_the_robot_already_scanned_from(yaw):
+    """Places scanned from show nothing new (a static world), so no candidate lies within ``visited_m`` of a scan
+    point, to a cell: checked in the world frame against the scan points themselves. Here the scans ran along the
+    frontier's edge, where the nearest standing cells (0.3 m from them) would otherwise be the viewpoints."""
+    g = room()
+    o = np.array([2.0, -1.0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    local = np.array([[5.4, y] for y in np.arange(0.3, 5.8, 0.25)])  # in the grid's frame, 1.2 m from the frontier
+    pts = o + local @ R.T
+    ex = OnlineExplorer("fael", sensor_range_m=5.0)
+    goal = ex.update(g, RES, (*o, yaw), tuple(o + R @ [3.0, 3.0]), scan_points=pts)
+    cand = ex.candidates_world()
+    assert not goal.done and len(cand) > 0
+    d = np.hypot(cand[:, None, 0] - pts[None, :, 0], cand[:, None, 1] - pts[None, :, 1]).min(1)
+    assert d.min() >= GraphParams().visited_m - RES / 2 - 1e-9, d
