@@ -10,8 +10,10 @@
 # Layout under --out:  runs/{variant_key}/seed{S}/  (the subprocess's working directory: it holds ppo_hetgraph's
 # runs/{run_name}/ with the events and checkpoint.pt, train.log, train.json and done.json), {ablation}.png,
 # summary.json, summary.md. A variant whose done.json exists (same command) is skipped on rerun; one whose training
-# was cut short resumes from its checkpoint. The paper's configuration (full curriculum, hybrid encoder,
-# heterogeneous graph, viewpoint mask) is the reference arm of all four ablations and is trained once per seed.
+# was cut short resumes from its checkpoint. The command is compared without the interpreter and the script's path,
+# so a sweep folder moved to another checkout or machine keeps its finished runs. The paper's configuration (full
+# curriculum, hybrid encoder, heterogeneous graph, viewpoint mask) is the reference arm of all four ablations and is
+# trained once per seed.
 #
 # Peak memory: psutil is not a dependency, so a thread polls /proc every 0.2 s while a run trains. peak_rss_mib is
 # the largest sampled sum of VmRSS over the run's process tree (learner + env workers); learner_hwm_mib is the
@@ -224,9 +226,11 @@ def run_job(job: dict, args: Args) -> dict:
     if os.path.exists(done_path):
         with open(done_path) as f:
             done = json.load(f)
-        if done["command"] != job["command"]:
+        if done["command"][2:] != job["command"][2:]:
             raise RuntimeError(f"{job['run_dir']} holds a finished run of another command; use another --out")
-        return dict(done, skipped=True)
+        # the folder may have moved (another checkout or machine): the run is the one beside done.json now
+        ckpts = sorted(glob.glob(os.path.join(job["run_dir"], "runs", "*", "checkpoint.pt")))
+        return dict(done, run=os.path.dirname(ckpts[-1]) if ckpts else done["run"], skipped=True)
     train_path = os.path.join(job["run_dir"], "train.json")
     if os.path.exists(train_path):  # trained earlier; only the evaluation is missing
         with open(train_path) as f:

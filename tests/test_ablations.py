@@ -2,6 +2,7 @@
 run of one ablation that must leave its figure and summary behind."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -64,3 +65,19 @@ def test_tiny_mask_ablation_writes_its_figure_and_summary_and_skips_on_rerun(tmp
     p = run(*argv, timeout=60)
     assert p.returncode == 0, p.stdout + p.stderr
     assert sorted(str(p) for p in tmp_path.glob("runs/*/seed1/runs/*/events.out.tfevents.*")) == events
+
+    # Moved to another place, as if by another checkout with another interpreter: still skipped, and the summary
+    # still reads the runs' curves and evaluations from where they are now.
+    moved = tmp_path.parent / (tmp_path.name + "_moved")
+    shutil.move(str(tmp_path), moved)
+    for done_path in moved.glob("runs/*/seed1/done.json"):
+        done = json.loads(done_path.read_text())
+        done["command"][:2] = ["/elsewhere/bin/python", "/elsewhere/ppo_hetgraph.py"]
+        done_path.write_text(json.dumps(done))
+    events = sorted(str(p) for p in moved.glob("runs/*/seed1/runs/*/events.out.tfevents.*"))
+    (moved / "summary.json").unlink()
+    p = run(*argv[:-3], "--out", str(moved), "--no-progress-bar", timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert sorted(str(p) for p in moved.glob("runs/*/seed1/runs/*/events.out.tfevents.*")) == events
+    again = json.loads((moved / "summary.json").read_text())["mask"]["variants"]
+    assert again == variants

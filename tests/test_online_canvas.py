@@ -269,7 +269,7 @@ def test_no_goal_is_offered_where_the_robot_already_scanned_from(yaw):
     o = np.array([2.0, -1.0])
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, -s], [s, c]])
-    local = np.array([[5.4, y] for y in np.arange(0.3, 5.8, 0.25)])  # in the grid's frame, 1.2 m from the frontier
+    local = np.array([[5.4, y] for y in np.arange(0.3, 5.8, 0.25)])  # in the grid's frame, 0.6 m from the frontier
     pts = o + local @ R.T
     ex = OnlineExplorer("fael", sensor_range_m=5.0)
     goal = ex.update(g, RES, (*o, yaw), tuple(o + R @ [3.0, 3.0]), scan_points=pts)
