@@ -41,7 +41,7 @@ MODULES = {
     "explore_env/robot/ros_node.py": ["tests/test_ros_conversions.py", "tests/test_goals.py",
                                       "tests/test_ros_node_inprocess.py"],
     "explore_env/robot/online.py": ["tests/test_online_frames.py", "tests/test_online.py", "tests/test_goals.py",
-                                    "tests/test_online_canvas.py"],
+                                    "tests/test_online_canvas.py", "tests/test_online_boundaries.py"],
     "explore_env/world/mapio.py": ["tests/test_mapio.py", "tests/test_mapio_reference.py"],
     "explore_env/training/run.py": ["tests/test_run_plumbing.py", "tests/test_ppo_core.py"],
     "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py",
