@@ -89,6 +89,23 @@ def test_the_defaults_are_the_documented_ones():
     assert p["max_nodes"].default == inspect.signature(HetGraphExploreEnv).parameters["max_nodes"].default
     assert p["threads"].default == 1 and p["loop_breaker"].default is True and p["canvas_margin_m"].default == 20.0
     assert p["planner"].default == "policy" and p["checkpoint"].default is None
+    ex = explorer()  # and what a call without them gets
+    assert ex.max_nodes == 2048 and ex.canvas_margin_m == 20.0
+
+
+def test_a_policy_explorer_runs_torch_on_the_threads_it_is_told_one_by_default():
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        OnlineExplorer("policy")
+        assert torch.get_num_threads() == 1
+        torch.set_num_threads(2)
+        OnlineExplorer("policy", threads=1)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
 
 
 # ------------------------------------------------------------------ the map
@@ -96,7 +113,7 @@ def test_the_defaults_are_the_documented_ones():
 def test_a_flat_array_needs_both_width_and_height():
     g = open_grid()
     for kw in ({"width": 40}, {"height": 30}, {}):
-        with pytest.raises(ValueError, match=r"a flat occupancy array \(a message's data\) needs width and height"):
+        with pytest.raises(ValueError, match=r"^a flat occupancy array \(a message's data\) needs width and height$"):
             explorer().update(g.ravel(), RES, (0.0, 0.0), (1.0, 1.0), **kw)
 
 
@@ -109,11 +126,12 @@ def test_a_one_cell_wide_map_is_a_map(h, w):
     assert isinstance(goal, Goal)
 
 
-@pytest.mark.parametrize("w, h", [(0, 1200), (1200, 0), (41, 30), (40, 31)])
-def test_a_message_whose_size_does_not_match_its_data_is_refused_with_both(w, h):
-    g = open_grid()
-    with pytest.raises(ValueError, match=rf"width {w} x height {h} = {w * h} cells, data has 1200"):
-        explorer().update(g.ravel(), RES, (0.0, 0.0), (1.0, 1.0), width=w, height=h)
+@pytest.mark.parametrize("w, h, n", [(0, 1200, 1200), (1200, 0, 1200), (41, 30, 1200), (40, 31, 1200), (0, 5, 0),
+                                     (5, 0, 0)])
+def test_a_message_whose_size_does_not_match_its_data_is_refused_with_both(w, h, n):
+    data = open_grid().ravel()[:n]
+    with pytest.raises(ValueError, match=rf"width {w} x height {h} = {w * h} cells, data has {n}$"):
+        explorer().update(data, RES, (0.0, 0.0), (1.0, 1.0), width=w, height=h)
 
 
 @pytest.mark.parametrize("w, h", [(41, 30), (40, 31), (30, 40)])
@@ -229,10 +247,19 @@ def test_a_pose_in_unknown_space_is_named_unknown():
         explorer().update(g, RES, (0.0, 0.0), (4.0, 3.0))
 
 
-def test_a_pose_on_a_free_cell_is_not_snapped():
+def test_a_pose_on_a_free_cell_is_not_snapped_and_the_belief_is_int8_cells():
     ex = explorer()
     goal = ex.update(open_grid(), RES, (0.0, 0.0), (1.05, 1.05))
     assert goal.pose_snapped is False and np.allclose(ex.pos, (1.05, 1.05))
+    assert ex.belief.dtype == np.int8 and ex.belief.shape == (30, 40)  # the env's belief convention
+
+
+def test_a_map_all_known_is_done_with_its_reason_and_time():
+    g = np.zeros((30, 40), np.int8)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = 100
+    goal = explorer().update(g, RES, (0.0, 0.0), (3.0, 3.0))
+    assert goal.done is True and goal.x is None and goal.blocked is False
+    assert goal.reason == "no reachable frontier is left: exploration is complete" and 0 < goal.decision_s < 60
 
 
 # ------------------------------------------------------------------ the map frame across calls
@@ -277,6 +304,21 @@ def test_a_move_of_exactly_the_sensor_range_marks_the_path_and_a_longer_one_the_
         return bool(ex.scanned_from[int(mid[1] / RES), int(mid[0] / RES)])
 
     assert marked_midpoint(2.0) and not marked_midpoint(2.0 + 0.3)
+
+
+def test_a_short_move_marks_its_path_not_only_its_ends():
+    """A move of 0.9 m (under twice visited_m) with sense_every_m 0.25: a place 0.35 m beside its middle is within
+    visited_m (0.5 m) of a mark on the path, and 0.57 m from both ends (a 0.1 m grid, so cells do not blur it)."""
+    res = 0.1
+    g = np.zeros((60, 120), np.int8)
+    g[:, 100:] = -1
+    ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0, sense_every_m=0.25)
+    ex.update(g, res, (0.0, 0.0), (2.0, 3.0))
+    ex.update(g, res, (0.0, 0.0), (2.9, 3.0))
+    beside = ex.to_canvas(np.array([2.45, 3.35]))
+    assert ex.scanned_from[int(beside[1] / res), int(beside[0] / res)]
+    far = ex.to_canvas(np.array([2.45, 3.75]))  # 0.75 m off the path: not
+    assert not ex.scanned_from[int(far[1] / res), int(far[0] / res)]
 
 
 def test_scan_points_refused_by_name():
