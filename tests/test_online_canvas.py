@@ -207,6 +207,8 @@ def kept_reference(route, pos, goal):
     ([(0.0, 0.0)], (0.0, 0.0)),                                       # one point: nothing to keep
     ([(0.0, 0.0), (0.6, 0.0), (0.6, 0.6)], (0.5, 0.05)),             # legs under 1 m: the first, 0.05 m off
     ([(0.0, 0.0), (3.0, 0.0)], (2.5, 0.0)),                           # half a metre left: still kept
+    ([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)], (2.0, 0.0)),               # on a vertex: a leg of no length, then 2 m
+    ([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)], (1.0, -0.3)),              # behind the second leg's start: the first's end
 ])
 def test_the_kept_route_is_the_rest_of_the_route_from_its_nearest_point(route, pos):
     ex = OnlineExplorer("nearest_frontier", sensor_range_m=5.0)
