@@ -219,6 +219,13 @@ def evaluate_checkpoint(ckpt: str, args: Args) -> dict:
     return {k.rstrip("_"): float(np.mean([r[k] for r in rows])) for k in rows[0]}
 
 
+def newest_checkpoint(run_dir: str) -> Optional[str]:
+    """The checkpoint a run folder resumes from: the last of its runs/*/checkpoint.pt by name (CleanRL's run names end
+    in the start's unix time), or None."""
+    ckpts = sorted(glob.glob(os.path.join(run_dir, "runs", "*", "checkpoint.pt")))
+    return ckpts[-1] if ckpts else None
+
+
 def run_job(job: dict, args: Args) -> dict:
     """Train (or resume, or skip) one run, then evaluate it; writes done.json. Runs in a worker process."""
     os.makedirs(job["run_dir"], exist_ok=True)
@@ -229,23 +236,22 @@ def run_job(job: dict, args: Args) -> dict:
         if done["command"][2:] != job["command"][2:]:
             raise RuntimeError(f"{job['run_dir']} holds a finished run of another command; use another --out")
         # the folder may have moved (another checkout or machine): the run is the one beside done.json now
-        ckpts = sorted(glob.glob(os.path.join(job["run_dir"], "runs", "*", "checkpoint.pt")))
-        return dict(done, run=os.path.dirname(ckpts[-1]) if ckpts else done["run"], skipped=True)
+        ckpt = newest_checkpoint(job["run_dir"])
+        return dict(done, run=os.path.dirname(ckpt) if ckpt else done["run"], skipped=True)
     train_path = os.path.join(job["run_dir"], "train.json")
     if os.path.exists(train_path):  # trained earlier; only the evaluation is missing
         with open(train_path) as f:
             train = json.load(f)
     else:
-        ckpts = sorted(glob.glob(os.path.join(job["run_dir"], "runs", "*", "checkpoint.pt")))
-        train = run_training(job, resume=ckpts[-1] if ckpts else None)
+        train = run_training(job, resume=newest_checkpoint(job["run_dir"]))
         with open(train_path, "w") as f:
             json.dump(dict(train, command=job["command"]), f, indent=1)
-    ckpts = sorted(glob.glob(os.path.join(job["run_dir"], "runs", "*", "checkpoint.pt")))
-    if not ckpts:
+    ckpt = newest_checkpoint(job["run_dir"])
+    if ckpt is None:
         raise RuntimeError(f"no checkpoint under {job['run_dir']}/runs")
-    done = dict(key=job["key"], seed=job["seed"], command=job["command"], run=os.path.dirname(ckpts[-1]),
+    done = dict(key=job["key"], seed=job["seed"], command=job["command"], run=os.path.dirname(ckpt),
                 train={k: train[k] for k in ("wall_s", "peak_rss_mib", "learner_hwm_mib")},
-                eval=evaluate_checkpoint(ckpts[-1], args))
+                eval=evaluate_checkpoint(ckpt, args))
     with open(done_path, "w") as f:
         json.dump(done, f, indent=1)
     return dict(done, skipped=False)

@@ -6,6 +6,7 @@ code under test; the defaults are pinned to the env's and the ROS node's documen
 
 import inspect
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,13 +67,10 @@ def test_max_nodes_is_at_least_two(n, ok):
 
 
 def test_an_unknown_planner_is_refused_with_the_list_of_planners():
-    with pytest.raises(ValueError, match=r"one of nearest_frontier, fael, tare, got 'astar'|one of .*, .*, got 'astar'"):
+    with pytest.raises(ValueError, match=r"^planner must be 'policy' or one of .+, got 'astar'$") as e:
         OnlineExplorer("astar")
-    try:
-        OnlineExplorer("astar")
-    except ValueError as e:
-        listed = str(e).split("one of ", 1)[1].split(", got")[0].split(", ")
-        assert {"nearest_frontier", "fael", "tare"} <= set(listed)
+    listed = str(e.value).split("one of ", 1)[1].split(", got")[0].split(", ")
+    assert {"nearest_frontier", "fael", "tare"} <= set(listed)
 
 
 def test_the_robot_settings_are_kept_as_given():
@@ -397,7 +395,8 @@ def test_the_planner_is_handed_the_goal_still_being_driven_to_and_no_hint_for_a_
 def test_a_policy_explorer_loads_the_checkpoint_it_is_given_with_the_loop_breaker_it_is_told():
     import torch
 
-    ex = OnlineExplorer("policy", checkpoint="checkpoints/drle_like.pt", loop_breaker=False, threads=1)
+    drle = Path(__file__).resolve().parent.parent / "checkpoints" / "drle_like.pt"  # wherever pytest runs from
+    ex = OnlineExplorer("policy", checkpoint=str(drle), loop_breaker=False, threads=1)
     assert ex.planner.args.encoder == "mha" and ex.planner.loop_breaker is False and torch.get_num_threads() == 1
     assert (ex.graph_kind, ex.mask_kind, ex.hint) == (ex.planner.args.graph, ex.planner.args.action_mask, False)
     assert ex.planner_name == "policy"

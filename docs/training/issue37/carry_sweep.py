@@ -21,6 +21,8 @@ import shutil
 import subprocess
 import sys
 
+from ppo_hetgraph_ablations import newest_checkpoint
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
 PROGRESS = os.path.join(HERE, "sweep_progress")
@@ -34,13 +36,13 @@ def save(sweep: str) -> None:
     for seed_dir in sorted(glob.glob(os.path.join(sweep, "runs", "*", "seed*"))):
         if os.path.exists(os.path.join(seed_dir, "done.json")):
             continue
-        ckpts = sorted(glob.glob(os.path.join(seed_dir, "runs", "*", "checkpoint.pt")), key=os.path.getmtime)
-        if not ckpts:
+        ckpt = newest_checkpoint(seed_dir)  # the one the sweep would resume from
+        if ckpt is None:
             continue
         key, seed = seed_dir.split(os.sep)[-2:]
-        dst = os.path.join(STATE, f"{key}_{seed}", os.path.basename(os.path.dirname(ckpts[-1])))
+        dst = os.path.join(STATE, f"{key}_{seed}", os.path.basename(os.path.dirname(ckpt)))
         os.makedirs(dst)
-        for f in [ckpts[-1], *glob.glob(os.path.join(os.path.dirname(ckpts[-1]), "events.out.tfevents.*"))]:
+        for f in [ckpt, *glob.glob(os.path.join(os.path.dirname(ckpt), "events.out.tfevents.*"))]:
             shutil.copy2(f, dst)
         print("cut run kept:", dst)
 
