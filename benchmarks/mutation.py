@@ -45,7 +45,7 @@ MODULES = {
     "explore_env/world/mapio.py": ["tests/test_mapio.py", "tests/test_mapio_reference.py"],
     "explore_env/training/run.py": ["tests/test_run_plumbing.py", "tests/test_ppo_core.py"],
     "explore_env/planners/oracle.py": ["tests/test_oracle_reference.py", "tests/test_teacher.py",
-                                       "tests/test_replanned_oracle.py"],
+                                       "tests/test_replanned_oracle.py", "tests/test_oracle_rules.py"],
     "benchmarks/table1.py": ["tests/test_table1_columns.py", "tests/test_boundaries_of_units.py"],
     "benchmarks/paired.py": ["tests/test_paired_agreement.py", "tests/test_commit.py"],
 }

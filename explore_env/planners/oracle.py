@@ -213,31 +213,13 @@ class OracleCover:
             gain = np.where(allowed, np.bitwise_count(vis & ~cov).sum(1), 0).astype(np.float64)
             if gain.max() <= 0:
                 break
-            ins = dist[tour[-1]][:-1].copy()  # appended at the end
-            at = np.full(len(cand), len(tour))
-            for q in range(len(tour) - 1):
-                a, b = tour[q], tour[q + 1]
-                c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
-                better = c < ins
-                ins[better], at[better] = c[better], q + 1
+            ins, at = cheapest_insertion(dist, tour)
             score = np.where(gain > 0, gain / (ins + self.cost_offset_m), -np.inf)
             k = int(np.argmax(score))
             tour.insert(int(at[k]), k)
             settle(k)
             cov = seen_by(tour)
-        # prune: drop a stop (largest detour first) while the tour still sees the goal
-        changed = True
-        while changed and len(tour) > 1:
-            changed = False
-            def detour(q):
-                a, s_ = tour[q - 1], tour[q]
-                return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
-            for q in sorted(range(1, len(tour)), key=detour, reverse=True):
-                trial = tour[:q] + tour[q + 1:]
-                if tm.count(seen_by(trial)) >= need:
-                    tour = trial
-                    changed = True
-                    break
+        tour = prune_stops(tour, dist, lambda trial: tm.count(seen_by(trial)) >= need)
         # polish the order (2-opt, Or-opt) and keep whichever drive reaches the goal sooner
         ids = tour
         D = np.array([[dist[a][b] for b in ids] for a in ids])
@@ -262,6 +244,47 @@ class OracleCover:
         _, stops_xy, path_xy, length, c, stop_ids = best
         return OracleTour(stops_xy, path_xy, length, c, len(cand), time.perf_counter() - t0,
                           np.asarray(stop_ids, np.int64))
+
+
+def cheapest_insertion(dist: dict, tour: list) -> tuple[np.ndarray, np.ndarray]:
+    """Where each candidate is cheapest to insert into an open tour, and what it adds.
+
+    ``tour`` lists stop ids, the start (-1) first; ``dist[s]`` holds the metres from stop ``s`` to every
+    candidate, then to the start (its last entry). A candidate ``k`` appended at the end adds ``dist[last][k]``;
+    put between consecutive stops ``a`` and ``b`` it adds ``dist[a][k] + dist[b][k] - dist[a][b]``. Returns
+    (metres added, the index it takes in ``tour``) per candidate; ties keep the end, then the earliest place.
+    """
+    ins = dist[tour[-1]][:-1].copy()  # appended at the end
+    at = np.full(len(ins), len(tour))
+    for q in range(len(tour) - 1):
+        a, b = tour[q], tour[q + 1]
+        c = dist[a][:-1] + dist[b][:-1] - dist[a][b]
+        better = c < ins
+        ins[better], at[better] = c[better], q + 1
+    return ins, at
+
+
+def prune_stops(tour: list, dist: dict, enough) -> list:
+    """Drop stops from an open tour (stop ids, the start first; ``dist`` as ``cheapest_insertion`` reads it) one at
+    a time while ``enough(trial)`` still holds of what is left: each round tries the stops by their detour, the
+    largest first (the metres the tour saves without it: its two legs less the leg that replaces them, or its one
+    leg for the last stop; ties in tour order), drops the first that may go, and starts again; it stops when no
+    stop may go."""
+    changed = True
+    while changed and len(tour) > 1:
+        changed = False
+
+        def detour(q):
+            a, s_ = tour[q - 1], tour[q]
+            return dist[a][s_] + (dist[s_][tour[q + 1]] - dist[a][tour[q + 1]] if q + 1 < len(tour) else 0.0)
+
+        for q in sorted(range(1, len(tour)), key=detour, reverse=True):
+            trial = tour[:q] + tour[q + 1:]
+            if enough(trial):
+                tour = trial
+                changed = True
+                break
+    return tour
 
 
 def oracle_tour(truth: np.ndarray, start_xy, res_m: float, sensor_range_m: float, coverage_goal: float = 0.95,

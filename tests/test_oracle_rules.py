@@ -1,0 +1,380 @@
+"""The oracle's rules one at a time, each against a reference that does not share its code: the cheapest insertion
+and the prune recomputed from whole tour lengths by brute force, and the replanned oracle's decision rules (hold,
+reached, seen, the goal on the way) in a straight corridor, where every geodesic between two cells of its centre
+row is a whole number of quarter metres, so the rules' boundaries can be hit exactly."""
+
+import math
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from explore_env.planners import oracle
+from explore_env.world.lidar import scan
+from explore_env.world.maps import FREE, UNKNOWN
+
+RES = 0.25  # a quarter metre: sums of cell steps are exact in binary
+ROW = 4  # the corridor's centre row
+
+
+# --------------------------------------------------------------------------- tours by brute force
+
+def open_length(tour, D):
+    """The length of an open tour (stop ids, the start -1 first) under a full matrix ``D`` (start last)."""
+    return float(sum(D[a][b] for a, b in zip(tour[:-1], tour[1:])))
+
+
+def random_metric(rng, n):
+    """Manhattan distances between random lattice points: a metric in whole metres (exact sums); the start last."""
+    p = rng.integers(0, 6, size=(n + 1, 2))
+    D = np.abs(p[:, None, :] - p[None, :, :]).sum(-1).astype(np.float64)
+    return {k: D[k] for k in range(n)} | {-1: D[n]}, D
+
+
+@pytest.mark.parametrize("trial", range(40))
+def test_cheapest_insertion_is_the_least_added_length_over_every_place(trial):
+    rng = np.random.default_rng(trial)
+    n = int(rng.integers(1, 7))
+    dist, D = random_metric(rng, n)
+    Dd = {a: {b: D[a][b] for b in range(-1, n)} for a in range(-1, n)}
+    stops = list(rng.permutation(n)[: int(rng.integers(0, n))])
+    tour = [-1] + [int(s) for s in stops]
+    ins, at = oracle.cheapest_insertion(dist, tour)
+    base = open_length(tour, Dd)
+    for k in range(n):
+        places = [len(tour)] + list(range(1, len(tour)))  # the end first, then front to back: the tie order
+        added = [open_length(tour[:p] + [k] + tour[p:], Dd) - base for p in places]
+        best = int(np.argmin(added))  # the first of equal ones
+        assert ins[k] == added[best]
+        assert at[k] == places[best]
+
+
+def test_cheapest_insertion_between_two_stops_counts_both_legs_less_the_one_replaced():
+    # start S=-1 at 0, stop 0 at 10 on a line; candidate 1 at 5 goes between them for nothing, candidate 2 at 12
+    # is cheapest at the end (2 m), candidate 3 at -1 at the front (2 m: 1 + 11 - 10), and the stop itself adds
+    # nothing at the end (a tie with its place before itself, which the end wins)
+    x = {-1: 0.0, 0: 10.0, 1: 5.0, 2: 12.0, 3: -1.0}
+    dist = {a: np.array([abs(x[a] - x[b]) for b in (0, 1, 2, 3, -1)]) for a in x}
+    ins, at = oracle.cheapest_insertion(dist, [-1, 0])
+    assert ins.tolist() == [0.0, 0.0, 2.0, 2.0]
+    assert at.tolist() == [2, 1, 2, 1]
+    ins, at = oracle.cheapest_insertion(dist, [-1])  # no stop yet: each goes at the end, from the start
+    assert ins.tolist() == [10.0, 5.0, 12.0, 1.0] and at.tolist() == [1, 1, 1, 1]
+
+
+def reference_prune(tour, D, enough):
+    while len(tour) > 1:
+        base = open_length(tour, D)
+        saved = [(base - open_length(tour[:q] + tour[q + 1:], D), q) for q in range(1, len(tour))]
+        for _, q in sorted(saved, key=lambda sq: (-sq[0], sq[1])):  # the largest saving first, ties in tour order
+            trial = tour[:q] + tour[q + 1:]
+            if enough(trial):
+                tour = trial
+                break
+        else:
+            return tour
+    return tour
+
+
+@pytest.mark.parametrize("trial", range(40))
+def test_the_prune_drops_the_stop_that_saves_most_while_the_rest_is_enough(trial):
+    rng = np.random.default_rng(100 + trial)
+    n = int(rng.integers(1, 7))
+    dist, D = random_metric(rng, n)
+    Dd = {a: {b: D[a][b] for b in range(-1, n)} for a in range(-1, n)}
+    sets = [set(rng.choice(8, size=int(rng.integers(1, 5)), replace=False).tolist()) for _ in range(n)]
+    need = int(rng.integers(1, 8))
+    tour = [-1] + [int(s) for s in rng.permutation(n)]
+
+    def enough(trial_tour):
+        return len(set().union(*[sets[k] for k in trial_tour[1:]])) >= need
+
+    got = oracle.prune_stops(list(tour), dist, enough)
+    assert got == reference_prune(list(tour), Dd, enough)
+    if enough(got):  # no stop of what is left may go: each one is needed
+        assert all(not enough(got[:q] + got[q + 1:]) for q in range(1, len(got)))
+
+
+def test_the_prune_keeps_a_tour_of_the_start_alone_and_one_stop_that_is_needed():
+    dist = {-1: np.array([3.0, 0.0]), 0: np.array([0.0, 3.0])}
+    assert oracle.prune_stops([-1], dist, lambda t: True) == [-1]
+    assert oracle.prune_stops([-1, 0], dist, lambda t: len(t) > 1) == [-1, 0]
+    assert oracle.prune_stops([-1, 0], dist, lambda t: True) == [-1]
+
+
+# --------------------------------------------------------------------------- the corridor
+
+def corridor(cols=50):
+    """A corridor five cells wide (rows 2-6, 1.25 m) along x; the lattice's candidates lie on its centre row at
+    columns 4, 12, 20, ... (every 2 m)."""
+    t = np.ones((9, cols), bool)
+    t[2:7, 1:cols - 1] = False
+    return t
+
+
+def xy(col, row=ROW):
+    return np.array([(col + 0.5) * RES, (row + 0.5) * RES])
+
+
+def stand_in(t, pos, node_cols, graph_dist, belief=None, coverage_goal=0.95, node_rows=None):
+    """The parts of the env the replanned oracle reads: the true map, the robot's place, the belief, the graph's
+    node positions and path lengths from the robot."""
+    rows = [ROW] * len(node_cols) if node_rows is None else node_rows
+    return SimpleNamespace(
+        truth=t, res_m=RES, sensor_range_m=2.0, coverage_goal=coverage_goal, pos=np.asarray(pos, np.float64),
+        belief=np.full(t.shape, UNKNOWN, np.int8) if belief is None else belief,
+        graph=SimpleNamespace(pos=np.array([xy(c, r) for c, r in zip(node_cols, rows)]),
+                              dist=np.asarray(graph_dist, np.float64)))
+
+
+def holding(planner, env, stop, gain0=0):
+    """``planner`` reset on ``env`` at its start, then holding candidate ``stop`` as if it had chosen it."""
+    planner.reset(env)
+    planner.stop, planner._gain0 = stop, gain0
+    planner._stop_d = planner.cover.metres_from(int(planner.cover.cand_nodes[stop]))[0]
+    return planner
+
+
+def test_the_corridors_candidates_and_geodesics_are_as_drawn():
+    t = corridor()
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, min_clearance_m=0.1)
+    assert cover.cand.tolist() == [[ROW, c] for c in (4, 12, 20, 28, 36, 44)]
+    d = cover.metres_from(int(cover.cand_nodes[5]))[0]
+    for c in range(1, 49):
+        assert d[cover.node_of(xy(c))] == abs(c - 44) * RES  # straight along the centre row, exact
+
+
+def test_each_decision_heads_for_the_candidate_nearest_the_stop_of_those_on_the_way():
+    """The goal rule against brute force: of the candidates whose graph path plus the true map's geodesic on to
+    the held stop is within ``slack_m`` of the least such sum (the bound included), the one nearest the stop;
+    ties: the shorter graph path, then the lower node id. Geodesics on the centre row are exact, and graph path
+    lengths and slacks whole quarter metres, so sums land on the bound exactly."""
+    t = corridor()
+    rng = np.random.default_rng(7)
+    hit_bound = 0
+    for _ in range(150):
+        n = int(rng.integers(2, 9))
+        cols = rng.integers(3, 48, size=n)
+        gdist = rng.integers(1, 30, size=n) * RES
+        slack = float(rng.integers(0, 9)) * RES
+        planner = oracle.ReplannedOracle(reach_m=0.5, slack_m=slack)
+        env = stand_in(t, xy(2), cols, gdist)  # the robot at column 2, 10.5 m from the stop at column 44
+        holding(planner, env, 5)
+        cand = rng.permutation(n)
+        a = planner.choose(env, None, cand)
+        d_stop = np.abs(cols - 44) * RES
+        via = gdist + d_stop
+        on_way = [j for j in range(n) if via[j] <= via.min() + slack]
+        hit_bound += any(via[j] == via.min() + slack for j in on_way) and slack > 0
+        assert a == min(on_way, key=lambda j: (d_stop[j], gdist[j], j))
+        assert planner.stop == 5 and planner.replans == 0  # held: neither reached nor seen
+    assert hit_bound > 10  # the bound itself was tested
+
+
+def test_a_stop_within_reach_m_is_reached_banned_and_replaced_by_one_new_tour():
+    t = corridor()
+    env = stand_in(t, xy(2), [10, 40, 45], [0.5, 9.0, 11.0])
+    planner = holding(oracle.ReplannedOracle(reach_m=1.5), env, 5)
+    env.pos = xy(38)  # 6 cells, exactly 1.5 m from the stop at column 44
+    planner.choose(env, None, np.array([0, 1, 2]))
+    assert 5 in planner.banned and planner.stop != 5 and planner.replans == 1
+    planner = holding(oracle.ReplannedOracle(reach_m=1.5), env, 5)
+    env.pos = xy(37)  # 1.75 m: not within reach, and column 40 and 45 are nearer the stop than the robot
+    assert planner.choose(env, None, np.array([0, 1, 2])) == 2 and planner.stop == 5 and not planner.banned
+
+
+def test_a_stop_no_candidate_is_nearer_than_the_robot_counts_as_reached():
+    t = corridor()
+    env = stand_in(t, xy(37), [10, 30, 37], [5.0, 2.0, 1.0])  # the nearest candidate to the stop: as near as the robot
+    planner = holding(oracle.ReplannedOracle(reach_m=0.5), env, 5)
+    planner.choose(env, None, np.array([0, 1, 2]))
+    assert 5 in planner.banned and planner.replans == 1
+    env = stand_in(t, xy(37), [10, 30, 38], [5.0, 2.0, 1.0])  # one a cell nearer: held
+    planner = holding(oracle.ReplannedOracle(reach_m=0.5), env, 5)
+    assert planner.choose(env, None, np.array([0, 1, 2])) == 2 and planner.stop == 5 and planner.replans == 0
+
+
+def fresh_left(t, stop_col, belief, reach):
+    """Reachable cells not yet known that one scan from the stop sees on the true map, counted afresh."""
+    seen = np.full(t.shape, UNKNOWN, np.int8)
+    scan(t, seen, xy(stop_col), 2.0, RES)
+    return int(np.count_nonzero((seen != UNKNOWN) & (belief == UNKNOWN) & reach))
+
+
+def test_what_a_held_stop_still_adds_is_a_fresh_scans_count():
+    t = corridor()
+    env = stand_in(t, xy(2), [10], [1.0])
+    planner = holding(oracle.ReplannedOracle(), env, 4)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        belief = np.where(rng.random(t.shape) < 0.5, FREE, UNKNOWN).astype(np.int8)
+        bits = planner.cover.bits(belief != UNKNOWN)
+        assert planner._left(bits) == fresh_left(t, 36, belief, planner.cover.tm.reach) > 0
+
+
+@pytest.mark.parametrize("extra, let_go", [(0, False), (1, True)])
+def test_a_held_stop_is_let_go_when_it_adds_less_than_keep_frac_of_what_it_did(extra, let_go):
+    """Seen: a held stop goes when what it adds falls strictly below ``keep_frac`` of what it added when chosen."""
+    t = corridor()
+    env = stand_in(t, xy(2), [10, 30], [1.0, 6.0])
+    planner = oracle.ReplannedOracle(keep_frac=0.25)
+    planner.reset(env)
+    left = fresh_left(t, 44, env.belief, planner.cover.tm.reach)
+    holding(planner, env, 5, gain0=4 * left + extra)  # left == 0.25 gain0: kept; a cell more: let go
+    planner.choose(env, None, np.array([0, 1]))
+    assert (planner.replans == 1) == let_go and not planner.banned
+
+
+def test_a_held_stop_that_added_one_cell_goes_once_that_cell_is_seen():
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)  # everything known: the stop adds nothing now
+    env = stand_in(t, xy(2), [10, 30], [1.0, 6.0], belief=belief)
+    planner = holding(oracle.ReplannedOracle(keep_frac=0.25), env, 5, gain0=1)
+    a = planner.choose(env, None, np.array([1, 0]))
+    assert planner.replans == 1 and planner.stop is None  # let go; nothing left to plan for
+    assert a == 0  # with no tour left, the candidate with the shortest graph path
+    planner = holding(oracle.ReplannedOracle(keep_frac=0.25), env, 5, gain0=0)  # chosen for its legs: kept
+    assert planner.choose(env, None, np.array([1, 0])) == 1 and planner.stop == 5 and planner.replans == 0
+
+
+def test_with_no_tour_left_the_goal_is_the_shortest_graph_path_ties_to_the_lower_node():
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    env = stand_in(t, xy(2), [10, 20, 30, 40], [2.0, 1.0, 1.0, 3.0], belief=belief)
+    planner = oracle.ReplannedOracle()
+    planner.reset(env)
+    assert planner.choose(env, None, np.array([3, 2, 1, 0])) == 1
+    assert planner.stop is None and planner.replans == 1
+    planner.reset(env)
+    assert planner.replans == 0 and planner.stop is None and not planner.banned
+
+
+def test_a_tour_of_one_stop_is_driven_to_not_dropped():
+    """The one cell left unseen (column 48's centre) is seen only from the last candidate (column 44): the tour
+    has that one stop, and the goal is the candidate nearest it, not the one with the shortest graph path."""
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    belief[ROW, 48] = UNKNOWN
+    env = stand_in(t, xy(2), [5, 46], [0.5, 11.0], belief=belief, coverage_goal=1.0)
+    planner = oracle.ReplannedOracle()
+    planner.reset(env)
+    assert planner.cover.tour(xy(2), belief != UNKNOWN).stop_ids.tolist() == [5]
+    assert planner.choose(env, None, np.array([0, 1])) == 1 and planner.stop == 5 and planner.replans == 1
+
+
+def test_the_tour_sees_the_last_unseen_cell_from_the_only_stop_that_sees_it():
+    """Greedy to the last cell: one reachable cell left, seen by one candidate alone (it adds exactly one cell)."""
+    t = corridor()
+    known = ~t
+    known[ROW, 48] = False
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, coverage_goal=1.0, min_clearance_m=0.1)
+    o = cover.tour(xy(2), known)
+    assert o.stop_ids.tolist() == [5] and o.coverage == 1.0
+
+
+def test_a_replan_after_reaching_bans_the_stop_and_plans_over_what_is_known():
+    """Known: everything but the corridor's far end, which only the last candidate sees. Reached there, the
+    stop is banned, and the new tour, over what the belief leaves unseen without it, has no stop: the goal
+    is then the shortest graph path. Planned without the ban, or over nothing known, it would have one."""
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    belief[2:7, 47:49] = UNKNOWN
+    env = stand_in(t, xy(2), [10, 44], [0.5, 5.0], belief=belief, coverage_goal=1.0)
+    planner = holding(oracle.ReplannedOracle(reach_m=1.5), env, 5)
+    env.pos = xy(38)  # 1.5 m from the stop: reached
+    assert planner.choose(env, None, np.array([0, 1])) == 0
+    assert planner.banned == {5} and planner.stop is None and planner.replans == 1
+
+
+def test_a_lattice_of_one_candidate_reached_leaves_the_shortest_graph_path():
+    t = corridor(cols=15)  # one candidate, at column 4 (column 12 is too near the wall)
+    env = stand_in(t, xy(10), [2, 7], [1.0, 0.5])  # 1.5 m from it, seeing all but column 1
+    planner = oracle.ReplannedOracle()
+    planner.reset(env)
+    assert len(planner.cover.cand) == 1
+    assert planner.choose(env, None, np.array([0, 1])) == 1  # its stop reached at once, and banned
+    assert planner.banned == {0} and planner.replans == 2 and planner.stop is None
+
+
+def test_the_grid_node_zero_counts_for_the_robot_and_for_a_candidate():
+    """Node 0 is the first cell the robot may drive on (row 2, column 1): a robot there is 0.96 m from the stop at
+    column 4, within reach; a candidate there is the one nearest that stop."""
+    t = corridor()
+    env = stand_in(t, xy(1, 2), [12], [2.0])
+    planner = holding(oracle.ReplannedOracle(reach_m=1.5), env, 0)
+    assert planner.cover.node_of(env.pos) == 0
+    planner.choose(env, None, np.array([0]))
+    assert 0 in planner.banned
+    # the candidate on node 0 (0.96 m from the stop) against one 2 m from it
+    env = stand_in(t, xy(30), [1, 12], [5.0, 2.0], node_rows=[2, ROW])
+    planner = holding(oracle.ReplannedOracle(reach_m=0.5), env, 0)
+    assert planner.choose(env, None, np.array([0, 1])) == 0
+    # and against one 0.75 m from it (row 4, column 1): node 0's own geodesic, not its neighbour's (0.71 m)
+    env = stand_in(t, xy(30), [1, 1], [5.0, 5.0], node_rows=[2, ROW])
+    planner = holding(oracle.ReplannedOracle(reach_m=0.5), env, 0)
+    assert planner.choose(env, None, np.array([0, 1])) == 1
+
+
+def test_a_robot_off_the_drivable_cells_never_counts_as_within_reach():
+    """The robot's cell a wall (no grid node): it is reached only if no candidate is nearer the stop, never by
+    reach_m (the last grid node, 1.21 m from the stop at column 44, stands in for nothing)."""
+    t = corridor()
+    env = stand_in(t, xy(2), [40, 46], [3.0, 4.0])
+    planner = holding(oracle.ReplannedOracle(reach_m=1.5), env, 5)
+    env.pos = xy(0, 0)
+    assert planner.cover.node_of(env.pos) == -1
+    assert planner.choose(env, None, np.array([0, 1])) == 1 and planner.stop == 5 and not planner.banned
+
+
+def test_the_replanned_oracles_settings_defaults_and_fresh_state():
+    p = oracle.ReplannedOracle()
+    assert (p.reach_m, p.keep_frac, p.slack_m) == (1.5, 0.25, 3.0)
+    assert p.cover is None and p.stop is None and p.banned == set() and p.replans == 0
+    for kw in (dict(keep_frac=0.0), dict(keep_frac=1.0), dict(slack_m=0.0), dict(reach_m=0.5)):
+        oracle.ReplannedOracle(**kw)  # the bounds themselves are allowed
+    with pytest.raises(RuntimeError, match=r"^ReplannedOracle\.choose before reset\(env\)$"):
+        p.choose(None, None, np.array([0]))
+
+
+def test_reset_builds_the_cover_for_the_envs_own_coverage_goal():
+    t = corridor()
+    env = stand_in(t, xy(2), [10], [1.0], coverage_goal=0.5)
+    p = oracle.ReplannedOracle()
+    p.reset(env)
+    assert p.cover.coverage_goal == 0.5 and p.cover.need == math.ceil(0.5 * p.cover.tm.n_reach)
+
+
+# --------------------------------------------------------------------------- the cover's tour
+
+def test_a_tour_may_start_on_the_first_grid_node_and_nothing_known_is_no_known_array():
+    t = corridor()
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, min_clearance_m=0.1)
+    assert cover.node_of(xy(1, 2)) == 0
+    assert cover.tour(xy(1, 2)).coverage >= 0.95
+    a, b = cover.tour(xy(2)), cover.tour(xy(2), np.zeros(t.shape, bool))
+    assert a.stop_ids.tolist() == b.stop_ids.tolist() and a.length_m == b.length_m and a.coverage == b.coverage
+
+
+def test_along_a_polyline_whose_first_step_has_no_length():
+    pts = oracle._along(np.array([[0.0, 0.0], [0.0, 0.0], [3.0, 0.0]]), 1.0)
+    np.testing.assert_allclose(pts, [[1, 0], [2, 0], [3, 0]])
+    np.testing.assert_allclose(oracle._along(np.array([[0.0, 0.0], [0.5, 0.0]]), 1.0), [[0.5, 0.0]])  # shorter than a step
+    np.testing.assert_allclose(oracle._along(np.array([[2.0, 1.0], [2.0, 1.0]]), 1.0), [[2.0, 1.0]])  # no length
+
+
+def test_oracle_tour_passes_its_cost_offset_on_and_times_itself():
+    t = np.ones((60, 80), bool)
+    t[1:-1, 1:-1] = False
+    for r, c in ((12, 15), (12, 50), (35, 30), (40, 60)):
+        t[r:r + 6, c:c + 6] = True
+    start = (1.0, 1.0)
+    for off in (0.5, 2.0, 40.0):
+        t0 = time.perf_counter()
+        o = oracle.oracle_tour(t, start, 0.2, 3.0, cost_offset_m=off)
+        wall = time.perf_counter() - t0
+        ref = oracle.OracleCover(t, start, 0.2, 3.0, cost_offset_m=off).tour(start)
+        assert o.stop_ids.tolist() == ref.stop_ids.tolist() and o.length_m == ref.length_m
+        assert 0 < o.time_s <= wall
+    default = oracle.oracle_tour(t, start, 0.2, 3.0)
+    assert default.stop_ids.tolist() == oracle.OracleCover(t, start, 0.2, 3.0).tour(start).stop_ids.tolist()
