@@ -92,7 +92,7 @@ def test_a_leg_runs_from_cell_to_cell_through_free_space_no_longer_than_the_grid
             assert not truth[int(y / RES), int(x / RES)]
 
 
-@pytest.mark.parametrize("goal, every", [(0.3, 0.5), (0.6, 0.5), (0.6, 1.3), (0.99, 0.5)])
+@pytest.mark.parametrize("goal, every", [(0.3, 0.5), (0.6, 0.5), (0.6, 1.3), (0.99, 0.5), (1.0, 0.5)])
 def test_the_drive_is_cut_at_the_first_sample_that_reaches_the_goal(goal, every):
     truth = room(14, 150)  # a 30 m corridor
     start = np.array([1.0, 1.4])
@@ -119,14 +119,27 @@ def test_the_drive_is_cut_at_the_first_sample_that_reaches_the_goal(goal, every)
     np.testing.assert_allclose(cut[-1], points_at(path, polyline_cum(path), np.array([length]))[0])
 
 
-def test_a_drive_that_starts_covered_does_not_move():
+@pytest.mark.parametrize("goal", [0.95, 1.0])
+def test_a_drive_that_starts_covered_does_not_move(goal):
     truth = room(14, 30)
     reach = true_reach(truth, (7, 5), RES, ROBOT_RADIUS_M)
     belief = np.full(truth.shape, UNKNOWN, np.int8)
     scan(truth, belief, (3.0, 1.4), 4.0, RES)
+    assert np.count_nonzero(belief[reach] != UNKNOWN) == reach.sum()  # the start's scan sees it all: exactly 1.0
     path = np.array([[3.0, 1.4], [5.0, 1.4]])
+    cut, length, cov = oracle._drive_until_covered(truth, reach, belief, path, RES, 4.0, goal, 0.5)
+    assert length == 0.0 and np.array_equal(cut, path[:1]) and cov == 1.0
+
+
+def test_a_drive_of_one_metre_is_driven():
+    truth = room(14, 150)  # a 30 m corridor: a metre's scans see far from all of it
+    reach = true_reach(truth, (7, 5), RES, ROBOT_RADIUS_M)
+    belief = np.full(truth.shape, UNKNOWN, np.int8)
+    scan(truth, belief, (1.0, 1.4), 4.0, RES)
+    path = np.array([[1.0, 1.4], [2.0, 1.4]])  # exactly 1 m
     cut, length, cov = oracle._drive_until_covered(truth, reach, belief, path, RES, 4.0, 0.95, 0.5)
-    assert length == 0.0 and np.array_equal(cut, path[:1]) and cov >= 0.95
+    assert length == 1.0 and np.array_equal(cut, path) and cov < 0.95
+    assert cov == pytest.approx(seen_count(truth, reach, [(1.0, 1.4), (1.5, 1.4), (2.0, 1.4)]) / reach.sum())
 
 
 def test_the_candidate_lattice_of_an_empty_room_counted_by_hand():

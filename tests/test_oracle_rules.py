@@ -13,6 +13,7 @@ import pytest
 from explore_env.planners import oracle
 from explore_env.world.lidar import scan
 from explore_env.world.maps import FREE, UNKNOWN
+from explore_env.world.motion import points_at, polyline_cum
 
 RES = 0.25  # a quarter metre: sums of cell steps are exact in binary
 ROW = 4  # the corridor's centre row
@@ -378,3 +379,44 @@ def test_oracle_tour_passes_its_cost_offset_on_and_times_itself():
         assert 0 < o.time_s <= wall
     default = oracle.oracle_tour(t, start, 0.2, 3.0)
     assert default.stop_ids.tolist() == oracle.OracleCover(t, start, 0.2, 3.0).tour(start).stop_ids.tolist()
+
+
+def recount(t, start, path, known, reach, every=0.5):
+    """Coverage of ``reach`` after a fresh drive: the known cells, the start's scan, then scans every ``every`` m
+    along ``path`` up to each sample; returns (samples, coverage after each)."""
+    belief = np.full(t.shape, UNKNOWN, np.int8)
+    belief[known] = FREE
+    scan(t, belief, np.asarray(start, np.float64), 2.0, RES)
+    cum = polyline_cum(path)
+    samples = np.append(np.arange(every, cum[-1], every), cum[-1]) if cum[-1] > 0 else np.zeros(0)
+    cov = []
+    for p in points_at(path, cum, samples) if len(samples) else []:
+        scan(t, belief, p, 2.0, RES)
+        cov.append(np.count_nonzero(belief[reach] != UNKNOWN) / reach.sum())
+    return samples, np.array(cov)
+
+
+@pytest.mark.parametrize("known_to", [None, 30])
+def test_a_whole_corridor_needs_the_one_stop_that_sees_its_far_end_and_is_cut_where_it_does(known_to):
+    """Goal 1.0 from column 2: every cell must be seen, and only the last candidate (column 44) sees column 48, while
+    the drive to it passes every other cell; so the pruned tour is that one stop, driven until its scans see the
+    last cell (recounted by fresh scans every 0.5 m, with the known cells counted; none before the cut is
+    enough)."""
+    t = corridor()
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, coverage_goal=1.0, min_clearance_m=0.1)
+    known = None if known_to is None else (~t) & (np.arange(t.shape[1]) <= known_to)[None, :]
+    t0 = time.perf_counter()
+    o = cover.tour(xy(2), known)
+    assert 0 < o.time_s <= time.perf_counter() - t0
+    assert o.stop_ids.tolist() == [5] and o.coverage == 1.0
+    samples, cov = recount(t, xy(2), o.path_xy, np.zeros(t.shape, bool) if known is None else known,
+                           cover.tm.reach)
+    assert samples[-1] == pytest.approx(o.length_m) and cov[-1] == 1.0 and (cov[:-1] < 1.0).all()
+
+
+def test_a_candidate_off_the_drivable_cells_is_never_the_goal():
+    t = corridor()
+    env = stand_in(t, xy(2), [0, 40, 20], [0.5, 9.0, 4.0], node_rows=[0, ROW, ROW])  # node 0 lies in the wall
+    planner = holding(oracle.ReplannedOracle(reach_m=0.5, slack_m=100.0), env, 5)
+    assert planner.cover.node_of(env.graph.pos[0]) == -1
+    assert planner.choose(env, None, np.array([0, 1, 2])) == 1
