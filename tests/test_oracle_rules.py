@@ -420,3 +420,102 @@ def test_a_candidate_off_the_drivable_cells_is_never_the_goal():
     planner = holding(oracle.ReplannedOracle(reach_m=0.5, slack_m=100.0), env, 5)
     assert planner.cover.node_of(env.graph.pos[0]) == -1
     assert planner.choose(env, None, np.array([0, 1, 2])) == 1
+
+
+# --------------------------------------------------------------------------- the map-knowing teacher's stops
+
+def teacher_stand_in(rng, t):
+    """A graph on the corridor's centre row: nodes at distinct columns joined in column order (path lengths are
+    column differences, in closed form), one of them the robot, some joined to nothing (unreachable), some with no
+    belief gain; a belief with random cells known."""
+    n = int(rng.integers(3, 10))
+    cols = np.sort(rng.choice(np.arange(2, 48), size=n, replace=False))
+    lone = rng.random(n) < 0.15
+    robot = int(rng.choice(np.flatnonzero(~lone)))
+    linked = np.flatnonzero(~lone)
+    edges = np.stack([linked[:-1], linked[1:]], 1) if len(linked) > 1 else np.zeros((0, 2), np.int64)
+    weights = (cols[edges[:, 1]] - cols[edges[:, 0]]) * RES if len(edges) else np.zeros(0)
+    path = np.where(lone[:, None] | lone[None, :], np.inf, np.abs(cols[:, None] - cols[None, :]) * RES)
+    np.fill_diagonal(path, 0.0)
+    attr = np.zeros((n, 3))
+    attr[:, 1] = np.where(rng.random(n) < 0.7, rng.integers(1, 50, n), 0)
+    g = SimpleNamespace(n=n, pos=np.array([xy(c) for c in cols]), attr=attr, robot=robot, edges=edges,
+                        weights=weights, dist=path[robot])
+    belief = np.where(rng.random(t.shape) < rng.uniform(0.0, 0.9), FREE, UNKNOWN).astype(np.int8)
+    belief[t] = np.where(rng.random(t.shape) < 0.5, 2, UNKNOWN)[t]
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, min_clearance_m=0.1)  # for its reachable cells only
+    reach = cover.tm.reach
+    env = SimpleNamespace(graph=g, truth=t, belief=belief, _reach=reach, _n_reach=int(reach.sum()),
+                          coverage_goal=float(rng.choice([0.3, 0.6, 0.95, 1.0])), sensor_range_m=2.0, res_m=RES)
+    return env, path
+
+
+def reference_teacher_stops(env, cand, path, min_new, offset):
+    """The documented rule, by sets and whole tour lengths: score candidates with belief gain (all if none has
+    any); cover the cells still needed, each round inserting, at its cheapest place (the end first, then front to
+    back), the candidate with the most new true cells per metre added plus ``offset``, among those adding at least
+    max(min_new, 1) cells and reachable; until the cells still needed (at most all they see) are covered."""
+    g, t = env.graph, env.truth
+    scored = [int(c) for c in cand if g.attr[c, 1] > 0] or [int(c) for c in cand]
+    target = (env.belief == UNKNOWN) & env._reach
+    need = math.ceil(env.coverage_goal * env._n_reach) - (env._n_reach - int(target.sum()))
+    if need <= 0:
+        return []
+    sets = []
+    for c in scored:
+        seen = np.full(t.shape, UNKNOWN, np.int8)
+        scan(t, seen, g.pos[c], env.sensor_range_m, env.res_m)
+        sets.append({int(i) for i in np.flatnonzero((seen != UNKNOWN) & target)})
+    union = set().union(*sets)
+    if not union:
+        return []
+    need = min(need, len(union))
+
+    def length(tour):
+        return sum(path[a, b] for a, b in zip(tour[:-1], tour[1:]))
+
+    tour, left, seen = [g.robot], set(union), 0
+    while seen < need:
+        best = None
+        for j, c in enumerate(scored):
+            gain = len(sets[j] & left)
+            base = length(tour)
+            places = [len(tour)] + list(range(1, len(tour)))
+            added = [length(tour[:p] + [c] + tour[p:]) - base for p in places]
+            q = int(np.argmin(added))
+            if gain < max(min_new, 1.0) or not np.isfinite(added[q]):
+                continue
+            score = gain / (added[q] + offset)
+            if best is None or score > best[0]:
+                best = (score, j, places[q])
+        if best is None:
+            break
+        _, j, p = best
+        tour.insert(p, scored[j])
+        seen += len(sets[j] & left)
+        left -= sets[j]
+    return tour[1:]
+
+
+@pytest.mark.parametrize("trial", range(30))
+def test_the_teachers_stops_follow_the_documented_cover_rule(trial):
+    rng = np.random.default_rng(500 + trial)
+    t = corridor()
+    env, path = teacher_stand_in(rng, t)
+    min_new = float(rng.choice([0.0, 1.0, 5.0, 30.0]))
+    offset = float(rng.choice([0.0, 2.0, 10.0]))
+    cand = np.array([k for k in rng.permutation(env.graph.n) if k != env.graph.robot])
+    teacher = oracle.TruthTeacher(cost_offset_m=offset, min_new_cells=min_new)
+    got = teacher.stops(env, cand)
+    assert got.dtype == np.int64
+    assert got.tolist() == reference_teacher_stops(env, cand, path, min_new, offset)
+
+
+def test_the_teachers_stops_with_nothing_left_to_see_are_none():
+    rng = np.random.default_rng(1)
+    env, path = teacher_stand_in(rng, corridor())
+    env.belief = np.where(env.truth, 2, FREE).astype(np.int8)
+    cand = np.array([k for k in range(env.graph.n) if k != env.graph.robot])
+    got = oracle.TruthTeacher().stops(env, cand)
+    assert got.dtype == np.int64 and got.shape == (0,)
+    assert oracle.TruthTeacher().cost_offset_m == 2.0

@@ -397,14 +397,10 @@ class TruthTeacher(TARE):
         need = min(need, len(cells))
         while seen < need:
             gain = cover[:, left].sum(1).astype(np.float64)
-            ins = dist[tour[-1]][:-1].copy()  # appended at the end
-            at = np.full(len(scored), len(tour))
-            for q in range(len(tour) - 1):
-                c = dist[tour[q]][:-1] + dist[tour[q + 1]][:-1] - dist[tour[q]][tour[q + 1]]
-                better = c < ins
-                ins[better], at[better] = c[better], q + 1
-            score = np.where((gain >= max(self.min_new_cells, 1.0)) & np.isfinite(ins),
-                             gain / (ins + self.cost_offset_m), -np.inf)
+            ins, at = cheapest_insertion(dist, tour)
+            with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 at no cost offset: masked out here
+                score = np.where((gain >= max(self.min_new_cells, 1.0)) & np.isfinite(ins),
+                                 gain / (ins + self.cost_offset_m), -np.inf)
             k = int(np.argmax(score))
             if not np.isfinite(score[k]):
                 break
