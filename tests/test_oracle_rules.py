@@ -519,3 +519,63 @@ def test_the_teachers_stops_with_nothing_left_to_see_are_none():
     got = oracle.TruthTeacher().stops(env, cand)
     assert got.dtype == np.int64 and got.shape == (0,)
     assert oracle.TruthTeacher().cost_offset_m == 2.0
+
+
+def test_grid_nodes_at_the_maps_edges():
+    """A map whose free cells touch its edge: the cell at row 0, column 0 is a grid node; a point on the far
+    edge (x = W res or y = H res) lies outside and has none."""
+    t = np.ones((10, 12), bool)
+    t[0:6, 0:8] = False  # free up to the low edges
+    cover = oracle.OracleCover(t, (0.5, 0.5), RES, 2.0)
+    assert cover.node_of((0.1, 0.1)) == cover.tm.index[0, 0] == 0
+    assert cover.node_of((1.1, 0.1)) == cover.tm.index[0, 4] and cover.node_of((0.1, 1.1)) == cover.tm.index[4, 0]
+    assert cover.nodes_of(np.array([[12 * RES, 0.1], [0.1, 10 * RES], [-0.01, 0.1], [0.1, -0.01]])).tolist() == [-1] * 4
+
+
+def test_a_lattice_of_every_cell_keeps_the_cells_beside_a_wall_at_their_clearance():
+    """Spacing one cell: every free cell is on the lattice; a cell beside a wall has (1 - 0.5) cells of clearance,
+    0.1 m at 0.2 m/cell, so at min_clearance_m 0.1 all 64 free cells of a walled 10 x 10 room are candidates, and
+    at 0.11 only the 36 not beside a wall."""
+    t = np.ones((10, 10), bool)
+    t[1:-1, 1:-1] = False
+    assert len(oracle.OracleCover(t, (1.0, 1.0), 0.2, 2.0, spacing_m=0.2, min_clearance_m=0.1).cand) == 64
+    assert len(oracle.OracleCover(t, (1.0, 1.0), 0.2, 2.0, spacing_m=0.2, min_clearance_m=0.11).cand) == 36
+
+
+def test_candidates_lie_in_the_starts_own_room_only():
+    t = np.ones((20, 41), bool)
+    t[1:-1, 1:20] = False  # the start's room
+    t[1:-1, 21:40] = False  # a sealed room beside it
+    cover = oracle.OracleCover(t, (1.0, 1.0), 0.2, 2.0)
+    assert len(cover.cand) and (cover.cand[:, 1] < 20).all()
+    assert cover.tm.move.sum() == 18 * 19 and not cover.tm.move[:, 21:].any()
+
+
+def test_the_tour_takes_the_polished_order_when_it_drives_shorter():
+    """A small Partitions map (seed 0) where the stops' insertion order drives 10.5 m longer than the order 2-opt
+    finds: the tour's drive is no longer than its stops driven in any order (each order's legs on the true map,
+    cut where its scans first reach the goal)."""
+    import itertools
+
+    import gymnasium as gym
+
+    import explore_env  # noqa: F401  (registers the env)
+    from explore_env.world.specs import ROBOT
+
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="partitions", map_side_m=(24.0, 30.0), res_m=0.4,
+                   sensor_range_m=8.0).unwrapped
+    env.reset(seed=0)
+    cover = oracle.OracleCover(env.truth, env.pos, env.res_m, env.sensor_range_m)
+    o = cover.tour(env.pos)
+    assert len(o.stop_ids) == 2
+    lengths = []
+    for perm in itertools.permutations(o.stop_ids.tolist()):
+        nodes = [cover.node_of(env.pos)] + [int(cover.cand_nodes[k]) for k in perm]
+        path = np.concatenate([env.pos[None]] + [cover.tm.leg(cover.metres_from(a)[1], a, b)[1:]
+                                                 for a, b in zip(nodes[:-1], nodes[1:])])
+        belief = np.full(env.truth.shape, UNKNOWN, np.int8)
+        scan(env.truth, belief, env.pos, env.sensor_range_m, env.res_m)
+        _, length, c = oracle._drive_until_covered(env.truth, cover.tm.reach, belief, path, env.res_m,
+                                                   env.sensor_range_m, 0.95, ROBOT.sense_every_m)
+        lengths.append(length if c >= 0.95 else np.inf)
+    assert o.length_m == pytest.approx(min(lengths)) and max(lengths) > min(lengths) + 5.0
