@@ -579,3 +579,75 @@ def test_the_tour_takes_the_polished_order_when_it_drives_shorter():
                                                    env.sensor_range_m, 0.95, ROBOT.sense_every_m)
         lengths.append(length if c >= 0.95 else np.inf)
     assert o.length_m == pytest.approx(min(lengths)) and max(lengths) > min(lengths) + 5.0
+
+
+def line_teacher_env(t, robot_col, node_cols, belief, coverage_goal, gains=None):
+    """The teacher's stand-in on the corridor's centre row with the given belief: nodes joined in column order."""
+    cols = np.asarray(node_cols)
+    n = len(cols)
+    edges = np.stack([np.arange(n - 1), np.arange(1, n)], 1)
+    attr = np.zeros((n, 3))
+    attr[:, 1] = 0 if gains is None else gains
+    robot = int(np.flatnonzero(cols == robot_col)[0])
+    g = SimpleNamespace(n=n, pos=np.array([xy(c) for c in cols]), attr=attr, robot=robot, edges=edges,
+                        weights=np.diff(cols) * RES, dist=np.abs(cols - robot_col) * RES)
+    reach = oracle.OracleCover(t, xy(2), RES, 2.0, min_clearance_m=0.1).tm.reach
+    env = SimpleNamespace(graph=g, truth=t, belief=belief, _reach=reach, _n_reach=int(reach.sum()),
+                          coverage_goal=coverage_goal, sensor_range_m=2.0, res_m=RES)
+    path = np.abs(cols[:, None] - cols[None, :]) * RES
+    return env, path, np.array([k for k in range(n) if k != robot])
+
+
+def test_the_teacher_covers_a_last_single_cell_even_with_no_belief_gain_anywhere():
+    """One reachable cell left unseen, seen only from the node at column 44: at goal 1.0 exactly one cell is
+    still needed, and the teacher's one stop is that node. No node has belief gain, so every candidate is scored."""
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    belief[ROW, 48] = UNKNOWN
+    env, path, cand = line_teacher_env(t, 10, [4, 10, 20, 44], belief, 1.0)
+    got = oracle.TruthTeacher(min_new_cells=1.0).stops(env, cand)
+    assert got.tolist() == [3] == reference_teacher_stops(env, cand, path, 1.0, 2.0)
+
+
+def test_the_teacher_has_no_stop_when_no_candidate_sees_what_is_still_needed():
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    belief[2:7, 47:49] = UNKNOWN  # seen from column 40 on; the nodes stop at column 20
+    env, path, cand = line_teacher_env(t, 10, [4, 10, 20], belief, 1.0, gains=[3, 3, 3])
+    got = oracle.TruthTeacher(min_new_cells=1.0).stops(env, cand)
+    assert got.dtype == np.int64 and got.shape == (0,)
+
+
+def test_the_teacher_stops_as_soon_as_the_cells_still_needed_are_covered():
+    """Unknown: ten cells at the far end (seen from column 44) and five at the near end (from column 4). At a
+    goal that needs exactly ten more cells, the far node (ten cells for 6 m) is chosen first and is enough."""
+    t = corridor()
+    belief = np.where(t, 2, FREE).astype(np.int8)
+    belief[2:7, 47:49] = UNKNOWN
+    belief[2:7, 1] = UNKNOWN
+    env, path, cand = line_teacher_env(t, 20, [4, 20, 44], belief, 0.979, gains=[5, 0, 10])
+    still = math.ceil(0.979 * env._n_reach) - (env._n_reach - 15)
+    assert still == 10
+    got = oracle.TruthTeacher(min_new_cells=1.0).stops(env, cand)
+    assert got.tolist() == [2] == reference_teacher_stops(env, cand, path, 1.0, 2.0)
+
+
+def test_the_drive_counts_the_cells_already_known_when_it_is_cut():
+    """The corridor's far part known (columns 30 on): from column 2 the tour must see columns 1-29 only; its drive
+    is cut at the first 0.5 m sample whose scans, with the known cells, reach the goal of 1.0."""
+    t = corridor()
+    known = (~t) & (np.arange(t.shape[1]) >= 30)[None, :]
+    cover = oracle.OracleCover(t, xy(2), RES, 2.0, coverage_goal=1.0, min_clearance_m=0.1)
+    o = cover.tour(xy(2), known)
+    assert o.coverage == 1.0 and len(o.stop_ids) >= 1
+    samples, cov = recount(t, xy(2), o.path_xy, known, cover.tm.reach)
+    assert samples[-1] == pytest.approx(o.length_m) and cov[-1] == 1.0 and (cov[:-1] < 1.0).all()
+    assert o.length_m < 44 * RES - 2 * RES  # never driven to the far end, which is known
+
+
+def test_a_tour_at_no_cost_offset_still_reaches_its_goal():
+    t = np.ones((60, 80), bool)
+    t[1:-1, 1:-1] = False
+    t[20:26, 30:36] = True
+    o = oracle.oracle_tour(t, (1.0, 1.0), 0.2, 3.0, cost_offset_m=0.0)
+    assert o.coverage >= 0.95 and len(o.stop_ids) >= 2

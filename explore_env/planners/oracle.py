@@ -214,7 +214,8 @@ class OracleCover:
             if gain.max() <= 0:
                 break
             ins, at = cheapest_insertion(dist, tour)
-            score = np.where(gain > 0, gain / (ins + self.cost_offset_m), -np.inf)
+            with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 at no cost offset: masked out here
+                score = np.where(gain > 0, gain / (ins + self.cost_offset_m), -np.inf)
             k = int(np.argmax(score))
             tour.insert(int(at[k]), k)
             settle(k)
