@@ -11,6 +11,11 @@ for each mutant, the tests that execute the mutated function. Killed: a test fai
 test passed. Each survivor is listed with its diff (``mutmut show``) so it can be killed by a new test or explained
 as equivalent in docs/mutation.md.
 
+To check new tests against chosen survivors without mutating the module again (while its source is unchanged),
+copy the new tests into the module's scratch folder and run ``python -m mutmut run <mutant name> ...`` there
+(names as ``results/mutation.json`` lists them); a changed source needs a whole new run, since mutmut names its
+mutants by their order in each function.
+
 (Earlier mutmut wheels, 3.2.3 among them, install a top-level ``tests`` package into site-packages and fail on
 today's pytest; this project's ``tests`` is a regular package, so ``tests.<helper>`` imports resolve here anyway.)
 """
