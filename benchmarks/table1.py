@@ -50,8 +50,9 @@ from explore_env.world.specs import ROBOT, hz_label, positive
 class Args:
     methods: list[str] = field(default_factory=lambda: list(METHODS))
     """classical planners to run: nearest_frontier, fael, tare (the policy comes with --checkpoint); also teacher,
-    issue 26's teacher that knows the true map, and oracle_replan, the first stop of the oracle's tour from where
-    the robot is (references, like the oracle, never classical rows)"""
+    issue 26's teacher that knows the true map, oracle_replan, the first stop of the oracle's tour from where
+    the robot is, and fael_rollout, FAEL-like improved by rollouts on a copy of the world (references, like the
+    oracle, never classical rows)"""
     scenes: list[str] = field(default_factory=lambda: list(PAPER_SCENES))
     """generated scenes to run (ignored with --map-dir)"""
     trials: int = 10
@@ -179,6 +180,10 @@ def run_task(task: dict) -> dict:
             planner = TruthTeacher()
         elif task["method"] == "oracle_replan":  # the oracle's first stop from where the robot is (issue 33)
             planner = ReplannedOracle()
+        elif task["method"] == "fael_rollout":  # FAEL-like's alternatives tried on a copy of the world (issue 33)
+            from explore_env.planners.rollout import RolloutFAEL
+
+            planner = RolloutFAEL()
         else:
             planner = make_planner(task["method"])
         _init_worker()  # again: the policy has just imported torch
@@ -449,7 +454,7 @@ def merge_runs(prev: dict, episodes: list[dict], maps: list[dict]) -> list[dict]
     return [e for e in prev["episodes"] if key(e) not in here]
 
 
-TABLE_METHODS = METHODS + ("teacher", "oracle_replan")  # the classical planners, and two that know the map
+TABLE_METHODS = METHODS + ("teacher", "oracle_replan", "fael_rollout")  # the classical planners, three that know the map
 
 
 def check_args(args: Args) -> None:

@@ -1,0 +1,103 @@
+"""FAEL-like improved by rollouts (``explore_env.planners.rollout``), against FAEL-like itself run beside it: with no
+alternative it is FAEL-like to the metre; with alternatives it is never longer from the same start (one step of
+policy iteration); and every option runs as it was simulated, so the winning rollouts' metres never grow and the
+episode ends on the last one's."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import explore_env  # noqa: F401
+from explore_env.episode import run_episode
+from explore_env.planners.classical import FAEL
+from explore_env.planners.rollout import RolloutFAEL
+
+CASES = [("pillars", 24.0, 0), ("pillars", 24.0, 1), ("maze", 24.0, 2), ("partitions", 24.0, 3)]
+
+
+def make_env(scene, side, res_m=0.4):
+    return gym.make("explore_env/HetGraphExplore-v0", scene=scene, map_side_m=side, res_m=res_m, decision_hz=2)
+
+
+@pytest.mark.parametrize("scene,side,seed", CASES[:2])
+def test_without_alternatives_it_is_fael_to_the_metre(scene, side, seed):
+    env = make_env(scene, side)
+    f = run_episode(env, FAEL(), seed, keep_trajectory=True)
+    p = RolloutFAEL(alternatives=0)
+    r = run_episode(env, p, seed, keep_trajectory=True)
+    assert r["distance_m"] == f["distance_m"] and r["decisions"] == f["decisions"]
+    np.testing.assert_array_equal(r["trajectory"], f["trajectory"])
+    assert p.rollouts == 0 and p.evaluations >= f["decisions"] // p.hold
+
+
+@pytest.mark.parametrize("scene,side,seed", CASES)
+def test_never_longer_than_fael_and_every_option_runs_as_simulated(scene, side, seed):
+    env = make_env(scene, side)
+    f = run_episode(env, FAEL(), seed)
+    p = RolloutFAEL()
+    r = run_episode(env, p, seed)
+    assert f["completed"] and r["completed"]
+    assert r["distance_m"] <= f["distance_m"] + 1e-9
+    assert p.rollouts >= len(p.best) > 0
+    metres = [m for done, m in p.best]
+    assert all(done for done, _ in p.best)
+    # the first evaluation's "follow FAEL-like" rollout is FAEL-like's episode: its winner is no longer
+    assert metres[0] <= f["distance_m"] + 1e-9
+    assert all(b <= a + 1e-9 for a, b in zip(metres[:-1], metres[1:]))
+    assert r["distance_m"] == pytest.approx(metres[-1], abs=1e-9)
+
+
+def test_it_changes_fael_somewhere_and_gains_there():
+    """On these small maps the rollouts find a shorter episode on at least one (a planner that always kept
+    FAEL-like's choice would pass the test above)."""
+    gains = []
+    for scene, side, seed in CASES:
+        env = make_env(scene, side)
+        f = run_episode(env, FAEL(), seed)
+        p = RolloutFAEL()
+        r = run_episode(env, p, seed)
+        gains.append((f["distance_m"] - r["distance_m"], p.changed))
+    assert any(g > 0.5 and c > 0 for g, c in gains)
+    assert all(c > 0 for g, c in gains if g > 1e-9)
+
+
+def test_options_are_fael_first_then_distinct_viewpoints_away_from_the_robot():
+    env = make_env("pillars", 24.0)
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    p = RolloutFAEL(alternatives=3)
+    p.reset(u)
+    opts = p.options(u, obs)
+    assert opts[0] == ("fael", None) and 1 < len(opts) <= 4
+    own = u.graph.pos[FAEL()(u, obs)]
+    here = np.asarray(u.pos)
+    seen = [own]
+    valid = u.graph.pos[np.flatnonzero(obs["action_mask"][: u.graph.n])]
+    for kind, xy in opts[1:]:
+        assert kind == "goal"
+        assert np.min(np.linalg.norm(valid - xy, axis=1)) < 1e-6  # a viewpoint the robot may choose now
+        assert np.hypot(*(xy - here)) > p.reach_m
+        assert min(np.hypot(*(xy - s)) for s in seen) > p.match_m
+        seen.append(xy)
+    # asking for the options leaves FAEL-like's state as it was
+    assert p.fael._goal_xy is None and not p.fael._states
+
+
+@pytest.mark.parametrize("kw", [dict(hold=0), dict(alternatives=-1)])
+def test_bad_settings_are_refused(kw):
+    with pytest.raises(ValueError, match=next(iter(kw))):
+        RolloutFAEL(**kw)
+
+
+def test_table1_offers_it_as_a_reference_row():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import table1
+
+    assert "fael_rollout" in table1.TABLE_METHODS
+    rec = table1.run_task(dict(method="fael_rollout", scene="pillars", trial=0, seed=0, fig_trial=-1,
+                               map_side_m=20.0, res_m=0.4, sensor_range_m=None, decision_hz=2.0,
+                               coverage_goal=0.95, max_decisions=None, map_path=None))
+    assert rec["method"] == "fael_rollout" and rec["completed"] and rec["label"].startswith("FAEL-like with rollouts")
