@@ -160,9 +160,13 @@ class Args:
     policy's cross-entropy to the label joins the loss (the policy never reads the map); 0: the paper's PPO alone"""
     teacher_decay: float = 0.5
     """with --teacher-coef: its weight falls linearly to zero over this fraction of the run"""
-    teacher: Literal["truth", "fael", "oracle"] = "truth"
-    """with --teacher-coef: the labels' teacher: truth (knows the true map), fael (FAEL-like on the belief) or oracle
-    (the first stop of the oracle's tour over what is still unseen, on the true map)"""
+    teacher: Literal["truth", "fael", "oracle", "rollout"] = "truth"
+    """with --teacher-coef: the labels' teacher: truth (knows the true map), fael (FAEL-like on the belief), oracle
+    (the first stop of the oracle's tour over what is still unseen, on the true map) or rollout (FAEL-like improved
+    by rollouts on a copy of the world, one label every --teacher-every decisions)"""
+    teacher_every: int = 8
+    """with --teacher rollout: label one decision in this many (a label is 3 rollouts of FAEL-like to the episode's
+    end, about a second on the 40-60 m training maps)"""
     teacher_topk: int = 0
     """with --teacher-coef: imitate only the labels among the policy's own K likeliest choices (0: every label)"""
     num_minibatches: int = 4
@@ -274,6 +278,10 @@ def main(args: Args) -> None:
     kw = env_kwargs(args, run_map_side(args))
     if args.teacher_coef:  # the training envs label each decision (evaluation envs never do)
         kw["teacher"] = args.teacher
+        if args.teacher == "rollout":
+            from explore_env.planners.rollout import RolloutTeacher
+
+            kw["teacher"] = RolloutTeacher(every=args.teacher_every)
     run_name, run_dir, ckpt_path = run_paths(args)
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda

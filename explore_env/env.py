@@ -50,21 +50,33 @@ def reward_scale_ok(lam: float, r_f: float, gamma: float, horizon: int, step_cos
     return lam * step_cost_m < (gamma ** horizon) * r_f
 
 
-TEACHERS = ("truth", "fael", "oracle")
+TEACHERS = ("truth", "fael", "oracle", "rollout")
 
 
 def make_teacher(teacher: bool | str | None):
     """The env's labelling teacher from its ``teacher`` argument: False / None for none, True or "truth" for the
     teacher that knows the true map, "fael" for FAEL-like on the belief, "oracle" for the first stop of the oracle's
-    tour over what is still unseen (``ReplannedOracle``, which also knows the true map)."""
+    tour over what is still unseen (``ReplannedOracle``, which also knows the true map), "rollout" for FAEL-like
+    improved by rollouts on a copy of the world, labelling one decision in eight
+    (``explore_env.planners.rollout.RolloutTeacher``; it knows the map too); or a teacher object itself (anything with
+    ``reset(env)`` and ``teacher(env, obs) -> node or -1``, e.g. ``RolloutTeacher(every=4)``)."""
     if teacher is None or teacher is False:
         return None
+    if not isinstance(teacher, (bool, str)):
+        if callable(teacher) and callable(getattr(teacher, "reset", None)):
+            return teacher
+        raise ValueError(f"teacher must be one of False, True, {', '.join(map(repr, TEACHERS))} or a teacher "
+                         f"object with reset(env) and teacher(env, obs), got {teacher!r}")
     if teacher is True or teacher == "truth":
         return TruthTeacher()
     if teacher == "fael":
         return FAEL()
     if teacher == "oracle":
         return ReplannedOracle()
+    if teacher == "rollout":
+        from .planners.rollout import RolloutTeacher
+
+        return RolloutTeacher()
     raise ValueError(f"teacher must be one of False, True, {', '.join(map(repr, TEACHERS))}, got {teacher!r}")
 
 
@@ -168,7 +180,8 @@ class HetGraphExploreEnv(gym.Env):
       (``explore_env.planners.oracle.TruthTeacher``; training only: the label reads the ground truth); "fael",
       FAEL-like on the belief the learner sees (``explore_env.planners.classical.FAEL``, issue 33's clone arm);
       "oracle", the first stop of the oracle's tour over what is still unseen (``ReplannedOracle``; it reads the
-      ground truth too).
+      ground truth too); "rollout", FAEL-like improved by rollouts on a copy of the world, one label every eight
+      decisions (-1 for none between; ``explore_env.planners.rollout.RolloutTeacher``), or a teacher object.
     - ``fael_hint``: add the observation's ``fael_hint`` (FAEL-like's utilities and choice on the belief, a network
       input of issue 33's arm; ``ppo_hetgraph.py --fael-hint``).
     - ``render_mode``: None or "rgb_array".

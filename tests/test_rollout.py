@@ -101,3 +101,57 @@ def test_table1_offers_it_as_a_reference_row():
                                map_side_m=20.0, res_m=0.4, sensor_range_m=None, decision_hz=2.0,
                                coverage_goal=0.95, max_decisions=None, map_path=None))
     assert rec["method"] == "fael_rollout" and rec["completed"] and rec["label"].startswith("FAEL-like with rollouts")
+
+
+def test_as_a_teacher_it_labels_one_decision_in_every_from_the_learners_state():
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=24, res_m=0.4, decision_hz=2,
+                   teacher="rollout")
+    u = env.unwrapped
+    assert u.teacher.every == 8
+    obs, info = env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    labelled = []
+    for n in range(20):
+        a = info["teacher_action"]
+        if n % 8:
+            assert a == -1
+        else:
+            labelled.append(n)
+            assert obs["action_mask"][a] == 1
+            ref = RolloutFAEL()  # a fresh planner at this state takes the same first action
+            ref.reset(u)
+            assert ref(u, obs) == a
+        obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
+        if term or trunc:
+            break
+    assert labelled[:2] == [0, 8] and u.teacher.labels == len(labelled)
+
+
+def test_a_teacher_object_is_taken_as_it_is_and_a_wrong_one_is_refused():
+    from explore_env.planners.rollout import RolloutTeacher
+
+    t = RolloutTeacher(every=3)
+    env = gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, res_m=0.4, teacher=t)
+    assert env.unwrapped.teacher is t
+    with pytest.raises(ValueError, match="teacher object"):
+        gym.make("explore_env/HetGraphExplore-v0", scene="maze", map_side_m=20, teacher=3.5)
+    with pytest.raises(ValueError, match="every must be at least 1"):
+        RolloutTeacher(every=0)
+
+
+def test_teacher_every_is_checked_by_name():
+    from tests.test_teacher import args
+
+    with pytest.raises(ValueError, match="--teacher-every must be at least 1, got 0"):
+        args(teacher_every=0)
+
+
+@pytest.mark.slow
+def test_a_run_with_the_rollout_teacher_imitates_its_labels(tmp_path):
+    from tests.test_ppo_e2e import TINY, only_run_dir, run, scalars
+
+    proc = run(TINY + ["--exp-name", "t5", "--total-timesteps", "128", "--teacher-coef", "1.0", "--teacher",
+                       "rollout", "--teacher-every", "2"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    s = scalars(only_run_dir(tmp_path, "t5"))
+    assert len(s["losses/teacher_ce"]) >= 1 and all(0 < v < 10 for v in s["losses/teacher_ce"])

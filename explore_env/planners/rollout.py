@@ -174,3 +174,36 @@ class RolloutFAEL:
                 return a
             self._option = None
         return int(self.fael(env, obs))  # unreachable in practice: "fael" always acts
+
+
+class RolloutTeacher(RolloutFAEL):
+    """The rollout planner as a DAgger teacher (``HetGraphExploreEnv(teacher="rollout")``, ``ppo_hetgraph.py --teacher
+    rollout``): at every ``every``-th decision of an episode (its first included) it evaluates the options from the
+    learner's own state, FAEL-like fresh there (the learner drove, not FAEL-like), and labels the first action of the
+    winner; every other decision gets no label (-1, which the imitation loss skips). A label costs ``1 +
+    alternatives`` rollouts of FAEL-like to the episode's end: about a second on the 40-60 m training maps."""
+
+    name = "rollout_teacher"
+
+    def __init__(self, every: int = 8, **kw):
+        if int(every) < 1:
+            raise ValueError(f"every must be at least 1 decision, got {every!r}")
+        super().__init__(**kw)
+        self.every = int(every)
+        self._n = 0
+        self.labels = 0
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self._n = self.labels = 0
+
+    def __call__(self, env, obs) -> int:
+        n, self._n = self._n, self._n + 1
+        if n % self.every:
+            return -1
+        self.fael = FAEL(**self.fael_kw)
+        self.fael.reset(env)
+        option = self._evaluate(env, obs)
+        a = self._act(option, self.fael, env, obs)
+        self.labels += 1
+        return int(self.fael(env, obs)) if a is None else int(a)

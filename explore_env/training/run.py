@@ -43,6 +43,8 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
                          f"and {args.teacher_decay}")
     if getattr(args, "teacher_topk", 0) < 0:
         raise ValueError(f"--teacher-topk must be at least 0, got {args.teacher_topk}")
+    if getattr(args, "teacher_every", 1) < 1:
+        raise ValueError(f"--teacher-every must be at least 1, got {args.teacher_every}")
     args.world_size = world_size
     if args.local_num_envs is not None:
         args.num_envs = args.local_num_envs * world_size
