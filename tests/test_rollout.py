@@ -90,11 +90,7 @@ def test_bad_settings_are_refused(kw):
 
 
 def test_table1_offers_it_as_a_reference_row():
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import table1
+    from benchmarks import table1
 
     assert "fael_rollout" in table1.TABLE_METHODS
     rec = table1.run_task(dict(method="fael_rollout", scene="pillars", trial=0, seed=0, fig_trial=-1,

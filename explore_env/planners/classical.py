@@ -43,7 +43,8 @@ from .tours import coverage_pairs, greedy_set_cover, pairwise_path_lengths, rout
 
 METHODS = ("nearest_frontier", "fael", "tare")
 LABELS = {"nearest_frontier": "Nearest frontier", "fael": "FAEL-like", "tare": "TARE-like", "oracle": "Oracle",
-          "teacher": "Teacher (true map)", "oracle_replan": "Oracle replanned (true map)"}
+          "teacher": "Teacher (true map)", "oracle_replan": "Oracle replanned (true map)",
+          "fael_rollout": "FAEL-like with rollouts (true map)"}
 
 
 # --------------------------------------------------------------------------- planners

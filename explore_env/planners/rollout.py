@@ -29,8 +29,6 @@ import numpy as np
 
 from .classical import FAEL, LABELS, Planner
 
-LABELS.setdefault("fael_rollout", "FAEL-like with rollouts (true map)")
-
 
 class RolloutFAEL:
     """FAEL-like improved by rollouts on a copy of the true world (module docstring).
@@ -59,7 +57,6 @@ class RolloutFAEL:
         self.fael = FAEL(**self.fael_kw)
         self._option: tuple | None = None  # (kind, goal_xy or None, decisions left)
         self.rollouts = self.rollout_decisions = self.changed = self.evaluations = 0
-        self.loops_broken = 0
         self.best: list[tuple[bool, float]] = []
 
     def reset(self, env) -> None:
@@ -67,8 +64,12 @@ class RolloutFAEL:
         self.fael.reset(env)
         self._option = None
         self.rollouts = self.rollout_decisions = self.changed = self.evaluations = 0
-        self.loops_broken = 0
         self.best = []
+
+    @property
+    def loops_broken(self) -> int:
+        """How often FAEL-like's loop breaker acted while it drove (``run_episode`` records it)."""
+        return self.fael.loops_broken
 
     # ------------------------------------------------------------------ options
 
@@ -170,7 +171,6 @@ class RolloutFAEL:
             if a is not None:
                 left -= 1
                 self._option = None if left <= 0 else (kind, xy, left)
-                self.loops_broken = self.fael.loops_broken
                 return a
             self._option = None
         return int(self.fael(env, obs))  # unreachable in practice: "fael" always acts
