@@ -83,7 +83,54 @@ def test_options_are_fael_first_then_distinct_viewpoints_away_from_the_robot():
     assert p.fael._goal_xy is None and not p.fael._states
 
 
-@pytest.mark.parametrize("kw", [dict(hold=0), dict(alternatives=-1)])
+def expected_choice(results, margin):
+    """The rule, written out: an alternative's completed metres count ``margin`` longer; completed before cut;
+    ties to the earlier option."""
+    keys = [(not done, m + (margin if i else 0.0)) for i, (done, m) in enumerate(results)]
+    return min(range(len(keys)), key=lambda i: (keys[i], i))
+
+
+@pytest.mark.parametrize("scene,seed", [("pillars", 0), ("pillars", 1), ("maze", 2)])
+def test_a_margin_keeps_fael_unless_an_alternative_wins_by_more(scene, seed):
+    """At states along FAEL-like's own episode, each option played out unbounded, by hand; the planner's choice
+    under each margin is the rule's over those outcomes (its bounded rollouts stop only options that lose)."""
+    env = make_env(scene, 24.0)
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    f = FAEL()
+    f.reset(u)
+    chosen = {m: [] for m in (0.0, 2.0, 3.5, 1e9)}
+    for n in range(50):
+        if n % 10 == 0:
+            ref = RolloutFAEL()
+            ref.reset(u)
+            opts = ref.options(u, obs)
+            results = [ref._play(o, u, obs) for o in opts]
+            for margin, got in chosen.items():
+                p = RolloutFAEL(margin_m=margin)
+                p.reset(u)
+                o = p._evaluate(u, obs)
+                k = expected_choice(results, margin)
+                assert o[0] == opts[k][0] and np.array_equal(o[1], opts[k][1]), (n, margin, results)
+                assert p.best == [results[k]] and p.changed == int(k != 0)
+                got.append(k)
+        obs, _, term, trunc, _ = env.step(int(f(u, obs)))
+        if term or trunc:
+            break
+    assert any(chosen[0.0]) and not any(chosen[1e9])  # the states include a change, and a huge margin keeps none
+    assert sum(map(bool, chosen[3.5])) <= sum(map(bool, chosen[2.0])) <= sum(map(bool, chosen[0.0]))
+
+
+def test_with_a_huge_margin_it_is_fael_to_the_metre():
+    env = make_env("pillars", 24.0)
+    f = run_episode(env, FAEL(), 1, keep_trajectory=True)
+    p = RolloutFAEL(margin_m=1e9)
+    r = run_episode(env, p, 1, keep_trajectory=True)
+    np.testing.assert_array_equal(r["trajectory"], f["trajectory"])
+    assert p.rollouts > 0 and p.changed == 0
+
+
+@pytest.mark.parametrize("kw", [dict(hold=0), dict(alternatives=-1), dict(margin_m=-1.0), dict(margin_m=float("nan"))])
 def test_bad_settings_are_refused(kw):
     with pytest.raises(ValueError, match=next(iter(kw))):
         RolloutFAEL(**kw)
@@ -140,6 +187,8 @@ def test_teacher_every_is_checked_by_name():
 
     with pytest.raises(ValueError, match="--teacher-every must be at least 1, got 0"):
         args(teacher_every=0)
+    with pytest.raises(ValueError, match="--teacher-margin-m must be 0 or more metres, got -2.0"):
+        args(teacher_margin_m=-2.0)
 
 
 @pytest.mark.slow

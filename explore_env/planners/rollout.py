@@ -38,6 +38,9 @@ class RolloutFAEL:
     reach_m: a goal option ends when the robot is this close to its viewpoint.
     match_m: a goal option's viewpoint is found again in the rebuilt graph within this distance; when it is gone the
         option ends.
+    margin_m: an alternative is taken only where its episode completes more than this many metres shorter than
+        following FAEL-like (and shorter than any alternative before it); 0 takes any shorter one. A margin keeps
+        FAEL-like's choice where the options are near-equal, so a teacher's labels leave it only for a clear win.
     fael_kw: FAEL-like's settings (its defaults otherwise).
     """
 
@@ -46,13 +49,15 @@ class RolloutFAEL:
     env_kwargs: dict = {}
 
     def __init__(self, hold: int = 10, alternatives: int = 2, reach_m: float = 1.0, match_m: float = 1.0,
-                 fael_kw: dict | None = None):
+                 margin_m: float = 0.0, fael_kw: dict | None = None):
         if int(hold) < 1:
             raise ValueError(f"hold must be at least 1 decision, got {hold!r}")
         if int(alternatives) < 0:
             raise ValueError(f"alternatives must be 0 or more, got {alternatives!r}")
+        if not float(margin_m) >= 0.0:
+            raise ValueError(f"margin_m must be 0 or more metres, got {margin_m!r}")
         self.hold, self.alternatives = int(hold), int(alternatives)
-        self.reach_m, self.match_m = float(reach_m), float(match_m)
+        self.reach_m, self.match_m, self.margin_m = float(reach_m), float(match_m), float(margin_m)
         self.fael_kw = dict(fael_kw or {})
         self.fael = FAEL(**self.fael_kw)
         self._option: tuple | None = None  # (kind, goal_xy or None, decisions left)
@@ -142,21 +147,23 @@ class RolloutFAEL:
 
     def _evaluate(self, env, obs) -> tuple:
         """The option to execute: the one whose rollout completes shortest (ties to the earlier option, "fael"
-        first). Each rollout is bounded by the best completed one before it: a later option must be shorter to
-        win, so one that has driven as far is stopped (it would rank behind)."""
+        first), an alternative's metres counted ``margin_m`` longer. Each rollout is bounded by the best completed one
+        before it: a later option must be shorter to win, so one that has driven as far is stopped (it would rank
+        behind)."""
         opts = self.options(env, obs)
         self.evaluations += 1
         if len(opts) == 1:
             return opts[0]
-        best, best_key = 0, None
+        best, best_key, best_m = 0, None, np.inf
         for i, o in enumerate(opts):
-            bound = best_key[1] if best_key is not None and best_key[0] is False else np.inf
+            extra = self.margin_m if i else 0.0
+            bound = best_key[1] - extra if best_key is not None and best_key[0] is False else np.inf
             done, metres = self._play(o, env, obs, bound)
-            key = (not done, metres)
+            key = (not done, metres + extra)
             if best_key is None or key < best_key:
-                best, best_key = i, key
+                best, best_key, best_m = i, key, metres
         self.changed += int(best != 0)
-        self.best.append((not best_key[0], best_key[1]))
+        self.best.append((not best_key[0], best_m))
         return opts[best]
 
     # ------------------------------------------------------------------ the planner

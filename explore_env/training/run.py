@@ -45,6 +45,8 @@ def check_run_args(args, world_size: int, n_stages: int) -> None:
         raise ValueError(f"--teacher-topk must be at least 0, got {args.teacher_topk}")
     if getattr(args, "teacher_every", 1) < 1:
         raise ValueError(f"--teacher-every must be at least 1, got {args.teacher_every}")
+    if not getattr(args, "teacher_margin_m", 0.0) >= 0.0:
+        raise ValueError(f"--teacher-margin-m must be 0 or more metres, got {args.teacher_margin_m}")
     args.world_size = world_size
     if args.local_num_envs is not None:
         args.num_envs = args.local_num_envs * world_size
