@@ -4,7 +4,8 @@ Every trial of ``benchmarks/table1.py`` resets all methods with the same seed (t
 per-seed difference of two methods' distances removes the map-to-map spread that dominates a mean's standard
 error. Reads one or more ``results.json`` (e.g. Table I's seeds 0-9 and a held-out run on 1000-1009), pairs
 each method's episode with the reference's on the same scene and seed (pairs where either did not complete
-are left out and counted), and prints per scene: the mean difference in metres with its standard error, the
+are left out and counted, and each side's own incomplete episodes are counted apart: a method that truncates
+where the reference completes has failed there, which the mean of the remaining pairs does not show), and prints per scene: the mean difference in metres with its standard error, the
 per-cent difference of the means, and the wins (episodes shorter than the reference). Writes JSON.
 
     python benchmarks/paired.py results/table1/results.json results/heldout/results.json --reference fael
@@ -113,7 +114,8 @@ def compare(rows: dict, reference: str) -> dict:
             d = np.array([cells[k][0] - ref[k][0] for k in both])
             m, r = float(np.mean([cells[k][0] for k in both])), float(np.mean([ref[k][0] for k in both]))
             out.setdefault(name, {})[scene] = dict(
-                pairs=len(both), left_out=len(keys) - len(both), mean_m=m, reference_mean_m=r,
+                pairs=len(both), left_out=len(keys) - len(both), incomplete=sum(not cells[k][1] for k in keys),
+                reference_incomplete=sum(not ref[k][1] for k in keys), mean_m=m, reference_mean_m=r,
                 diff_m=float(d.mean()), diff_se_m=float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else None,
                 diff_pct=100.0 * (m / r - 1.0), wins=int((d < 0).sum()), seeds=[k[1] for k in both])
     return out
@@ -133,7 +135,8 @@ def main(args: Args) -> dict:
             se = "-" if s["diff_se_m"] is None else f"{s['diff_se_m']:.1f}"
             print(f"{name:<26} {scene:<11} {s['pairs']:>5} {s['mean_m']:>8.1f} {s['reference_mean_m']:>8.1f} "
                   f"{s['diff_m']:>+8.1f} {se:>7} {s['diff_pct']:>+7.1f} {s['wins']:>5}"
-                  + (f"  ({s['left_out']} left out)" if s["left_out"] else ""))
+                  + (f"  ({s['left_out']} left out: {s['incomplete']} of this method's and "
+                     f"{s['reference_incomplete']} of the reference's did not complete)" if s["left_out"] else ""))
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     write_json(args.out, dict(reference=args.reference, results=args.results, between=args.between, methods=result),
                indent=2)

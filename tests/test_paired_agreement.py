@@ -36,6 +36,7 @@ def test_paired_differences_over_files_leave_out_incomplete_pairs(tmp_path):
     s = out["p.pt"]["maze"]
     d = np.array([-10.0, 60.0, -30.0])  # seeds 0, 1, 1001; 1000 left out (FAEL-like did not complete)
     assert s["pairs"] == 3 and s["left_out"] == 1 and s["seeds"] == [0, 1, 1001] and s["wins"] == 2
+    assert s["incomplete"] == 0 and s["reference_incomplete"] == 1
     assert s["diff_m"] == pytest.approx(d.mean()) and s["diff_se_m"] == pytest.approx(d.std(ddof=1) / np.sqrt(3))
     assert s["diff_pct"] == pytest.approx(100 * ((90 + 260 + 270) / (100 + 200 + 300) - 1))
     assert json.loads((tmp_path / "paired.json").read_text())["methods"]["p.pt"]["maze"]["pairs"] == 3
@@ -59,6 +60,7 @@ def test_paired_end_game_is_the_distance_between_two_coverage_levels(tmp_path):
     s = out["p.pt"]["pillars"]
     d = np.array([80.0 - 100.0, 120.0 - 60.0])  # seeds 0 and 1; seed 2 never reached 95 %
     assert s["pairs"] == 2 and s["left_out"] == 1 and s["wins"] == 1
+    assert s["incomplete"] == 1 and s["reference_incomplete"] == 0  # the policy never reached 95 % on seed 2
     assert s["diff_m"] == pytest.approx(d.mean()) and s["diff_se_m"] == pytest.approx(d.std(ddof=1) / np.sqrt(2))
     with pytest.raises(SystemExit, match="not a recorded level"):
         paired.load([str(path)], between=(0.8, 0.93))
@@ -132,7 +134,8 @@ def test_paired_prints_one_row_per_method_and_scene_and_writes_what_it_compared(
                                 "%", "wins"]
     # differences -10 and +30: mean +10, SE 20; means 160 and 150: +6.7 %
     assert lines[2].split() == ["p.pt", "maze", "2", "160.0", "150.0", "+10.0", "20.0", "+6.7", "1", "(1", "left",
-                                "out)"]
+                                "out:", "0", "of", "this", "method's", "and", "1", "of", "the", "reference's", "did",
+                                "not", "complete)"]
     assert lines[3] == f"wrote {out}"
     saved = json.loads(out.read_text())
     assert saved["reference"] == "fael" and saved["results"] == [a] and saved["between"] is None
