@@ -9,8 +9,8 @@ of FAEL-like's next best viewpoints** (the ``alternatives`` candidates of highes
 choice) for up to ``hold`` decisions or until it is reached. Each option is played on a deep copy of the env (which
 holds the true map: this planner knows the world, like ``explore_env.planners.oracle``'s, so it is a reference row,
 never a classical planner), and then FAEL-like is played on that copy to the episode's end. The
-option whose episode ends first by distance (completed episodes before cut ones) is executed; then the next
-evaluation point. This is one step of policy iteration over FAEL-like (a rollout algorithm): every option played is
+option whose episode ends first by distance (completed episodes before cut ones; an alternative must end more than
+``margin_m`` shorter than following FAEL-like, 0 by default) is executed; then the next evaluation point. This is one step of policy iteration over FAEL-like (a rollout algorithm): every option played is
 executed exactly as it was simulated (env and FAEL-like are deterministic, and FAEL-like's own state, its loop
 breaker, is copied into each rollout), and "follow FAEL-like" is always one of the options, so the planner's episode
 is never longer than FAEL-like's from the same start (``tests/test_rollout.py`` checks it).
