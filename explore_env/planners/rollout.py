@@ -5,15 +5,16 @@ Out: ``RolloutFAEL``, a planner that knows the world (Table I's ``fael_rollout``
      measured as a planner before anything imitates it.
 
 At an evaluation point the planner lists its options: **follow FAEL-like** for ``hold`` decisions, or **drive to one
-of FAEL-like's next best viewpoints** (the ``alternatives`` candidates of highest FAEL-like utility other than its own
-choice) for up to ``hold`` decisions or until it is reached. Each option is played on a deep copy of the env (which
-holds the true map: this planner knows the world, like ``explore_env.planners.oracle``'s, so it is a reference row,
-never a classical planner), and then FAEL-like is played on that copy to the episode's end. The
-option whose episode ends first by distance (completed episodes before cut ones; an alternative must end more than
-``margin_m`` shorter than following FAEL-like, 0 by default) is executed; then the next evaluation point. This is one step of policy iteration over FAEL-like (a rollout algorithm): every option played is
-executed exactly as it was simulated (env and FAEL-like are deterministic, and FAEL-like's own state, its loop
-breaker, is copied into each rollout), and "follow FAEL-like" is always one of the options, so the planner's episode
-is never longer than FAEL-like's from the same start (``tests/test_rollout.py`` checks it).
+of FAEL-like's next best viewpoints** (the ``alternatives`` candidates of highest FAEL-like utility other than its
+own choice) for up to ``hold`` decisions or until it is reached. Each option is played on a deep copy of the env
+(which holds the true map: this planner knows the world, like ``explore_env.planners.oracle``'s, so it is a reference
+row, never a classical planner), and then FAEL-like is played on that copy to the episode's end. The option whose
+episode ends first by distance (completed episodes before cut ones; an alternative must end more than ``margin_m``
+shorter than following FAEL-like, 0 by default) is executed; then the next evaluation point. This is one step of
+policy iteration over FAEL-like (a rollout algorithm): every option played is executed exactly as it was simulated
+(env and FAEL-like are deterministic, and FAEL-like's own state, its loop breaker, is copied into each rollout), and
+"follow FAEL-like" is always one of the options, so the planner's episode is never longer than FAEL-like's from the
+same start (``tests/test_rollout.py`` checks it).
 
 The price is the rollouts: ``1 + alternatives`` episodes' rest of FAEL-like at each evaluation point, one every
 ``hold`` decisions at most. ``rollouts`` and ``rollout_decisions`` count them over an episode, ``changed`` the
