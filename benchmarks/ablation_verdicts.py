@@ -30,6 +30,7 @@ over seeds. ``wall_s`` is read from the events (the sum over a resumed run's leg
 
 from __future__ import annotations
 
+import fnmatch
 import glob
 import json
 import math
@@ -102,6 +103,9 @@ class Args:
     per episode at 3,000 decisions, so the default stops it at 1,000 (about 2x FAEL-like's median)"""
     workers: int = 1
     """table1.py's worker processes per policy"""
+    only: tuple[str, ...] = ()
+    """evaluate only the policies these names or patterns match (e.g. 'nomask_*' mha_seed2), in this order; the
+    verdicts still read every result there (default: every policy, alphabetically)"""
     z: float = 2.0
     """a verdict needs the paired difference beyond this many standard errors"""
     tail: float = 0.2
@@ -148,6 +152,20 @@ def policies(out: str) -> dict:
     return {os.path.basename(p)[:-3]: p for p in sorted(glob.glob(os.path.join(out, "policies", "*.pt")))}
 
 
+def selected(found: dict, only) -> list[tuple[str, str]]:
+    """The (name, path) of ``found`` to evaluate: all, alphabetically, or those ``only``'s names or fnmatch patterns
+    match, in its order (each once); SystemExit naming a pattern that matches no policy."""
+    if not only:
+        return list(found.items())
+    out: dict = {}
+    for pattern in only:
+        hits = [n for n in found if fnmatch.fnmatchcase(n, pattern)]
+        if not hits:
+            raise SystemExit(f"error: --only {pattern!r} matches no policy in policies/ ({', '.join(found) or 'none'})")
+        out.update((n, found[n]) for n in hits if n not in out)
+    return list(out.items())
+
+
 def table1_command(args: Args, policy: str, dst: str, scene: str) -> list[str]:
     cmd = [sys.executable, os.path.join(HERE, "table1.py"), "--methods", "--scenes", scene,
            "--trials", str(args.trials), "--seed", str(args.seed), "--res-m", str(args.res_m), "--checkpoint", policy,
@@ -159,7 +177,7 @@ def evaluate(args: Args) -> list[str]:
     """table1.py for each policy and scene whose <out>/eval/<name>/<scene>/results.json is missing (one run per scene,
     so a stopped evaluation loses at most one scene's episodes); returns the "<name>/<scene>" run now."""
     ran = []
-    for name, path in policies(args.out).items():
+    for name, path in selected(policies(args.out), args.only):
         for scene in args.scenes:
             dst = os.path.join(args.out, "eval", name, scene)
             if os.path.exists(os.path.join(dst, "results.json")):

@@ -203,3 +203,21 @@ def test_the_evaluation_runs_each_policy_and_scene_once_and_a_stopped_one_contin
     monkeypatch.setattr(av.subprocess, "run", lambda cmd, cwd: Failed())
     with pytest.raises(SystemExit, match="table1.py failed on homo_seed1 in pillars \\(exit 3\\)"):
         av.evaluate(av.Args(out=str(tmp_path)))
+
+
+def test_only_evaluates_the_policies_it_names_in_its_order(tmp_path, monkeypatch):
+    (tmp_path / "policies").mkdir()
+    for name in ("homo_seed3", "mha_seed2", "nomask_seed1", "nomask_seed2", "paper_seed1"):
+        (tmp_path / "policies" / f"{name}.pt").write_bytes(b"")
+    calls = []
+
+    class Done:
+        returncode = 0
+
+    monkeypatch.setattr(av.subprocess, "run", lambda cmd, cwd: calls.append(cmd) or Done())
+    ran = av.evaluate(av.Args(out=str(tmp_path), scenes=("maze",), only=("nomask_*", "homo_seed3", "nomask_seed1")))
+    assert ran == ["nomask_seed1/maze", "nomask_seed2/maze", "homo_seed3/maze"]  # each once, in the order asked
+    assert [os.path.basename(c[c.index("--checkpoint") + 1]) for c in calls] == \
+        ["nomask_seed1.pt", "nomask_seed2.pt", "homo_seed3.pt"]
+    with pytest.raises(SystemExit, match="--only 'gcn_\\*' matches no policy in policies/ \\(homo_seed3, mha_seed2"):
+        av.evaluate(av.Args(out=str(tmp_path), only=("gcn_*",)))
