@@ -208,11 +208,13 @@ def episode_metrics(e: dict) -> dict:
                 plan_time_s=float(e["plan_time_s"]))
 
 
-def load_episodes(out: str) -> dict:
-    """{(key, training seed): {(scene, episode seed): metrics}} from <out>/eval/<name>/<scene>/results.json."""
+def load_episodes(*outs: str) -> dict:
+    """{(key, training seed): {(scene, episode seed): metrics}} from <out>/eval/<name>/<scene>/results.json of each
+    folder, all at one protocol."""
     rows: dict = {}
     protocol = None
-    for path in sorted(glob.glob(os.path.join(out, "eval", "*", "*", "results.json"))):
+    paths = [p for out in outs for p in sorted(glob.glob(os.path.join(out, "eval", "*", "*", "results.json")))]
+    for path in paths:
         name = os.path.basename(os.path.dirname(os.path.dirname(path)))
         with open(path) as f:
             r = json.load(f)

@@ -1,12 +1,13 @@
 """Paired comparison of Table I rows: each method against a reference, seed by seed.
 
 Every trial of ``benchmarks/table1.py`` resets all methods with the same seed (the same map and start), so the
-per-seed difference of two methods' distances removes the map-to-map spread that dominates a mean's standard
-error. Reads one or more ``results.json`` (e.g. Table I's seeds 0-9 and a held-out run on 1000-1009), pairs
-each method's episode with the reference's on the same scene and seed (pairs where either did not complete
-are left out and counted, and each side's own incomplete episodes are counted apart: a method that truncates
-where the reference completes has failed there, which the mean of the remaining pairs does not show), and prints per scene: the mean difference in metres with its standard error, the
-per-cent difference of the means, and the wins (episodes shorter than the reference). Writes JSON.
+per-seed difference of two methods' distances removes the map-to-map spread that dominates a mean's standard error.
+Reads one or more ``results.json`` (e.g. Table I's seeds 0-9 and a held-out run on 1000-1009), pairs each method's
+episode with the reference's on the same scene and seed (pairs where either did not complete are left out and
+counted, and each side's own incomplete episodes are counted apart: a method that truncates where the reference
+completes has failed there, which the mean of the remaining pairs does not show), and prints per scene: the mean
+difference in metres with its standard error, the per-cent difference of the means, and the wins (episodes shorter
+than the reference). Writes JSON.
 
     python benchmarks/paired.py results/table1/results.json results/heldout/results.json --reference fael
 

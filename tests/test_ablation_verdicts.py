@@ -221,3 +221,22 @@ def test_only_evaluates_the_policies_it_names_in_its_order(tmp_path, monkeypatch
         ["nomask_seed1.pt", "nomask_seed2.pt", "homo_seed3.pt"]
     with pytest.raises(SystemExit, match="--only 'gcn_\\*' matches no policy in policies/ \\(homo_seed3, mha_seed2"):
         av.evaluate(av.Args(out=str(tmp_path), only=("gcn_*",)))
+
+
+def test_budget_check_pairs_a_longer_run_with_the_reference_of_its_seed(folder, tmp_path_factory, capsys):
+    from benchmarks import budget_check as bc
+
+    out, cells, ref, _ = folder
+    check = tmp_path_factory.mktemp("check")
+    longer = [(280, 0.96, 0.05, True), (340, 0.95, 0.05, True), (200, 0.95, 0.1, True), (215, 0.80, 0.1, False)]
+    write_eval(check, "paper125_seed2", [episode(c[0], c[1], d, cov, st, done, 7.0, 0.02)
+                                         for c, (d, cov, st, done) in zip(cells, longer)])
+    r = bc.main(bc.Args(sweep_out=str(out), check_out=str(check), candidate="paper125", seed=2))
+    d = np.array([280 - 310, 340 - 330, 200 - 190])  # seed 2's reference; maze 2101 left out (not completed)
+    assert r["distance_m"]["n"] == 3 and r["distance_m"]["diff"] == pytest.approx(d.mean())
+    assert r["distance_m"]["se"] == pytest.approx(d.std(ddof=1) / np.sqrt(3))
+    assert r["completed"]["diff"] == pytest.approx(-0.25) and r["return"]["diff"] == pytest.approx(7.0 - 7.0)
+    assert r["completed_paper"] == 4 and r["completed_paper125"] == 3
+    assert json.loads((check / "budget_check.json").read_text())["distance_m"]["n"] == 3
+    with pytest.raises(SystemExit, match="no evaluation of paper125_seed1"):
+        bc.main(bc.Args(sweep_out=str(out), check_out=str(check), candidate="paper125", seed=1))
