@@ -167,6 +167,9 @@ class Args:
     teacher_every: int = 8
     """with --teacher rollout: label one decision in this many (a label is 3 rollouts of FAEL-like to the episode's
     end, about a second on the 40-60 m training maps)"""
+    teacher_phase: Literal["episode", "run"] = "episode"
+    """with --teacher rollout: count the decisions to label from each episode's start (its first labelled), or from
+    the run's (run: every env labels at the same steps, so they wait for each other's rollouts once, not in turn)"""
     teacher_margin_m: float = 0.0
     """with --teacher rollout: a label leaves FAEL-like's choice only where that option completes more than this many
     metres shorter (0: any shorter one)"""
@@ -284,7 +287,8 @@ def main(args: Args) -> None:
         if args.teacher == "rollout":
             from explore_env.planners.rollout import RolloutTeacher
 
-            kw["teacher"] = RolloutTeacher(every=args.teacher_every, margin_m=args.teacher_margin_m)
+            kw["teacher"] = RolloutTeacher(every=args.teacher_every, phase=args.teacher_phase,
+                                           margin_m=args.teacher_margin_m)
     run_name, run_dir, ckpt_path = run_paths(args)
     is_main_process = rank == 0  # only rank 0 logs, tracks and saves
     use_cuda = torch.cuda.is_available() and args.cuda

@@ -182,6 +182,48 @@ def test_a_teacher_object_is_taken_as_it_is_and_a_wrong_one_is_refused():
         RolloutTeacher(every=0)
 
 
+@pytest.mark.parametrize("phase", ["episode", "run"])
+def test_in_a_vector_env_phase_run_labels_every_env_at_the_same_steps(phase):
+    """Two envs whose episodes are cut at different lengths (5 and 7 decisions), labelling one decision in three: with
+    phase "run" both label at vector steps 0, 3, 6, ... across their resets; with "episode" each restarts its count
+    at its own episode's first decision, so they drift apart. (gymnasium 1.x: the step after an episode's last one
+    resets that env, and the reset's observation is the next episode's first decision.)"""
+    from explore_env.planners.rollout import RolloutTeacher
+
+    def make(cut):
+        return lambda: gym.make("explore_env/HetGraphExplore-v0", scene="pillars", map_side_m=32, res_m=0.4,
+                                max_decisions=cut, teacher=RolloutTeacher(every=3, phase=phase, hold=2))
+
+    envs = gym.vector.SyncVectorEnv([make(5), make(7)])
+    obs, info = envs.reset(seed=[1, 2])
+    rng = np.random.default_rng(0)
+    labelled, first = [], []  # per step: which envs labelled; which envs were at their episode's first decision
+    ended, starts = np.zeros(2, bool), np.ones(2, bool)
+    for _ in range(16):
+        labelled.append(info["teacher_action"] >= 0)
+        first.append(starts.copy())
+        acts = [int(rng.choice(np.flatnonzero(m))) for m in obs["action_mask"]]
+        obs, _, term, trunc, info = envs.step(acts)
+        starts, ended = ended, term | trunc
+    labelled, first = np.array(labelled), np.array(first)
+    assert first[1:, 0].sum() >= 2 and first[1:, 1].sum() >= 1  # both reset, at different steps
+    assert (first[1:, 0] != first[1:, 1]).any()
+    steps = np.arange(len(labelled))
+    if phase == "run":
+        np.testing.assert_array_equal(labelled, np.stack([steps % 3 == 0] * 2, axis=1))
+    else:
+        assert labelled[first].all()  # each episode's first decision is labelled
+        assert (labelled[:, 0] != labelled[:, 1]).any()  # and the two envs fall out of step
+    envs.close()
+
+
+def test_a_phase_is_checked_by_name():
+    from explore_env.planners.rollout import RolloutTeacher
+
+    with pytest.raises(ValueError, match="phase must be one of 'episode', 'run', got 'step'"):
+        RolloutTeacher(phase="step")
+
+
 def test_teacher_every_is_checked_by_name():
     from tests.test_teacher import args
 

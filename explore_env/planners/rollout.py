@@ -186,24 +186,35 @@ class RolloutFAEL:
 
 class RolloutTeacher(RolloutFAEL):
     """The rollout planner as a DAgger teacher (``HetGraphExploreEnv(teacher="rollout")``, ``ppo_hetgraph.py --teacher
-    rollout``): at every ``every``-th decision of an episode (its first included) it evaluates the options from the
-    learner's own state, FAEL-like fresh there (the learner drove, not FAEL-like), and labels the first action of the
-    winner; every other decision gets no label (-1, which the imitation loss skips). A label costs ``1 +
-    alternatives`` rollouts of FAEL-like to the episode's end: about a second on the 40-60 m training maps."""
+    rollout``): at every ``every``-th decision it evaluates the options from the learner's own state, FAEL-like fresh
+    there (the learner drove, not FAEL-like), and labels the first action of the winner; every other decision gets no
+    label (-1, which the imitation loss skips). A label costs ``1 + alternatives`` rollouts of FAEL-like to the
+    episode's end: about a second on the 40-60 m training maps.
+
+    phase: where the count of decisions starts. "episode" (the default): at each episode's first decision, which is
+    labelled. "run": at the teacher's first decision and never again, so that the envs of a vector env, which all
+    take one decision per step (a reset's first decision included), label at the same steps and wait for each
+    other's rollouts once instead of in turn; an episode's first decision is then labelled only when the count
+    falls on it."""
 
     name = "rollout_teacher"
+    PHASES = ("episode", "run")
 
-    def __init__(self, every: int = 8, **kw):
+    def __init__(self, every: int = 8, phase: str = "episode", **kw):
         if int(every) < 1:
             raise ValueError(f"every must be at least 1 decision, got {every!r}")
+        if phase not in self.PHASES:
+            raise ValueError(f"phase must be one of {', '.join(map(repr, self.PHASES))}, got {phase!r}")
         super().__init__(**kw)
-        self.every = int(every)
+        self.every, self.phase = int(every), phase
         self._n = 0
         self.labels = 0
 
     def reset(self, env) -> None:
         super().reset(env)
-        self._n = self.labels = 0
+        self.labels = 0
+        if self.phase == "episode":
+            self._n = 0
 
     def __call__(self, env, obs) -> int:
         n, self._n = self._n, self._n + 1
