@@ -89,6 +89,9 @@ class Args:
     (the network is size-agnostic; a smaller cap than the other methods' would handicap it)"""
     policy_loop_breaker: bool = False
     """give the learned policy the classical planners' loop breaker (a state seen before keeps its goal)"""
+    policy_loop_tol_m: float = 0.0
+    """with --policy-loop-breaker: a state recurs when position and previous goal are within this many metres of an
+    earlier one's (0: to the bit, as the classical planners)"""
     policy_commit: Optional[float] = None
     """commitment for the learned policy (at least 1; None: off): on its way to a goal it keeps that goal unless
     the network's favourite is more than this many times as probable (planners.policy.PolicyPlanner); its rows
@@ -103,7 +106,7 @@ class Args:
 
 # the settings two runs must share for their rows to stand in one table (--merge)
 PROTOCOL = ("scenes", "map_dir", "res_m", "sensor_range_m", "trials", "seed", "map_side_m", "decision_hz",
-            "coverage_goal", "max_decisions", "policy_max_nodes", "policy_loop_breaker")
+            "coverage_goal", "max_decisions", "policy_max_nodes", "policy_loop_breaker", "policy_loop_tol_m")
 LOWER_IS_BETTER = ("runtime_s", "time_avg", "time_std", "dist_avg", "dist_std", "ratio")
 
 
@@ -173,6 +176,7 @@ def run_task(task: dict) -> dict:
             from explore_env.planners.policy import PolicyPlanner
 
             planner = PolicyPlanner(task["checkpoint"], loop_breaker=task.get("policy_loop_breaker", False),
+                                    loop_tol_m=task.get("policy_loop_tol_m", 0.0),
                                     commit=task.get("policy_commit"))
             if planner.commit is not None:
                 planner.label = f"{planner.label} (commit {planner.commit:g})"
@@ -473,6 +477,8 @@ def check_args(args: Args) -> None:
                 raise SystemExit(f"table1: {e}") from None
     if args.trials < 1:
         raise SystemExit("table1: --trials must be at least 1")
+    if not args.policy_loop_tol_m >= 0:
+        raise SystemExit(f"table1: --policy-loop-tol-m must be 0 or more metres, got {args.policy_loop_tol_m:g}")
     if args.policy_commit is not None and not args.policy_commit >= 1:
         raise SystemExit(f"table1: --policy-commit must be at least 1, got {args.policy_commit}")
     for name in ("res_m", "sensor_range_m"):
@@ -501,6 +507,7 @@ def make_tasks(args: Args, sources: list) -> list:
     common = dict(decision_hz=args.decision_hz, coverage_goal=args.coverage_goal, map_side_m=args.map_side_m,
                   max_decisions=args.max_decisions, fig_trial=args.fig_trial, oracle=args.oracle,
                   policy_max_nodes=args.policy_max_nodes, policy_loop_breaker=args.policy_loop_breaker,
+                  policy_loop_tol_m=args.policy_loop_tol_m,
                   policy_commit=args.policy_commit, res_m=args.res_m, sensor_range_m=args.sensor_range_m)
     tasks = []
     for t in range(args.trials):
@@ -563,7 +570,8 @@ def table_note(args: Args, meta: dict, wall: float, prev, merged: list) -> str:
     parts = [f"Table I: {args.trials} trial(s) per scene, {hz_label(args.decision_hz)}, maps {size}{grid}, stop at "
              f"{args.coverage_goal:.0%} coverage, seeds {args.seed}..{args.seed + args.trials - 1}"]
     if args.policy_loop_breaker:
-        parts.append(", learned policies with the planners' loop breaker")
+        parts.append(", learned policies with the planners' loop breaker" +
+                     (f" (states within {args.policy_loop_tol_m:g} m)" if args.policy_loop_tol_m else ""))
     if args.policy_commit is not None:
         parts.append(f", learned policies committed to their goal (commit {args.policy_commit:g})")
     parts.append(f". Wall time {wall:.0f} s with {args.workers} worker(s) on {meta['machine']['cores']} cores "

@@ -273,6 +273,29 @@ def test_a_recurring_state_commits_to_its_goal(new_information):
         assert goals == [1, 2, 1, 2, 2, 2] and p.loops_broken == 1
 
 
+@pytest.mark.parametrize("tol", [0.0, 0.01])
+def test_a_creeping_loop_is_seen_only_within_a_tolerance(tol):
+    """The swing again, but each visit of a position lands 0.1 mm further on (issue 33's creeping cycle): to the bit
+    no state recurs and the swing goes on; with a 1 cm tolerance the third decision's state is the first's again."""
+    from explore_env.world.maps import UNKNOWN
+    p = _Swing(loop_tol_m=tol)
+    belief = np.full((4, 4), UNKNOWN, np.int8)
+    p.reset(None)
+    goals = []
+    for k in range(8):
+        env, obs = _stub(float(k % 2) + 1e-4 * k, belief)
+        goals.append(p(env, obs))
+    if tol == 0.0:
+        assert goals == [1, 2] * 4 and p.loops_broken == 0
+    else:
+        assert goals == [1, 2, 1, 2, 2, 2, 2, 2] and p.loops_broken == 1
+
+
+def test_a_negative_loop_tolerance_is_refused_by_name():
+    with pytest.raises(ValueError, match="loop_tol_m must be 0 or more metres, got -1"):
+        _Swing(loop_tol_m=-1)
+
+
 @pytest.mark.parametrize("loop_breaker", [True, False])
 def test_the_policy_planner_breaks_loops_as_the_planners_do(loop_breaker):
     """A checkpoint as a planner gets the classical planners' loop breaker when asked (explore.py asks): a network

@@ -60,24 +60,31 @@ class Planner:
     robot position, with the same belief and the same previous goal as an earlier one, starts
     a loop that repeats forever (two goals swapping at each decision, the robot dancing on the
     spot). When that state recurs, the goal chosen there is kept until it is reached or is no
-    longer a candidate. An episode without such a loop is untouched.
+    longer a candidate. An episode without such a loop is untouched. ``loop_tol_m`` (0: to the
+    bit) counts a state as recurring when position and previous goal are within that many metres
+    of an earlier one's: a cycle can creep (issue 33 found one moving 0.16 mm a turn), and a real
+    robot's pose never repeats exactly.
     """
 
     name = "planner"
     label = "Planner"
     env_kwargs: dict = {}
 
-    def __init__(self, min_goal_m: float = 0.5, match_m: float = 1.0):
+    def __init__(self, min_goal_m: float = 0.5, match_m: float = 1.0, loop_tol_m: float = 0.0):
+        if not float(loop_tol_m) >= 0.0:
+            raise ValueError(f"loop_tol_m must be 0 or more metres, got {loop_tol_m!r}")
         self.min_goal_m = float(min_goal_m)
         self.match_m = float(match_m)
+        self.loop_tol_m = float(loop_tol_m)
         self._states: set = set()
+        self._near: list = []
         self._known = -1
         self._goal_xy: np.ndarray | None = None
         self._commit_xy: np.ndarray | None = None
         self.loops_broken = 0
 
     def reset(self, env) -> None:
-        self._states, self._known = set(), -1
+        self._states, self._known, self._near = set(), -1, []
         self._goal_xy = self._commit_xy = None
         self.loops_broken = 0
 
@@ -105,15 +112,37 @@ class Planner:
         known = int(np.count_nonzero(env.belief != UNKNOWN))
         if known != self._known:  # new information: no earlier state can recur
             self._states.clear()
+            self._near = []
             self._known = known
-        prev = b"" if self._goal_xy is None else self._goal_xy.tobytes()
-        key = (np.asarray(env.pos, np.float64).tobytes(), prev)
         goal = int(self.choose(env, obs, c))
-        if key in self._states:
+        if self._recurs(np.asarray(env.pos, np.float64)):
             self._commit_xy = g.pos[goal].astype(np.float64)
             self.loops_broken += 1
-        self._states.add(key)
         return self._remember(g, goal)
+
+    def _recurs(self, pos: np.ndarray) -> bool:
+        """Whether this state (position, previous goal; the belief is unchanged since ``_states`` was cleared) was
+        seen before, and remember it. With ``loop_tol_m`` 0, to the bit; else within that many metres in position
+        and in the previous goal, so that a cycle that creeps (a fraction of a millimetre a turn, or a real robot's
+        pose) is seen too."""
+        tol = getattr(self, "loop_tol_m", 0.0)  # planners pickled before the tolerance existed: exact
+        if tol == 0.0:
+            prev = b"" if self._goal_xy is None else self._goal_xy.tobytes()
+            key = (pos.tobytes(), prev)
+            seen = key in self._states
+            self._states.add(key)
+            return seen
+        near = getattr(self, "_near", None)
+        if near is None:
+            near = self._near = []
+        prev = np.full(2, np.nan) if self._goal_xy is None else self._goal_xy[:2]
+        seen = False
+        if near:
+            s = np.asarray(near)  # (k, 4): position, previous goal (NaN: none)
+            same_prev = np.isnan(s[:, 2]) if np.isnan(prev[0]) else np.all(np.abs(s[:, 2:] - prev) <= tol, axis=1)
+            seen = bool(np.any(same_prev & np.all(np.abs(s[:, :2] - pos[:2]) <= tol, axis=1)))
+        near.append(np.concatenate([pos[:2], prev]))
+        return seen
 
     def shift(self, dxy) -> None:
         """The map frame moved by ``dxy`` metres (explore_env.robot.online's canvas grew): every remembered goal moves
@@ -122,7 +151,7 @@ class Planner:
         for name in ("_goal_xy", "_commit_xy"):
             if getattr(self, name, None) is not None:
                 setattr(self, name, getattr(self, name) + dxy)
-        self._states, self._known = set(), -1
+        self._states, self._known, self._near = set(), -1, []
 
     def _remember(self, g, goal: int) -> int:
         self._goal_xy = g.pos[goal].astype(np.float64)

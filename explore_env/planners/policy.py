@@ -39,8 +39,8 @@ class PolicyPlanner(Planner):
     name = "policy"
 
     def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", loop_breaker: bool = False,
-                 threads: int | None = INFERENCE_THREADS, commit: float | None = None):
-        super().__init__()
+                 threads: int | None = INFERENCE_THREADS, commit: float | None = None, loop_tol_m: float = 0.0):
+        super().__init__(loop_tol_m=loop_tol_m)
         self.loop_breaker = loop_breaker
         if commit is not None and not (isinstance(commit, (int, float)) and commit >= 1):
             raise ValueError(f"commit must be None or a number of at least 1, got {commit!r}")
