@@ -76,15 +76,13 @@ class Planner:
         self.min_goal_m = float(min_goal_m)
         self.match_m = float(match_m)
         self.loop_tol_m = float(loop_tol_m)
-        self._states: set = set()
-        self._near: list = []
-        self._known = -1
+        self._forget_states()
         self._goal_xy: np.ndarray | None = None
         self._commit_xy: np.ndarray | None = None
         self.loops_broken = 0
 
     def reset(self, env) -> None:
-        self._states, self._known, self._near = set(), -1, []
+        self._forget_states()
         self._goal_xy = self._commit_xy = None
         self.loops_broken = 0
 
@@ -111,9 +109,7 @@ class Planner:
             self._commit_xy = None
         known = int(np.count_nonzero(env.belief != UNKNOWN))
         if known != self._known:  # new information: no earlier state can recur
-            self._states.clear()
-            self._near = []
-            self._known = known
+            self._forget_states(known)
         goal = int(self.choose(env, obs, c))
         if self._recurs(np.asarray(env.pos, np.float64)):
             self._commit_xy = g.pos[goal].astype(np.float64)
@@ -132,16 +128,14 @@ class Planner:
             seen = key in self._states
             self._states.add(key)
             return seen
-        near = getattr(self, "_near", None)
-        if near is None:
-            near = self._near = []
-        prev = np.full(2, np.nan) if self._goal_xy is None else self._goal_xy[:2]
+        near = self.__dict__.setdefault("_near", [])  # (planners pickled before the tolerance existed)
+        prev = np.full(2, np.nan) if self._goal_xy is None else self._goal_xy
         seen = False
         if near:
             s = np.asarray(near)  # (k, 4): position, previous goal (NaN: none)
             same_prev = np.isnan(s[:, 2]) if np.isnan(prev[0]) else np.all(np.abs(s[:, 2:] - prev) <= tol, axis=1)
-            seen = bool(np.any(same_prev & np.all(np.abs(s[:, :2] - pos[:2]) <= tol, axis=1)))
-        near.append(np.concatenate([pos[:2], prev]))
+            seen = bool(np.any(same_prev & np.all(np.abs(s[:, :2] - pos) <= tol, axis=1)))
+        near.append(np.concatenate([pos, prev]))
         return seen
 
     def shift(self, dxy) -> None:
@@ -151,7 +145,13 @@ class Planner:
         for name in ("_goal_xy", "_commit_xy"):
             if getattr(self, name, None) is not None:
                 setattr(self, name, getattr(self, name) + dxy)
-        self._states, self._known, self._near = set(), -1, []
+        self._forget_states()
+
+    def _forget_states(self, known: int = -1) -> None:
+        """Forget every remembered state (exact keys and tolerance rows); ``known``: the belief's count they hold for."""
+        self._states: set = set()
+        self._near: list = []
+        self._known = known
 
     def _remember(self, g, goal: int) -> int:
         self._goal_xy = g.pos[goal].astype(np.float64)
